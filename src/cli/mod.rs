@@ -1,0 +1,74 @@
+//! The command line: clap definitions and reporting. Every subcommand calls the library and
+//! turns its typed errors into a message on stderr and a non-zero exit code.
+
+mod convert;
+mod info;
+
+use clap::{Parser, Subcommand};
+
+/// relight: a CPU path tracer for image-based lighting.
+#[derive(Parser, Debug)]
+#[command(name = "relight", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Convert a light probe between mappings and file formats.
+    Convert(convert::ConvertArgs),
+    /// Print facts about a light probe: size, mapping, range, power, brightest direction.
+    Info(info::InfoArgs),
+}
+
+/// Limits shared by all subcommands.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LimitArgs {
+    /// Largest image (width × height) any input may claim, checked before allocating
+    /// [default: 134217728, or RELIGHT_MAX_PIXELS].
+    #[arg(long, value_name = "PIXELS")]
+    pub max_pixels: Option<u64>,
+}
+
+impl LimitArgs {
+    /// The limits in force.
+    pub fn limits(&self) -> crate::image::Limits {
+        let mut l = crate::image::Limits::from_env();
+        if let Some(m) = self.max_pixels {
+            l.max_pixels = m;
+        }
+        l
+    }
+}
+
+/// Prints a warning about sanitised values, if any.
+pub(crate) fn warn_sanitized(path: &std::path::Path, c: crate::image::SanitizeCounts) {
+    if c.total() > 0 {
+        eprintln!(
+            "warning: {}: replaced {} NaN, {} infinite and {} negative channel values by 0",
+            path.display(),
+            c.nan,
+            c.inf,
+            c.negative
+        );
+    }
+}
+
+/// Runs the command line; returns the process exit code.
+pub fn run() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Convert(a) => convert::run(a),
+        Command::Info(a) => info::run(a),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            1
+        }
+    }
+}

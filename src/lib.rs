@@ -1,0 +1,16 @@
+//! relight: a CPU path tracer for image-based lighting.
+//!
+//! The library does the work; the `relight` binary (see `cli`) parses arguments and reports.
+//! Data flow: probe file → [`image`] → [`probe`] (cube map) → [`light`] (environment light with
+//! importance sampling over every texel) → integrator.
+
+// Index loops over colour channels and CDF entries read better than iterator chains here.
+#![allow(clippy::needless_range_loop)]
+
+pub mod error;
+pub mod image;
+
+pub use error::{Error, Result};
+pub mod cli;
+pub mod probe;
+pub mod sampling;

@@ -1,0 +1,278 @@
+//! Reading a probe file (or six face files), deciding its mapping, sanitising it and
+//! converting it to the in-memory cube map.
+
+use super::layout::{cross_to_cube, face_paths, has_face_suffix};
+use super::mapping::{HCROSS, VCROSS};
+use super::resample::to_cube;
+use super::source::Source;
+use super::{CubeMap, InputMapping, Mapping};
+use crate::image::io::{read_image, EnvmapAttr, FileInfo};
+use crate::image::{Image, Limits, SanitizeCounts};
+use crate::{Error, Result};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+
+/// Per-channel statistics of the file's values as stored (before sanitising; NaN and Inf
+/// are left out of min/max/mean).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RawStats {
+    /// Minimum finite value per channel.
+    pub min: [f64; 3],
+    /// Maximum finite value per channel.
+    pub max: [f64; 3],
+    /// Mean finite value per channel.
+    pub mean: [f64; 3],
+    /// NaN, Inf and negative counts (channel values), which sanitising replaced by 0.
+    pub bad: SanitizeCounts,
+}
+
+impl RawStats {
+    fn of(images: &[&Image]) -> RawStats {
+        let mut s = RawStats {
+            min: [f64::INFINITY; 3],
+            max: [f64::NEG_INFINITY; 3],
+            ..Default::default()
+        };
+        let mut n = [0u64; 3];
+        for img in images {
+            for p in &img.pixels {
+                for c in 0..3 {
+                    let v = p[c];
+                    if v.is_nan() {
+                        s.bad.nan += 1;
+                    } else if v.is_infinite() {
+                        s.bad.inf += 1;
+                    } else {
+                        if v < 0.0 {
+                            s.bad.negative += 1;
+                        }
+                        let v = v as f64;
+                        s.min[c] = s.min[c].min(v);
+                        s.max[c] = s.max[c].max(v);
+                        s.mean[c] += v;
+                        n[c] += 1;
+                    }
+                }
+            }
+        }
+        for c in 0..3 {
+            if n[c] > 0 {
+                s.mean[c] /= n[c] as f64;
+            } else {
+                s.min[c] = 0.0;
+                s.max[c] = 0.0;
+            }
+        }
+        s
+    }
+}
+
+/// A probe as read from disk: the sanitised image in its own mapping, plus facts for `info`.
+#[derive(Clone, Debug)]
+pub struct ProbeSource {
+    /// The file (for faces: the first face file).
+    pub path: PathBuf,
+    /// The mapping that was decided or given.
+    pub mapping: Mapping,
+    /// File facts (format, size, channels, compression).
+    pub file: FileInfo,
+    /// Statistics of the stored values.
+    pub raw: RawStats,
+    /// The sanitised image (for faces: unused and empty).
+    pub image: Image,
+    /// For cube layouts (cross, vcross, faces): the exact cube map.
+    pub cube: Option<CubeMap>,
+}
+
+fn decide_mapping(path: &Path, img: &Image, info: &FileInfo) -> Result<Mapping> {
+    if info.envmap == Some(EnvmapAttr::LatLong) {
+        return Ok(Mapping::Latlong);
+    }
+    if info.envmap == Some(EnvmapAttr::Cube) {
+        return Ok(Mapping::Strip);
+    }
+    let (w, h) = (img.width, img.height);
+    if w == 2 * h {
+        Ok(Mapping::Latlong)
+    } else if 3 * w == 4 * h {
+        Ok(Mapping::Cross)
+    } else if 4 * w == 3 * h {
+        Ok(Mapping::Vcross)
+    } else if h == 6 * w {
+        Ok(Mapping::Strip)
+    } else if w == h {
+        Err(Error::format(
+            path,
+            format!(
+                "{w}×{h} is square: say which mapping it is with --from angular or --from sphere"
+            ),
+        ))
+    } else {
+        Err(Error::format(
+            path,
+            format!(
+                "cannot tell the mapping of a {w}×{h} image (expected 2:1 lat-long, 4:3 cross, \
+                 3:4 vertical cross or 1:6 strip); pass --from"
+            ),
+        ))
+    }
+}
+
+fn check_shape(path: &Path, m: Mapping, img: &Image) -> Result<()> {
+    let (w, h) = (img.width, img.height);
+    let bad = |msg: String| Err(Error::format(path, msg));
+    match m {
+        Mapping::Angular | Mapping::Sphere if w != h => bad(format!(
+            "{} maps must be square; this image is {w}×{h}",
+            m.name()
+        )),
+        Mapping::Strip if h != 6 * w => {
+            bad(format!("a strip must be n × 6n; this image is {w}×{h}"))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Reads a probe file and decides its mapping (`from = Auto`: OpenEXR `envmap` attribute, a
+/// `_px`-style file name, then the aspect ratio). NaN, Inf and negative values are replaced
+/// by 0 and counted in `raw.bad`.
+pub fn read_probe_source(path: &Path, from: InputMapping, limits: &Limits) -> Result<ProbeSource> {
+    let faces =
+        from == InputMapping::Faces || (from == InputMapping::Auto && has_face_suffix(path));
+    if faces {
+        return read_faces(path, limits);
+    }
+    let (mut img, file) = read_image(path, limits)?;
+    let mapping = match from.fixed() {
+        Some(m) => m,
+        None => decide_mapping(path, &img, &file)?,
+    };
+    check_shape(path, mapping, &img)?;
+    let raw = RawStats::of(&[&img]);
+    img.sanitize();
+    let cube = match mapping {
+        Mapping::Cross => Some(cross_to_cube(&img, &HCROSS, path)?),
+        Mapping::Vcross => Some(cross_to_cube(&img, &VCROSS, path)?),
+        _ => None,
+    };
+    Ok(ProbeSource {
+        path: path.to_path_buf(),
+        mapping,
+        file,
+        raw,
+        image: img,
+        cube,
+    })
+}
+
+fn read_faces(path: &Path, limits: &Limits) -> Result<ProbeSource> {
+    let paths = face_paths(path);
+    let mut faces = Vec::with_capacity(6);
+    let mut first_info = None;
+    for p in &paths {
+        if !p.exists() {
+            return Err(Error::format(
+                p,
+                "face file is missing (a faces set needs _px _nx _py _ny _pz _nz)",
+            ));
+        }
+        let (img, info) = read_image(p, limits)?;
+        if img.width != img.height {
+            return Err(Error::format(
+                p,
+                format!(
+                    "cube faces must be square; this one is {}×{}",
+                    img.width, img.height
+                ),
+            ));
+        }
+        if let Some(f) = faces.first() {
+            let f: &Image = f;
+            if f.width != img.width {
+                return Err(Error::format(
+                    p,
+                    format!(
+                        "face size {} differs from the first face's {}",
+                        img.width, f.width
+                    ),
+                ));
+            }
+        }
+        first_info.get_or_insert(info);
+        faces.push(img);
+    }
+    let refs: Vec<&Image> = faces.iter().collect();
+    let raw = RawStats::of(&refs);
+    let n = faces[0].width;
+    let mut texels = Vec::with_capacity(6 * n * n);
+    for mut f in faces {
+        f.sanitize();
+        texels.extend_from_slice(&f.pixels);
+    }
+    let mut file = first_info.ok_or_else(|| Error::format(path, "no face files"))?;
+    file.height *= 6;
+    Ok(ProbeSource {
+        path: paths[0].clone(),
+        mapping: Mapping::Faces,
+        file,
+        raw,
+        image: Image::new(0, 0),
+        cube: Some(CubeMap::new(n, texels)),
+    })
+}
+
+impl ProbeSource {
+    /// A lookup view of the source in its own mapping.
+    pub fn source(&self) -> Source<'_> {
+        if let Some(c) = &self.cube {
+            return Source::Cube(c);
+        }
+        match self.mapping {
+            Mapping::Latlong => Source::LatLong(&self.image),
+            Mapping::Angular => Source::Angular(&self.image),
+            Mapping::Sphere => Source::Sphere(&self.image),
+            _ => Source::Strip(&self.image),
+        }
+    }
+
+    /// The cube face size that keeps the source's texel density (lat-long width / 4, etc.).
+    pub fn default_face_size(&self) -> usize {
+        if let Some(c) = &self.cube {
+            return c.size();
+        }
+        let w = self.image.width;
+        match self.mapping {
+            Mapping::Strip => w,
+            _ => (w / 4).max(1),
+        }
+    }
+
+    /// Converts to a cube map of face size `size` (default: [`Self::default_face_size`]).
+    /// Cube layouts at their own size convert exactly; everything else is resampled.
+    pub fn to_cube(&self, size: Option<usize>, rotate_y_deg: f32) -> CubeMap {
+        let n = size.unwrap_or_else(|| self.default_face_size()).max(1);
+        if let Some(c) = &self.cube {
+            if c.size() == n && rotate_y_deg == 0.0 {
+                return c.clone();
+            }
+        }
+        to_cube(&self.source(), n, rotate_y_deg)
+    }
+}
+
+/// Reads a probe and converts it to a cube map in one step.
+pub fn load_probe(
+    path: &Path,
+    from: InputMapping,
+    size: Option<usize>,
+    limits: &Limits,
+) -> Result<(ProbeSource, CubeMap)> {
+    let src = read_probe_source(path, from, limits)?;
+    let cube = src.to_cube(size, 0.0);
+    Ok((src, cube))
+}
+
+/// A constant-colour probe (used for furnace tests and `--background`).
+pub fn constant_probe(n: usize, c: Vec3) -> CubeMap {
+    CubeMap::constant(n, c)
+}

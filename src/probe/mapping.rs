@@ -1,0 +1,525 @@
+//! Every environment-map mapping of the project, in one place: direction ↔ image
+//! coordinates and the Jacobians dω/(du dv). The formulas are those of
+//! `shared/docs/conventions.md`; the tests at the bottom pin them.
+//!
+//! Directions point from the scene towards the environment, in glTF world space
+//! (right-handed, +Y up). Image coordinates `(u, v)` are in [0, 1]², `u` to the right,
+//! `v` down, texel `(x, y)` centred at `((x + 0.5) / W, (y + 0.5) / H)`.
+
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+/// Lat-long (equirectangular): `u = 0.5 + atan2(dz, dx) / 2π`, `v = acos(dy) / π`.
+/// The image centre is +X, `u = 0.25` is -Z, `u = 0.75` is +Z, the top row is +Y.
+#[inline]
+pub fn latlong_dir_to_uv(d: Vec3) -> Vec2 {
+    let u = 0.5 + d.z.atan2(d.x) / (2.0 * PI);
+    let v = d.y.clamp(-1.0, 1.0).acos() / PI;
+    Vec2::new(u, v)
+}
+
+/// Inverse lat-long: `φ = 2π (u - 0.5)`, `θ = π v`, `d = (sin θ cos φ, cos θ, sin θ sin φ)`.
+#[inline]
+pub fn latlong_uv_to_dir(uv: Vec2) -> Vec3 {
+    let phi = 2.0 * PI * (uv.x - 0.5);
+    let theta = PI * uv.y;
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    Vec3::new(st * cp, ct, st * sp)
+}
+
+/// Lat-long Jacobian `dω / (du dv) = 2π² sin θ`.
+#[inline]
+pub fn latlong_jacobian(uv: Vec2) -> f32 {
+    2.0 * PI * PI * (PI * uv.y).sin()
+}
+
+/// Angular map (Debevec light probe): `α = acos(-dz)`, `(s, t) = (dx, dy)/hypot(dx, dy) · α/π`,
+/// `u = (s + 1)/2`, `v = (1 - t)/2`. Centre = -Z (forward), rim = +Z.
+#[inline]
+pub fn angular_dir_to_uv(d: Vec3) -> Vec2 {
+    let alpha = (-d.z).clamp(-1.0, 1.0).acos();
+    let h = (d.x * d.x + d.y * d.y).sqrt();
+    let (s, t) = if h > 0.0 {
+        let r = alpha / PI;
+        (d.x / h * r, d.y / h * r)
+    } else if d.z <= 0.0 {
+        (0.0, 0.0)
+    } else {
+        (1.0, 0.0) // straight backwards: any point of the rim
+    };
+    Vec2::new((s + 1.0) * 0.5, (1.0 - t) * 0.5)
+}
+
+/// Inverse angular map; `None` outside the unit disk.
+#[inline]
+pub fn angular_uv_to_dir(uv: Vec2) -> Option<Vec3> {
+    let s = 2.0 * uv.x - 1.0;
+    let t = 1.0 - 2.0 * uv.y;
+    let r = (s * s + t * t).sqrt();
+    if r > 1.0 {
+        return None;
+    }
+    if r == 0.0 {
+        return Some(Vec3::NEG_Z);
+    }
+    let (sa, ca) = (PI * r).sin_cos();
+    Some(Vec3::new(s / r * sa, t / r * sa, -ca))
+}
+
+/// Angular-map Jacobian `dω/(du dv) = 4 · π sin(π r) / r` (0 outside the disk).
+#[inline]
+pub fn angular_jacobian(uv: Vec2) -> f32 {
+    let s = 2.0 * uv.x - 1.0;
+    let t = 1.0 - 2.0 * uv.y;
+    let r = (s * s + t * t).sqrt();
+    if r > 1.0 {
+        0.0
+    } else if r < 1e-6 {
+        4.0 * PI * PI
+    } else {
+        4.0 * PI * (PI * r).sin() / r
+    }
+}
+
+/// Mirror ball seen along -Z: `(s, t) = (dx, dy) / sqrt(2 (1 + dz))`. Centre = +Z, rim = -Z.
+#[inline]
+pub fn sphere_dir_to_uv(d: Vec3) -> Vec2 {
+    let k = (2.0 * (1.0 + d.z)).max(0.0).sqrt();
+    let (s, t) = if k > 1e-12 {
+        (d.x / k, d.y / k)
+    } else {
+        (1.0, 0.0)
+    };
+    Vec2::new((s + 1.0) * 0.5, (1.0 - t) * 0.5)
+}
+
+/// Inverse mirror ball: `dz = 1 - 2r²`, `(dx, dy) = (s, t) · 2 sqrt(1 - r²)`; `None` outside the disk.
+#[inline]
+pub fn sphere_uv_to_dir(uv: Vec2) -> Option<Vec3> {
+    let s = 2.0 * uv.x - 1.0;
+    let t = 1.0 - 2.0 * uv.y;
+    let r2 = s * s + t * t;
+    if r2 > 1.0 {
+        return None;
+    }
+    let k = 2.0 * (1.0 - r2).sqrt();
+    Some(Vec3::new(s * k, t * k, 1.0 - 2.0 * r2))
+}
+
+/// Mirror-ball Jacobian: the map is equal-area, `dω = 4 ds dt = 16 du dv` inside the disk.
+#[inline]
+pub fn sphere_jacobian(uv: Vec2) -> f32 {
+    let s = 2.0 * uv.x - 1.0;
+    let t = 1.0 - 2.0 * uv.y;
+    if s * s + t * t > 1.0 {
+        0.0
+    } else {
+        16.0
+    }
+}
+
+/// One cube face: outward axis `n`, and the world directions of image-right and image-down
+/// as the face is drawn on disk (seen from inside the cube).
+#[derive(Clone, Copy, Debug)]
+pub struct FaceFrame {
+    /// Outward axis of the face.
+    pub n: Vec3,
+    /// World direction of increasing image x.
+    pub right: Vec3,
+    /// World direction of increasing image y.
+    pub down: Vec3,
+    /// File-name suffix of the face (`px`, `nx`, ...).
+    pub suffix: &'static str,
+}
+
+/// The one table of cube face frames, in face order +X, -X, +Y, -Y, +Z, -Z. Side faces have
+/// +Y up and image-right `n × (+Y)`; +Y has right +X and down -Z; -Y has right +X and down +Z.
+pub const FACES: [FaceFrame; 6] = [
+    FaceFrame {
+        n: Vec3::X,
+        right: Vec3::Z,
+        down: Vec3::NEG_Y,
+        suffix: "px",
+    },
+    FaceFrame {
+        n: Vec3::NEG_X,
+        right: Vec3::NEG_Z,
+        down: Vec3::NEG_Y,
+        suffix: "nx",
+    },
+    FaceFrame {
+        n: Vec3::Y,
+        right: Vec3::X,
+        down: Vec3::NEG_Z,
+        suffix: "py",
+    },
+    FaceFrame {
+        n: Vec3::NEG_Y,
+        right: Vec3::X,
+        down: Vec3::Z,
+        suffix: "ny",
+    },
+    FaceFrame {
+        n: Vec3::Z,
+        right: Vec3::NEG_X,
+        down: Vec3::NEG_Y,
+        suffix: "pz",
+    },
+    FaceFrame {
+        n: Vec3::NEG_Z,
+        right: Vec3::X,
+        down: Vec3::NEG_Y,
+        suffix: "nz",
+    },
+];
+
+/// Face index of +X, -X, +Y, -Y, +Z, -Z in [`FACES`].
+pub mod face {
+    /// +X
+    pub const PX: usize = 0;
+    /// -X
+    pub const NX: usize = 1;
+    /// +Y
+    pub const PY: usize = 2;
+    /// -Y
+    pub const NY: usize = 3;
+    /// +Z
+    pub const PZ: usize = 4;
+    /// -Z
+    pub const NZ: usize = 5;
+}
+
+/// Face and face coordinates `(a, b)` in [-1, 1]² (a = image-right, b = image-down) of a direction.
+#[inline]
+pub fn cube_dir_to_face(d: Vec3) -> (usize, f32, f32) {
+    let a = d.abs();
+    let f = if a.x >= a.y && a.x >= a.z {
+        if d.x >= 0.0 {
+            face::PX
+        } else {
+            face::NX
+        }
+    } else if a.y >= a.z {
+        if d.y >= 0.0 {
+            face::PY
+        } else {
+            face::NY
+        }
+    } else if d.z >= 0.0 {
+        face::PZ
+    } else {
+        face::NZ
+    };
+    let fr = &FACES[f];
+    let m = d.dot(fr.n);
+    if m <= 0.0 {
+        return (face::PX, 0.0, 0.0); // zero vector
+    }
+    (f, d.dot(fr.right) / m, d.dot(fr.down) / m)
+}
+
+/// The (unnormalised) direction of face coordinates `(a, b)` on face `f`: `n + a·right + b·down`.
+#[inline]
+pub fn cube_face_to_dir(f: usize, a: f32, b: f32) -> Vec3 {
+    let fr = &FACES[f];
+    fr.n + a * fr.right + b * fr.down
+}
+
+/// Cube-face Jacobian in face coordinates: `dω = da db / (1 + a² + b²)^{3/2}`.
+#[inline]
+pub fn cube_jacobian(a: f32, b: f32) -> f32 {
+    let q = 1.0 + a * a + b * b;
+    1.0 / (q * q.sqrt())
+}
+
+/// Exact solid angle of texel `(x, y)` of an `n × n` face:
+/// `F(a1,b1) - F(a0,b1) - F(a1,b0) + F(a0,b0)` with `F(a, b) = atan2(a b, sqrt(a² + b² + 1))`.
+pub fn cube_texel_solid_angle(n: usize, x: usize, y: usize) -> f64 {
+    let f = |a: f64, b: f64| (a * b).atan2((a * a + b * b + 1.0).sqrt());
+    let c = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
+    let (a0, a1, b0, b1) = (c(x), c(x + 1), c(y), c(y + 1));
+    f(a1, b1) - f(a0, b1) - f(a1, b0) + f(a0, b0)
+}
+
+/// A cross layout: the grid cell `(column, row)` of each face (in [`FACES`] order) and whether
+/// it is drawn rotated by 180°.
+#[derive(Clone, Copy, Debug)]
+pub struct CrossLayout {
+    /// Grid columns.
+    pub cols: usize,
+    /// Grid rows.
+    pub rows: usize,
+    /// `(column, row, rotated_180)` per face.
+    pub cells: [(usize, usize, bool); 6],
+}
+
+/// Horizontal cross, 4:3: row 0 `. +Y . .`, row 1 `-X -Z +X +Z`, row 2 `. -Y . .`.
+pub const HCROSS: CrossLayout = CrossLayout {
+    cols: 4,
+    rows: 3,
+    cells: [
+        (2, 1, false),
+        (0, 1, false),
+        (1, 0, false),
+        (1, 2, false),
+        (3, 1, false),
+        (1, 1, false),
+    ],
+};
+
+/// Vertical cross, 3:4: the horizontal cross's first three columns, with +Z below -Y rotated 180°.
+pub const VCROSS: CrossLayout = CrossLayout {
+    cols: 3,
+    rows: 4,
+    cells: [
+        (2, 1, false),
+        (0, 1, false),
+        (1, 0, false),
+        (1, 2, false),
+        (1, 3, true),
+        (1, 1, false),
+    ],
+};
+
+/// The rotation `R_y(θ)` about +Y, counter-clockwise seen from above (+X goes to -Z for +90°):
+/// `x' = x cos θ + z sin θ`, `z' = -x sin θ + z cos θ`.
+#[inline]
+pub fn rotate_y(d: Vec3, degrees: f32) -> Vec3 {
+    let (s, c) = degrees.to_radians().sin_cos();
+    Vec3::new(d.x * c + d.z * s, d.y, -d.x * s + d.z * c)
+}
+
+/// OpenEXR's cube-map face order in its strip: +X, -X, +Y, -Y, +Z, -Z (`ImfEnvmap.h`).
+/// OpenEXR's frame is ours rotated: `d_relight = R_y(+90°) d_exr`.
+pub mod exr_strip {
+    use super::rotate_y;
+    use glam::{Vec2, Vec3};
+
+    /// Continuous pixel position (x right, y down, pixel centres at `i + 0.5`) in a strip of
+    /// six `sof × sof` faces of the relight direction `d`, following OpenEXR's
+    /// `CubeMap::faceAndPixelPosition` and `CubeMap::pixelPosition`.
+    pub fn dir_to_pixel(d: Vec3, sof: usize) -> Vec2 {
+        let e = rotate_y(d, -90.0); // relight → OpenEXR frame
+        let a = e.abs();
+        let s = (sof as f32 - 1.0).max(0.0);
+        let (face, px, py) = if a.x >= a.y && a.x >= a.z {
+            let m = a.x.max(1e-30);
+            (
+                if e.x > 0.0 { 0 } else { 1 },
+                (e.y / m + 1.0) / 2.0 * s,
+                (e.z / m + 1.0) / 2.0 * s,
+            )
+        } else if a.y >= a.z {
+            (
+                if e.y > 0.0 { 2 } else { 3 },
+                (e.x / a.y + 1.0) / 2.0 * s,
+                (e.z / a.y + 1.0) / 2.0 * s,
+            )
+        } else {
+            (
+                if e.z > 0.0 { 4 } else { 5 },
+                (e.x / a.z + 1.0) / 2.0 * s,
+                (e.y / a.z + 1.0) / 2.0 * s,
+            )
+        };
+        let (min_y, max_x, max_y) = ((face * sof) as f32, s, (face * sof) as f32 + s);
+        let (x, y) = match face {
+            0 => (py, max_y - px),
+            1 => (max_x - py, max_y - px),
+            2 => (px, max_y - py),
+            3 => (px, min_y + py),
+            4 => (max_x - px, max_y - py),
+            _ => (px, max_y - py),
+        };
+        Vec2::new(x + 0.5, y + 0.5)
+    }
+
+    /// The relight direction of the strip pixel centre `(x, y)` (OpenEXR's `CubeMap::direction`
+    /// with the inverse of `pixelPosition`), unnormalised.
+    pub fn pixel_to_dir(x: usize, y: usize, sof: usize) -> Vec3 {
+        let face = (y / sof).min(5);
+        face_point_to_dir(face, x as f32, (y - face * sof) as f32, sof).0
+    }
+
+    /// The relight direction (unnormalised) and the Jacobian `dω / dx dy` of the continuous
+    /// position `(lx, ly)` inside face `face` of the strip, in OpenEXR pixel positions (pixel
+    /// centres at integers, 0 ..= sof - 1 from edge to edge of the face).
+    pub fn face_point_to_dir(face: usize, lx: f32, ly: f32, sof: usize) -> (Vec3, f32) {
+        let s = (sof as f32 - 1.0).max(0.0);
+        // Invert pixelPosition: position in face (px, py).
+        let (px, py) = match face {
+            0 => (s - ly, lx),
+            1 => (s - ly, s - lx),
+            2 => (lx, s - ly),
+            3 => (lx, ly),
+            4 => (s - lx, s - ly),
+            _ => (lx, s - ly),
+        };
+        let (p, q) = if sof > 1 {
+            (px / s * 2.0 - 1.0, py / s * 2.0 - 1.0)
+        } else {
+            (0.0, 0.0)
+        };
+        let jac = if sof > 1 {
+            super::cube_jacobian(p, q) * 4.0 / (s * s)
+        } else {
+            1.0
+        };
+        let e = match face {
+            0 => Vec3::new(1.0, p, q),
+            1 => Vec3::new(-1.0, p, q),
+            2 => Vec3::new(p, 1.0, q),
+            3 => Vec3::new(p, -1.0, q),
+            4 => Vec3::new(p, q, 1.0),
+            _ => Vec3::new(p, q, -1.0),
+        };
+        (rotate_y(e, 90.0), jac)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        (a - b).length() < 1e-5
+    }
+
+    #[test]
+    fn latlong_pins_conventions() {
+        // conventions.md: centre = +X, u = 0.25 = -Z, u = 0.75 = +Z, top row = +Y, seam = -X.
+        assert!(close(latlong_uv_to_dir(Vec2::new(0.5, 0.5)), Vec3::X));
+        assert!(close(latlong_uv_to_dir(Vec2::new(0.25, 0.5)), Vec3::NEG_Z));
+        assert!(close(latlong_uv_to_dir(Vec2::new(0.75, 0.5)), Vec3::Z));
+        assert!(close(latlong_uv_to_dir(Vec2::new(0.0, 0.5)), Vec3::NEG_X));
+        assert!(close(latlong_uv_to_dir(Vec2::new(0.3, 0.0)), Vec3::Y));
+        assert!(close(latlong_uv_to_dir(Vec2::new(0.3, 1.0)), Vec3::NEG_Y));
+        assert!((latlong_dir_to_uv(Vec3::NEG_Z) - Vec2::new(0.25, 0.5)).length() < 1e-6);
+        assert!((latlong_dir_to_uv(Vec3::Z) - Vec2::new(0.75, 0.5)).length() < 1e-6);
+    }
+
+    #[test]
+    fn angular_pins_conventions() {
+        assert!(close(
+            angular_uv_to_dir(Vec2::new(0.5, 0.5)).unwrap(),
+            Vec3::NEG_Z
+        ));
+        // Half-way to the right edge is 90° from forward: +X. Half-way up: +Y.
+        assert!(close(
+            angular_uv_to_dir(Vec2::new(0.75, 0.5)).unwrap(),
+            Vec3::X
+        ));
+        assert!(close(
+            angular_uv_to_dir(Vec2::new(0.5, 0.25)).unwrap(),
+            Vec3::Y
+        ));
+        assert!(close(
+            angular_uv_to_dir(Vec2::new(1.0, 0.5)).unwrap(),
+            Vec3::Z
+        ));
+        assert!(angular_uv_to_dir(Vec2::new(0.99, 0.99)).is_none());
+    }
+
+    #[test]
+    fn sphere_pins_conventions() {
+        assert!(close(
+            sphere_uv_to_dir(Vec2::new(0.5, 0.5)).unwrap(),
+            Vec3::Z
+        ));
+        assert!(close(
+            sphere_uv_to_dir(Vec2::new(1.0, 0.5)).unwrap(),
+            Vec3::NEG_Z
+        ));
+        // (s, t) = (1/√2, 0) is +X: (dx, dy) / sqrt(2 (1 + 0)).
+        let u = (1.0 / 2f32.sqrt() + 1.0) / 2.0;
+        assert!(close(sphere_uv_to_dir(Vec2::new(u, 0.5)).unwrap(), Vec3::X));
+        assert!(close(
+            sphere_uv_to_dir(Vec2::new(0.5, 1.0 - u)).unwrap(),
+            Vec3::Y
+        ));
+    }
+
+    #[test]
+    fn round_trips() {
+        let mut rng = crate::sampling::rng::Rng::new(1);
+        for _ in 0..2000 {
+            let d = crate::sampling::warp::uniform_sphere(rng.next_vec2());
+            assert!(close(latlong_uv_to_dir(latlong_dir_to_uv(d)), d), "{d}");
+            if d.z < 0.999 {
+                assert!(
+                    close(angular_uv_to_dir(angular_dir_to_uv(d)).unwrap(), d),
+                    "{d}"
+                );
+            }
+            if d.z > -0.999 {
+                assert!(
+                    (sphere_uv_to_dir(sphere_dir_to_uv(d)).unwrap() - d).length() < 1e-4,
+                    "{d}"
+                );
+            }
+            let (f, a, b) = cube_dir_to_face(d);
+            assert!(a.abs() <= 1.0 && b.abs() <= 1.0);
+            assert!(close(cube_face_to_dir(f, a, b).normalize(), d));
+            let p = exr_strip::dir_to_pixel(d, 64);
+            let back = exr_strip::pixel_to_dir(p.x as usize, p.y as usize, 64).normalize();
+            assert!(back.dot(d) > 0.99, "strip {d} {back}");
+        }
+    }
+
+    #[test]
+    fn cube_faces_pin_conventions() {
+        // Side faces: +Y up; right = n × Y. Up face: right +X, down -Z. Down face: right +X, up -Z.
+        for f in [face::PX, face::NX, face::PZ, face::NZ] {
+            let fr = FACES[f];
+            assert_eq!(fr.down, Vec3::NEG_Y);
+            assert!(close(fr.right, fr.n.cross(Vec3::Y)));
+        }
+        assert_eq!(
+            (FACES[face::PY].right, FACES[face::PY].down),
+            (Vec3::X, Vec3::NEG_Z)
+        );
+        assert_eq!(
+            (FACES[face::NY].right, -FACES[face::NY].down),
+            (Vec3::X, Vec3::NEG_Z)
+        );
+        assert_eq!(FACES[face::NZ].right, Vec3::X);
+        assert_eq!(FACES[face::PX].right, Vec3::Z);
+        assert_eq!(FACES[face::PZ].right, Vec3::NEG_X);
+        assert_eq!(FACES[face::NX].right, Vec3::NEG_Z);
+    }
+
+    #[test]
+    fn cube_solid_angles_sum_to_4pi() {
+        for n in [1, 2, 7, 64, 256] {
+            let mut sum = 0.0;
+            for y in 0..n {
+                for x in 0..n {
+                    sum += cube_texel_solid_angle(n, x, y);
+                }
+            }
+            let total = 6.0 * sum;
+            let rel = (total - 4.0 * std::f64::consts::PI).abs() / (4.0 * std::f64::consts::PI);
+            assert!(rel < 1e-6, "n={n}: {total}");
+        }
+    }
+
+    #[test]
+    fn rotation_sign() {
+        assert!(close(rotate_y(Vec3::X, 90.0), Vec3::NEG_Z));
+        assert!(close(rotate_y(Vec3::NEG_Z, 90.0), Vec3::NEG_X));
+    }
+
+    #[test]
+    fn exr_strip_faces_follow_openexr() {
+        // OpenEXR's +X face (first in the strip) is relight's R_y(90°)(+X) = -Z, and OpenEXR's
+        // +Z face (fifth) is relight's +X: the lat-long centre of both conventions.
+        let sof = 8;
+        let c0 = exr_strip::pixel_to_dir(4, 4, sof).normalize();
+        assert!(c0.dot(Vec3::NEG_Z) > 0.95, "{c0}");
+        let c4 = exr_strip::pixel_to_dir(4, 4 * sof + 4, sof).normalize();
+        assert!(c4.dot(Vec3::X) > 0.95, "{c4}");
+        let c2 = exr_strip::pixel_to_dir(4, 2 * sof + 4, sof).normalize();
+        assert!(c2.dot(Vec3::Y) > 0.95, "{c2}");
+    }
+}

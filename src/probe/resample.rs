@@ -1,0 +1,167 @@
+//! Area-correct resampling. Every output texel is the solid-angle-weighted average of the
+//! bilinearly reconstructed source over the texel's footprint, estimated with a K × K
+//! stratified grid of points inside the texel, each weighted by the output mapping's Jacobian
+//! dω/(du dv) at that point (in the spirit of pbrt-v4's `imgtool makeequiarea`). K grows with
+//! the ratio of output to source texel size, so a small sun is always hit by several points
+//! and a down-sampled probe keeps its power.
+
+use super::mapping::{self, cube_face_to_dir, cube_jacobian, exr_strip, rotate_y};
+use super::source::Source;
+use super::{CubeMap, Mapping};
+use crate::image::Image;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use std::f32::consts::PI;
+
+/// Points per axis inside one output texel: about two per source texel across the output
+/// texel, at least 2, at most 32, and at most 2^28 lookups in all.
+pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize {
+    let k = (2.0 * dst_angle / src_angle).ceil().clamp(2.0, 32.0) as usize;
+    let budget = ((1usize << 28) / dst_texels.max(1)) as f64;
+    k.min(budget.sqrt().floor().max(1.0) as usize).max(1)
+}
+
+/// Estimates `∫ L w / ∫ w` over one output texel with a `k × k` grid of points;
+/// `point(fx, fy)` gives the radiance and weight at the offset `(fx, fy)` ∈ [0, 1]² inside the
+/// texel (or `None` outside the map). A texel whose samples or corners disagree strongly (an
+/// edge or a small sun: max luminance above 1.25 times the minimum) is integrated again with
+/// `4k × 4k` points (at most 64). The corners matter: the bilinear footprint of even a
+/// one-texel sun is wider than the largest gap between the grid points and the corners, so no
+/// bright feature can hide inside a texel whose points all miss (or all hit) it.
+#[inline]
+fn integrate(k: usize, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 {
+    let run = |k: usize, detect: bool| {
+        let mut acc = Vec3::ZERO;
+        let mut wsum = 0.0;
+        let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+        let mut see = |l: Vec3| {
+            let y = crate::image::luminance(l);
+            lo = lo.min(y);
+            hi = hi.max(y);
+        };
+        for j in 0..k {
+            for i in 0..k {
+                if let Some((l, w)) =
+                    point((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32)
+                {
+                    acc += w * l;
+                    wsum += w;
+                    see(l);
+                }
+            }
+        }
+        if detect {
+            for (fx, fy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                if let Some((l, _)) = point(fx, fy) {
+                    see(l);
+                }
+            }
+        }
+        (
+            if wsum > 0.0 { acc / wsum } else { Vec3::ZERO },
+            hi > 1.25 * lo + 1e-6,
+        )
+    };
+    let (v, contrast) = run(k, true);
+    if contrast && k < 64 {
+        run((4 * k).min(64), false).0
+    } else {
+        v
+    }
+}
+
+/// Resamples any source to a cube map of face size `n`, rotated by `rotate_y_deg` about +Y
+/// (the environment turns counter-clockwise seen from above).
+pub fn to_cube(src: &Source, n: usize, rotate_y_deg: f32) -> CubeMap {
+    let k = supersampling(2.0 / n as f32, src.texel_angle(), 6 * n * n);
+    let inv = -rotate_y_deg;
+    CubeMap::from_fn(n, |f, x, y| {
+        integrate(k, |fx, fy| {
+            let a = 2.0 * (x as f32 + fx) / n as f32 - 1.0;
+            let b = 2.0 * (y as f32 + fy) / n as f32 - 1.0;
+            let d = cube_face_to_dir(f, a, b).normalize();
+            let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
+            Some((src.lookup(d), cube_jacobian(a, b)))
+        })
+    })
+}
+
+/// The direction and Jacobian `dω/(du dv)` of the point `uv` of a lat-long, angular or
+/// mirror-ball image; `None` outside the map.
+fn uv_to_dir(m: Mapping, uv: Vec2) -> Option<(Vec3, f32)> {
+    match m {
+        Mapping::Latlong => Some((
+            mapping::latlong_uv_to_dir(uv),
+            mapping::latlong_jacobian(uv),
+        )),
+        Mapping::Angular => {
+            mapping::angular_uv_to_dir(uv).map(|d| (d, mapping::angular_jacobian(uv)))
+        }
+        Mapping::Sphere => mapping::sphere_uv_to_dir(uv).map(|d| (d, mapping::sphere_jacobian(uv))),
+        _ => None,
+    }
+}
+
+/// Renders a cube map into a lat-long, angular or mirror-ball image of `w × h`, rotated by
+/// `rotate_y_deg`. Texels outside the disk of angular and mirror-ball maps are black; a texel
+/// straddling the rim averages over its part inside the disk.
+pub fn cube_to_image(cube: &CubeMap, m: Mapping, w: usize, h: usize, rotate_y_deg: f32) -> Image {
+    let dst_angle = match m {
+        Mapping::Latlong => PI / h as f32,
+        Mapping::Angular => 2.0 * PI / w as f32,
+        _ => 4.0 / w as f32,
+    };
+    let k = supersampling(dst_angle, 2.0 / cube.size() as f32, w * h);
+    let inv = -rotate_y_deg;
+    let mut img = Image::new(w, h);
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, out) in row.iter_mut().enumerate() {
+                *out = integrate(k, |fx, fy| {
+                    let uv = Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32);
+                    uv_to_dir(m, uv).map(|(d, jac)| {
+                        let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
+                        (cube.lookup(d), jac)
+                    })
+                });
+            }
+        });
+    img
+}
+
+/// Renders a cube map into an OpenEXR strip with face size `sof`, in OpenEXR's own pixel
+/// positions (face pixel centres run from edge to edge of the face). Each pixel averages the
+/// cube over its footprint `[x - ½, x + ½]²` in those positions, clipped to the face (the
+/// part that a bilinear reader attributes to it), weighted by the gnomonic Jacobian.
+pub fn cube_to_strip(cube: &CubeMap, sof: usize, rotate_y_deg: f32) -> Image {
+    let k = supersampling(2.0 / sof as f32, 2.0 / cube.size() as f32, 6 * sof * sof);
+    let inv = -rotate_y_deg;
+    let top = (sof as f32 - 1.0).max(0.0);
+    let mut img = Image::new(sof, 6 * sof);
+    img.pixels
+        .par_chunks_mut(sof)
+        .enumerate()
+        .for_each(|(y, row)| {
+            let face = (y / sof).min(5);
+            let ly = (y - face * sof) as f32;
+            let (y0, y1) = ((ly - 0.5).max(0.0), (ly + 0.5).min(top));
+            for (x, out) in row.iter_mut().enumerate() {
+                let lx = x as f32;
+                let (x0, x1) = ((lx - 0.5).max(0.0), (lx + 0.5).min(top));
+                *out = integrate(k, |fx, fy| {
+                    let (d, jac) = exr_strip::face_point_to_dir(
+                        face,
+                        x0 + fx * (x1 - x0),
+                        y0 + fy * (y1 - y0),
+                        sof,
+                    );
+                    let d = d.normalize();
+                    let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
+                    Some((cube.lookup(d), jac))
+                });
+            }
+        });
+    img
+}

@@ -1,0 +1,317 @@
+//! Piecewise-constant distributions by inverse CDF (pbrt-v4 §A.4 "Sampling Piecewise-Constant
+//! Functions"): 1D, and 2D as a marginal over rows times a conditional within the row.
+//! Weights that are negative, NaN or infinite are treated as 0: the builder does not trust
+//! its input.
+
+use super::rng::ONE_MINUS_EPSILON;
+use glam::Vec2;
+
+/// Sanitises one weight: non-finite or negative → 0.
+#[inline]
+fn clean(w: f32) -> f32 {
+    if w.is_finite() && w > 0.0 {
+        w
+    } else {
+        0.0
+    }
+}
+
+/// Builds the normalised CDF of `func` (which it sanitises in place) into `cdf`
+/// (`func.len() + 1` entries, `cdf[0] = 0`, `cdf[n] = 1`) and returns the sum of the weights.
+/// Sums are in f64 so that a million texels add up exactly enough. A zero function gets the
+/// CDF of the uniform distribution, but its sum (0) tells the caller it is empty.
+fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
+    let n = func.len();
+    let mut acc = 0.0f64;
+    cdf[0] = 0.0;
+    for i in 0..n {
+        func[i] = clean(func[i]);
+        acc += func[i] as f64;
+        cdf[i + 1] = acc as f32; // unnormalised for now
+    }
+    if acc > 0.0 {
+        let mut run = 0.0f64;
+        for i in 0..n {
+            run += func[i] as f64;
+            cdf[i + 1] = (run / acc) as f32;
+        }
+    } else {
+        for i in 0..=n {
+            cdf[i] = i as f32 / n as f32;
+        }
+    }
+    cdf[n] = 1.0;
+    acc
+}
+
+/// Finds the interval `i` with `cdf[i] <= u < cdf[i + 1]` and returns it with `u` remapped to
+/// [0, 1) within the interval, so that one random number can be reused.
+#[inline]
+fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
+    let n = cdf.len() - 1;
+    let i = cdf
+        .partition_point(|&c| c <= u)
+        .saturating_sub(1)
+        .min(n - 1);
+    let w = cdf[i + 1] - cdf[i];
+    let r = if w > 0.0 {
+        ((u - cdf[i]) / w).clamp(0.0, ONE_MINUS_EPSILON)
+    } else {
+        0.0
+    };
+    (i, r)
+}
+
+/// A piecewise-constant 1D distribution over `n` equal intervals of [0, 1).
+#[derive(Clone, Debug)]
+pub struct Distribution1D {
+    func: Vec<f32>,
+    cdf: Vec<f32>,
+    sum: f64,
+}
+
+impl Distribution1D {
+    /// Builds the distribution of `weights` (at least one entry).
+    pub fn new(weights: &[f32]) -> Self {
+        assert!(
+            !weights.is_empty(),
+            "Distribution1D needs at least one weight"
+        );
+        let mut func = weights.to_vec();
+        let mut cdf = vec![0.0; func.len() + 1];
+        let sum = build_cdf(&mut func, &mut cdf);
+        Distribution1D { func, cdf, sum }
+    }
+
+    /// Number of intervals.
+    pub fn len(&self) -> usize {
+        self.func.len()
+    }
+
+    /// Always false (a distribution has at least one interval); see [`Self::is_zero`].
+    pub fn is_empty(&self) -> bool {
+        self.func.is_empty()
+    }
+
+    /// True when every weight is 0: sampling then reports nothing to sample.
+    pub fn is_zero(&self) -> bool {
+        self.sum <= 0.0
+    }
+
+    /// Sum of the (sanitised) weights.
+    pub fn sum(&self) -> f64 {
+        self.sum
+    }
+
+    /// Probability of choosing interval `i`: `w_i / Σ w`.
+    #[inline]
+    pub fn pmf(&self, i: usize) -> f32 {
+        if self.sum > 0.0 {
+            (self.func[i] as f64 / self.sum) as f32
+        } else {
+            0.0
+        }
+    }
+
+    /// Chooses an interval with probability `pmf(i)`: returns `(i, pmf, u_remapped)`.
+    #[inline]
+    pub fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
+        let (i, r) = sample_cdf(&self.cdf, u);
+        (i, self.pmf(i), r)
+    }
+
+    /// Samples `x` in [0, 1) with density `pdf(x) = n · pmf(⌊x n⌋)`: returns `(x, pdf, i)`.
+    #[inline]
+    pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
+        let (i, r) = sample_cdf(&self.cdf, u);
+        let n = self.len() as f32;
+        (
+            ((i as f32 + r) / n).min(ONE_MINUS_EPSILON),
+            self.pmf(i) * n,
+            i,
+        )
+    }
+
+    /// Density of [`Self::sample_continuous`] at `x`.
+    #[inline]
+    pub fn pdf_continuous(&self, x: f32) -> f32 {
+        let n = self.len();
+        let i = ((x * n as f32) as usize).min(n - 1);
+        self.pmf(i) * n as f32
+    }
+}
+
+/// A piecewise-constant 2D distribution on an `nu × nv` grid (`nu` columns, `nv` rows):
+/// marginal over rows, conditional over the columns of a row, stored flat.
+#[derive(Clone, Debug)]
+pub struct Distribution2D {
+    nu: usize,
+    nv: usize,
+    func: Vec<f32>,
+    cond_cdf: Vec<f32>,
+    row_sums: Vec<f32>,
+    marginal: Distribution1D,
+}
+
+impl Distribution2D {
+    /// Builds from `weights[row * nu + col]`.
+    pub fn new(weights: &[f32], nu: usize, nv: usize) -> Self {
+        assert!(
+            nu > 0 && nv > 0 && weights.len() == nu * nv,
+            "Distribution2D: bad shape"
+        );
+        let mut func = weights.to_vec();
+        let mut cond_cdf = vec![0.0; nv * (nu + 1)];
+        let mut row_sums = vec![0.0f32; nv];
+        for v in 0..nv {
+            let s = build_cdf(
+                &mut func[v * nu..(v + 1) * nu],
+                &mut cond_cdf[v * (nu + 1)..(v + 1) * (nu + 1)],
+            );
+            row_sums[v] = s as f32;
+        }
+        let marginal = Distribution1D::new(&row_sums);
+        Distribution2D {
+            nu,
+            nv,
+            func,
+            cond_cdf,
+            row_sums,
+            marginal,
+        }
+    }
+
+    /// Grid width (columns).
+    pub fn nu(&self) -> usize {
+        self.nu
+    }
+
+    /// Grid height (rows).
+    pub fn nv(&self) -> usize {
+        self.nv
+    }
+
+    /// True when every weight is 0.
+    pub fn is_zero(&self) -> bool {
+        self.marginal.is_zero()
+    }
+
+    /// Sum of all weights.
+    pub fn sum(&self) -> f64 {
+        self.marginal.sum()
+    }
+
+    /// Probability of cell `(col, row)`: `w / Σ w`.
+    #[inline]
+    pub fn pmf(&self, col: usize, row: usize) -> f32 {
+        let s = self.marginal.sum();
+        if s > 0.0 {
+            (self.func[row * self.nu + col] as f64 / s) as f32
+        } else {
+            0.0
+        }
+    }
+
+    /// Chooses a cell: returns `(col, row, pmf, u_remapped)`.
+    #[inline]
+    pub fn sample_discrete(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
+        let (row, _, ry) = self.marginal.sample_discrete(u.y);
+        let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
+        let (col, rx) = if self.row_sums[row] > 0.0 {
+            sample_cdf(cdf, u.x)
+        } else {
+            (0, u.x)
+        };
+        (col, row, self.pmf(col, row), Vec2::new(rx, ry))
+    }
+
+    /// Samples a point of [0, 1)² with density `nu · nv · pmf` of its cell: `(uv, pdf)`.
+    #[inline]
+    pub fn sample_continuous(&self, u: Vec2) -> (Vec2, f32) {
+        let (c, r, pmf, rem) = self.sample_discrete(u);
+        let uv = Vec2::new(
+            (c as f32 + rem.x) / self.nu as f32,
+            (r as f32 + rem.y) / self.nv as f32,
+        );
+        (
+            uv.min(Vec2::splat(ONE_MINUS_EPSILON)),
+            pmf * (self.nu * self.nv) as f32,
+        )
+    }
+
+    /// Density of [`Self::sample_continuous`] at `uv`.
+    #[inline]
+    pub fn pdf_continuous(&self, uv: Vec2) -> f32 {
+        let c = ((uv.x * self.nu as f32) as usize).min(self.nu - 1);
+        let r = ((uv.y * self.nv as f32) as usize).min(self.nv - 1);
+        self.pmf(c, r) * (self.nu * self.nv) as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::chi2::chi2_discrete;
+    use crate::sampling::rng::Rng;
+
+    #[test]
+    fn discrete_1d_matches_weights() {
+        let w = [0.0, 1.0, 3.0, 0.0, 6.0, f32::NAN, -2.0, 0.5];
+        let d = Distribution1D::new(&w);
+        let probs: Vec<f64> = (0..w.len()).map(|i| d.pmf(i) as f64).collect();
+        assert!((probs.iter().sum::<f64>() - 1.0).abs() < 1e-6);
+        assert_eq!(d.pmf(5), 0.0);
+        assert_eq!(d.pmf(6), 0.0);
+        let mut rng = Rng::new(1);
+        let mut counts = vec![0u64; w.len()];
+        for _ in 0..500_000 {
+            let (i, p, r) = d.sample_discrete(rng.next_f32());
+            assert!(p > 0.0 && (0.0..1.0).contains(&r));
+            counts[i] += 1;
+        }
+        let res = chi2_discrete(&counts, &probs);
+        assert!(res.p_value > 0.01, "{res:?}");
+    }
+
+    #[test]
+    fn continuous_pdf_matches_and_remap_is_uniform() {
+        let d = Distribution1D::new(&[1.0, 2.0, 0.0, 5.0]);
+        let mut rng = Rng::new(2);
+        let mut rem = vec![0u64; 10];
+        for _ in 0..100_000 {
+            let (x, pdf, _) = d.sample_continuous(rng.next_f32());
+            assert!((pdf - d.pdf_continuous(x)).abs() < 1e-6);
+            let (_, _, r) = d.sample_discrete(rng.next_f32());
+            rem[(r * 10.0) as usize] += 1;
+        }
+        let res = chi2_discrete(&rem, &[0.1; 10]);
+        assert!(res.p_value > 0.01, "remapped u is not uniform: {res:?}");
+    }
+
+    #[test]
+    fn zero_function_is_reported() {
+        let d = Distribution1D::new(&[0.0, 0.0]);
+        assert!(d.is_zero());
+        assert_eq!(d.pmf(0), 0.0);
+        let d2 = Distribution2D::new(&[0.0; 6], 3, 2);
+        assert!(d2.is_zero());
+    }
+
+    #[test]
+    fn two_d_matches_weights() {
+        let (nu, nv) = (5, 4);
+        let w: Vec<f32> = (0..nu * nv).map(|i| ((i * 7) % 5) as f32).collect();
+        let d = Distribution2D::new(&w, nu, nv);
+        let total: f32 = w.iter().sum();
+        let probs: Vec<f64> = w.iter().map(|&x| (x / total) as f64).collect();
+        let mut counts = vec![0u64; nu * nv];
+        let mut rng = Rng::new(3);
+        for _ in 0..500_000 {
+            let (c, r, p, _) = d.sample_discrete(rng.next_vec2());
+            assert!((p - d.pmf(c, r)).abs() < 1e-7 && p > 0.0);
+            counts[r * nu + c] += 1;
+        }
+        let res = chi2_discrete(&counts, &probs);
+        assert!(res.p_value > 0.01, "{res:?}");
+    }
+}

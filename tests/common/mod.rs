@@ -1,0 +1,90 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use glam::Vec3;
+use relight::image::Image;
+use std::path::PathBuf;
+use std::process::Command;
+
+/// The colour of the dominant axis of `d`, as in `shared/refs/make_test_env.py`:
+/// +X red, -X cyan, +Y green, -Y magenta, +Z blue, -Z yellow.
+pub fn axis_colour(d: Vec3) -> Vec3 {
+    let a = d.abs();
+    if a.x >= a.y && a.x >= a.z {
+        if d.x > 0.0 {
+            Vec3::new(1.0, 0.0, 0.0)
+        } else {
+            Vec3::new(0.0, 1.0, 1.0)
+        }
+    } else if a.y >= a.z {
+        if d.y > 0.0 {
+            Vec3::new(0.0, 1.0, 0.0)
+        } else {
+            Vec3::new(1.0, 0.0, 1.0)
+        }
+    } else if d.z > 0.0 {
+        Vec3::new(0.0, 0.0, 1.0)
+    } else {
+        Vec3::new(1.0, 1.0, 0.0)
+    }
+}
+
+/// A smooth, positive function of direction, for seam and round-trip tests.
+pub fn smooth(d: Vec3) -> Vec3 {
+    Vec3::new(
+        1.0 + 0.5 * d.x,
+        1.0 + 0.4 * d.y * d.y + 0.2 * d.z,
+        1.2 - 0.3 * d.z * d.x,
+    )
+}
+
+/// Runs the relight binary; returns (exit code, stdout, stderr).
+pub fn relight(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args)
+        .output()
+        .expect("run relight");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Asserts a failed run: non-zero exit, an `error:` line naming `needle`, no panic.
+pub fn assert_clean_error(r: &(i32, String, String), needle: &str) {
+    assert_ne!(r.0, 0, "expected failure, got success: {}", r.2);
+    assert!(!r.2.contains("panicked"), "panic: {}", r.2);
+    assert!(r.2.contains("error:"), "no error line: {}", r.2);
+    assert!(
+        r.2.contains(needle),
+        "error does not mention {needle:?}: {}",
+        r.2
+    );
+}
+
+/// Relative RMSE of two images of the same size: sqrt(Σ|a-b|² / Σ|b|²).
+pub fn rel_rmse(a: &Image, b: &Image) -> f64 {
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (x, y) in a.pixels.iter().zip(&b.pixels) {
+        num += (*x - *y).length_squared() as f64;
+        den += y.length_squared() as f64;
+    }
+    (num / den).sqrt()
+}
+
+/// The shared real-data folder, from `RELIGHT_DATA`. Panics loudly when it is not set, so
+/// the real-data suite can never pass silently without its data.
+pub fn data_dir() -> PathBuf {
+    let d = std::env::var("RELIGHT_DATA").unwrap_or_else(|_| {
+        panic!("RELIGHT_DATA is not set: the real-data suite needs it, e.g. RELIGHT_DATA=../shared/data cargo test --release -- --ignored")
+    });
+    let p = PathBuf::from(d);
+    assert!(
+        p.join("MANIFEST.md").is_file(),
+        "RELIGHT_DATA={} has no MANIFEST.md",
+        p.display()
+    );
+    p
+}
