@@ -12,5 +12,6 @@ pub mod image;
 
 pub use error::{Error, Result};
 pub mod cli;
+pub mod light;
 pub mod probe;
 pub mod sampling;

@@ -146,25 +146,50 @@ fn chi2_counts(observed: &[u64], expected: &[f64]) -> Chi2Result {
     }
 }
 
-/// A chi-square test on a spherical grid: `theta_bins` in θ = acos(z) (pole +Z) times
-/// `phi_bins` in φ = atan2(y, x). The pdf is integrated over each cell with a `quad × quad`
-/// midpoint rule in (cos θ, φ), where the solid-angle measure is flat.
+/// The partition of the sphere a [`Chi2Test`] histograms on.
+#[derive(Clone, Debug)]
+enum Grid {
+    /// `theta` bins uniform in θ = acos(z') times `phi` bins in φ = atan2(y', x'), in `frame`.
+    Spherical {
+        theta: usize,
+        phi: usize,
+        frame: glam::Mat3,
+    },
+    /// `res × res` cells uniform in the face coordinates of each of the six cube faces
+    /// (`probe::mapping`'s frames). Cells that subdivide a cube map's texels put every texel
+    /// edge on a cell edge, so a pdf that jumps from texel to texel is integrated accurately.
+    Cube { res: usize },
+}
+
+/// A chi-square test on a spherical grid (Mitsuba 3 style): θ/φ cells for pdfs that are
+/// smooth, or cube-face cells for pdfs defined on cube-map texels. The pdf is integrated over
+/// each cell with a `quad × quad` midpoint rule in a parameterisation where the cell is a
+/// rectangle: (cos θ, φ), where the solid-angle measure is flat, or face coordinates (a, b),
+/// weighted by the Jacobian `1 / (1 + a² + b²)^{3/2}`.
 #[derive(Clone, Debug)]
 pub struct Chi2Test {
-    theta_bins: usize,
-    phi_bins: usize,
+    grid: Grid,
     quad: usize,
-    frame: glam::Mat3,
 }
 
 impl Chi2Test {
-    /// A test with the given grid and 8×8 quadrature per cell.
+    /// A θ/φ grid with its pole along +Z and 8×8 quadrature per cell.
     pub fn new(theta_bins: usize, phi_bins: usize) -> Self {
         Chi2Test {
-            theta_bins,
-            phi_bins,
+            grid: Grid::Spherical {
+                theta: theta_bins,
+                phi: phi_bins,
+                frame: glam::Mat3::IDENTITY,
+            },
             quad: 8,
-            frame: glam::Mat3::IDENTITY,
+        }
+    }
+
+    /// A cube-face grid of `6 · res²` cells with 8×8 quadrature per cell.
+    pub fn cube(res: usize) -> Self {
+        Chi2Test {
+            grid: Grid::Cube { res },
+            quad: 8,
         }
     }
 
@@ -174,48 +199,87 @@ impl Chi2Test {
         self
     }
 
-    /// Puts the grid's pole along `pole` instead of +Z (useful when the pdf is smooth around +Z).
+    /// Puts a θ/φ grid's pole along `pole` instead of +Z.
     pub fn pole(mut self, pole: Vec3) -> Self {
-        let (t, b) = super::warp::orthonormal_basis(pole.normalize());
-        self.frame = glam::Mat3::from_cols(t, b, pole.normalize());
+        if let Grid::Spherical { frame, .. } = &mut self.grid {
+            let p = pole.normalize();
+            let (t, b) = super::warp::orthonormal_basis(p);
+            *frame = glam::Mat3::from_cols(t, b, p);
+        }
         self
     }
 
+    fn cells(&self) -> usize {
+        match self.grid {
+            Grid::Spherical { theta, phi, .. } => theta * phi,
+            Grid::Cube { res } => 6 * res * res,
+        }
+    }
+
     fn cell_of(&self, d: Vec3) -> usize {
-        let l = self.frame.transpose() * d;
-        let z = l.z.clamp(-1.0, 1.0) as f64;
-        // Cells are uniform in θ; index by θ.
-        let theta = z.acos();
-        let ti = ((theta / PI * self.theta_bins as f64) as usize).min(self.theta_bins - 1);
-        let phi = (l.y as f64).atan2(l.x as f64) + PI;
-        let pi_ = ((phi / (2.0 * PI) * self.phi_bins as f64) as usize).min(self.phi_bins - 1);
-        ti * self.phi_bins + pi_
+        match self.grid {
+            Grid::Spherical { theta, phi, frame } => {
+                let l = frame.transpose() * d;
+                let t = (l.z.clamp(-1.0, 1.0) as f64).acos();
+                let ti = ((t / PI * theta as f64) as usize).min(theta - 1);
+                let p = (l.y as f64).atan2(l.x as f64) + PI;
+                let pi_ = ((p / (2.0 * PI) * phi as f64) as usize).min(phi - 1);
+                ti * phi + pi_
+            }
+            Grid::Cube { res } => {
+                let (f, a, b) = crate::probe::mapping::cube_dir_to_face(d);
+                let i = (((a + 1.0) * 0.5 * res as f32) as usize).min(res - 1);
+                let j = (((b + 1.0) * 0.5 * res as f32) as usize).min(res - 1);
+                (f * res + j) * res + i
+            }
+        }
     }
 
     /// The probability of each cell under `pdf` (solid-angle density).
     pub fn expected_probs(&self, pdf: &(impl Fn(Vec3) -> f32 + Sync)) -> Vec<f64> {
         use rayon::prelude::*;
         let q = self.quad;
-        (0..self.theta_bins * self.phi_bins)
+        let grid = self.grid.clone();
+        (0..self.cells())
             .into_par_iter()
-            .map(|cell| {
-                let (ti, pi_) = (cell / self.phi_bins, cell % self.phi_bins);
-                let t0 = ti as f64 / self.theta_bins as f64 * PI;
-                let t1 = (ti + 1) as f64 / self.theta_bins as f64 * PI;
-                let (z0, z1) = (t0.cos(), t1.cos());
-                let p0 = pi_ as f64 / self.phi_bins as f64 * 2.0 * PI - PI;
-                let dp = 2.0 * PI / self.phi_bins as f64;
-                let mut acc = 0.0;
-                for i in 0..q {
-                    let z = z0 + (z1 - z0) * (i as f64 + 0.5) / q as f64;
-                    let r = (1.0 - z * z).max(0.0).sqrt();
-                    for j in 0..q {
-                        let phi = p0 + dp * (j as f64 + 0.5) / q as f64;
-                        let l = Vec3::new((r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32);
-                        acc += pdf(self.frame * l) as f64;
+            .map(|cell| match grid {
+                Grid::Spherical { theta, phi, frame } => {
+                    let (ti, pi_) = (cell / phi, cell % phi);
+                    let t0 = ti as f64 / theta as f64 * PI;
+                    let t1 = (ti + 1) as f64 / theta as f64 * PI;
+                    let (z0, z1) = (t0.cos(), t1.cos());
+                    let p0 = pi_ as f64 / phi as f64 * 2.0 * PI - PI;
+                    let dp = 2.0 * PI / phi as f64;
+                    let mut acc = 0.0;
+                    for i in 0..q {
+                        let z = z0 + (z1 - z0) * (i as f64 + 0.5) / q as f64;
+                        let r = (1.0 - z * z).max(0.0).sqrt();
+                        for j in 0..q {
+                            let ph = p0 + dp * (j as f64 + 0.5) / q as f64;
+                            let l =
+                                Vec3::new((r * ph.cos()) as f32, (r * ph.sin()) as f32, z as f32);
+                            acc += pdf(frame * l) as f64;
+                        }
                     }
+                    acc * (z0 - z1).abs() * dp / (q * q) as f64
                 }
-                acc * (z0 - z1).abs() * dp / (q * q) as f64
+                Grid::Cube { res } => {
+                    let (f, r) = (cell / (res * res), cell % (res * res));
+                    let (ci, cj) = (r % res, r / res);
+                    let h = 2.0 / (res * q) as f64;
+                    let mut acc = 0.0;
+                    for j in 0..q {
+                        for i in 0..q {
+                            let a = -1.0 + ((ci * q + i) as f64 + 0.5) * h;
+                            let b = -1.0 + ((cj * q + j) as f64 + 0.5) * h;
+                            let d = crate::probe::mapping::cube_face_to_dir(f, a as f32, b as f32)
+                                .normalize();
+                            let jac = 1.0 / (1.0 + a * a + b * b).powf(1.5);
+                            acc += pdf(d) as f64 * jac;
+                        }
+                    }
+                    acc * h * h
+                }
             })
             .collect()
     }
@@ -229,7 +293,7 @@ impl Chi2Test {
         mut sample: impl FnMut(Vec2) -> Option<Vec3>,
         pdf: impl Fn(Vec3) -> f32 + Sync,
     ) -> Chi2Result {
-        let cells = self.theta_bins * self.phi_bins;
+        let cells = self.cells();
         let mut counts = vec![0u64; cells + 1];
         let mut rng = Rng::new(seed);
         for _ in 0..n {

@@ -1,0 +1,101 @@
+//! Probe conversion and environment-sampling benchmarks (issues 2 and 3).
+//! `cargo bench --bench probe` prints best-of-N times and, because these machines are shared
+//! and noisy, ratios against a baseline measured in the same run (uniform-sphere sampling).
+
+use glam::{Vec2, Vec3};
+use relight::light::{EnvLight, EnvLightOptions};
+use relight::probe::resample::{cube_to_image, to_cube};
+use relight::probe::source::Source;
+use relight::probe::{CubeMap, Mapping};
+use relight::sampling::rng::Rng;
+use relight::sampling::warp::uniform_sphere;
+use std::hint::black_box;
+use std::time::Instant;
+
+fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> f64 {
+    (0..n)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(f());
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn main() {
+    let threads = rayon::current_num_threads();
+    println!("relight probe benchmarks ({threads} rayon threads; best of N)");
+    // A 2048×1024 lat-long with a sun, made in memory.
+    let (w, h) = (2048, 1024);
+    let sun = Vec3::new(0.4, 0.7, -0.6).normalize();
+    let ll = relight::image::Image::from_fn(w, h, |x, y| {
+        let d = relight::probe::mapping::latlong_uv_to_dir(Vec2::new(
+            (x as f32 + 0.5) / w as f32,
+            (y as f32 + 0.5) / h as f32,
+        ));
+        let sky = Vec3::new(0.3, 0.5, 1.0) * (0.3 + d.y.max(0.0))
+            + Vec3::splat(0.05 * (13.0 * d.x).sin().abs());
+        if d.dot(sun) > 0.9998 {
+            sky + Vec3::splat(3e4)
+        } else {
+            sky
+        }
+    });
+    let t_to_cube = best_of(3, || to_cube(&Source::LatLong(&ll), 512, 0.0));
+    let cube = to_cube(&Source::LatLong(&ll), 512, 0.0);
+    let t_back = best_of(3, || cube_to_image(&cube, Mapping::Latlong, w, h, 0.0));
+    println!("convert 2048×1024 lat-long → 6×512² cube: {:.3} s; cube → lat-long: {:.3} s; round trip {:.3} s (target < 1 s on 2 cores)", t_to_cube, t_back, t_to_cube + t_back);
+
+    for (name, o) in [
+        ("cdf", EnvLightOptions::new()),
+        (
+            "alias",
+            EnvLightOptions {
+                alias: true,
+                ..EnvLightOptions::new()
+            },
+        ),
+    ] {
+        let t_build = best_of(5, || EnvLight::new(&cube, o));
+        println!(
+            "env light build, 6×512² texels, {name}: {:.1} ms (target < 30 ms)",
+            t_build * 1e3
+        );
+    }
+
+    let n = 4_000_000usize;
+    let mut rng = Rng::new(1);
+    let us: Vec<Vec2> = (0..n).map(|_| rng.next_vec2()).collect();
+    let t_base = best_of(5, || us.iter().map(|&u| uniform_sphere(u).x).sum::<f32>());
+    println!(
+        "baseline: uniform_sphere {:.1} M/s (1 thread)",
+        n as f64 / t_base / 1e6
+    );
+    let dirs: Vec<Vec3> = us.iter().map(|&u| uniform_sphere(u)).collect();
+    for (name, o) in [
+        ("cdf", EnvLightOptions::new()),
+        (
+            "alias",
+            EnvLightOptions {
+                alias: true,
+                ..EnvLightOptions::new()
+            },
+        ),
+    ] {
+        let light = EnvLight::new(&cube, o);
+        let ts = best_of(5, || {
+            us.iter()
+                .map(|&u| light.sample(u).map_or(0.0, |s| s.pdf))
+                .sum::<f32>()
+        });
+        let tp = best_of(5, || dirs.iter().map(|&d| light.pdf(d)).sum::<f32>());
+        println!(
+            "env {name}: sample {:.1} M/s ({:.2}× baseline time), pdf {:.1} M/s ({:.2}× baseline time), 1 thread (target > 20 M/s per core)",
+            n as f64 / ts / 1e6,
+            ts / t_base,
+            n as f64 / tp / 1e6,
+            tp / t_base
+        );
+    }
+    let _ = CubeMap::constant(1, Vec3::ONE);
+}
