@@ -11,7 +11,12 @@ pub mod error;
 pub mod image;
 
 pub use error::{Error, Result};
+pub mod accel;
+pub mod bsdf;
 pub mod cli;
+pub mod integrator;
 pub mod light;
 pub mod probe;
+pub mod render;
 pub mod sampling;
+pub mod scene;

@@ -323,3 +323,114 @@ fn cycles_angular_and_mirror_ball_renders_match_our_mappings() {
         );
     }
 }
+
+#[test]
+#[ignore = "real-data suite: needs RELIGHT_DATA"]
+fn gltf_models_import_with_expected_counts() {
+    use relight::scene::gltf_import::import_gltf;
+    let data = data_dir();
+    // (model, nodes, triangles, materials incl. the default one, textures, cameras), as
+    // measured on import; the glTF files' own counts: DamagedHelmet 46356 indices, etc.
+    let cases: &[(&str, usize, usize, usize, usize, usize)] = &[
+        ("models/DamagedHelmet/DamagedHelmet.glb", 2, 15452, 2, 4, 0),
+        ("models/FlightHelmet/FlightHelmet.gltf", 6, 94722, 7, 15, 0),
+        ("models/CornellBox/CornellBox.glb", 4, 36, 6, 0, 0),
+        (
+            "models/ClearCoatTest/ClearCoatTest.gltf",
+            33,
+            37116,
+            20,
+            9,
+            0,
+        ),
+        (
+            "models/TextureTransformTest/TextureTransformTest.gltf",
+            12,
+            24,
+            10,
+            5,
+            0,
+        ),
+        ("models/Cameras/Cameras.gltf", 3, 2, 1, 0, 1),
+        ("models/BoxTextured/BoxTextured.glb", 2, 12, 2, 1, 0),
+    ];
+    for &(p, nodes, tris, mats, texs, cams) in cases {
+        let s =
+            import_gltf(&data.join(p), &Default::default()).unwrap_or_else(|e| panic!("{p}: {e}"));
+        assert_eq!(
+            (
+                s.node_count,
+                s.positions.len(),
+                s.materials.len(),
+                s.textures.len(),
+                s.cameras.len()
+            ),
+            (nodes, tris, mats, texs, cams),
+            "{p}"
+        );
+    }
+    // CornellBox's light is emissive with KHR_materials_emissive_strength.
+    let cb = import_gltf(
+        &data.join("models/CornellBox/CornellBox.glb"),
+        &Default::default(),
+    )
+    .unwrap();
+    assert!(cb.materials.iter().any(|m| m.is_emissive()));
+    // The gltfpack model requires extensions we do not decode: a clear error naming them.
+    let e = import_gltf(
+        &data.join("models/DamagedHelmet_gltfpack_ktx2/DamagedHelmet.glb"),
+        &Default::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("KHR_mesh_quantization") && e.contains("KHR_texture_basisu"),
+        "{e}"
+    );
+}
+
+#[test]
+#[ignore = "real-data suite: needs RELIGHT_DATA"]
+fn real_models_render_with_real_probes() {
+    let data = data_dir();
+    let dir = tempfile::tempdir().unwrap();
+    for (m, p) in [
+        (
+            "models/FlightHelmet/FlightHelmet.gltf",
+            "probes/latlong/StageEnvLatLong.exr",
+        ),
+        (
+            "models/CornellBox/CornellBox.glb",
+            "probes/latlong/studio.pfm",
+        ),
+        (
+            "models/DamagedHelmet/DamagedHelmet.glb",
+            "probes/latlong/chinese_garden_1k.hdr",
+        ),
+    ] {
+        let out = dir.path().join("o.exr");
+        let r = relight(&[
+            "render",
+            data.join(m).to_str().unwrap(),
+            "--probe",
+            data.join(p).to_str().unwrap(),
+            "--size",
+            "48x48",
+            "--spp",
+            "2",
+            "--quiet",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(r.0, 0, "{m}: {}", r.2);
+        let (img, _) = read_image(&out, &limits()).unwrap();
+        assert!(
+            img.pixels.iter().all(|p| p.is_finite()),
+            "{m}: non-finite pixels"
+        );
+        assert!(
+            img.pixels.iter().any(|p| p.max_element() > 0.0),
+            "{m}: black image"
+        );
+    }
+}

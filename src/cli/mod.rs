@@ -3,6 +3,7 @@
 
 mod convert;
 mod info;
+mod render;
 
 use clap::{Parser, Subcommand};
 
@@ -18,6 +19,8 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Render a glTF model lit by a light probe (no arguments: the built-in demo).
+    Render(render::RenderArgs),
     /// Convert a light probe between mappings and file formats.
     Convert(convert::ConvertArgs),
     /// Print facts about a light probe: size, mapping, range, power, brightest direction.
@@ -61,6 +64,7 @@ pub(crate) fn warn_sanitized(path: &std::path::Path, c: crate::image::SanitizeCo
 pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Render(a) => render::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Info(a) => info::run(a),
     };

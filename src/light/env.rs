@@ -203,6 +203,13 @@ impl EnvLight {
         self.cube.lookup_nearest(self.to_local(d)) * self.scale
     }
 
+    /// Bilinearly filtered radiance from `d`, for display (camera rays that miss); lighting
+    /// uses [`Self::radiance`], the function that is sampled.
+    #[inline]
+    pub fn radiance_smooth(&self, d: Vec3) -> Vec3 {
+        self.cube.lookup(self.to_local(d)) * self.scale
+    }
+
     /// Samples a direction with probability proportional to the texel weights; `None` when the
     /// environment is black.
     #[inline]

@@ -142,7 +142,17 @@ pub fn read_probe_source(path: &Path, from: InputMapping, limits: &Limits) -> Re
     if faces {
         return read_faces(path, limits);
     }
-    let (mut img, file) = read_image(path, limits)?;
+    let (img, file) = read_image(path, limits)?;
+    probe_from_image(path, img, file, from)
+}
+
+/// Makes a probe source from a decoded image (e.g. one embedded in the binary).
+pub fn probe_from_image(
+    path: &Path,
+    mut img: Image,
+    file: FileInfo,
+    from: InputMapping,
+) -> Result<ProbeSource> {
     let mapping = match from.fixed() {
         Some(m) => m,
         None => decide_mapping(path, &img, &file)?,

@@ -1,0 +1,279 @@
+//! `relight render`.
+
+use super::LimitArgs;
+use crate::image::io::{decode_image, write_image, WriteOptions};
+use crate::image::tonemap::Tonemap;
+use crate::integrator::{Background, Settings, Strategy};
+use crate::light::{EnvLight, EnvLightOptions, LightSelect};
+use crate::probe::load::probe_from_image;
+use crate::probe::{read_probe_source, InputMapping};
+use crate::render::{build_world, render, RenderOptions};
+use crate::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
+use crate::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
+use crate::scene::Camera;
+use anyhow::{bail, Context, Result};
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+
+/// Render a glTF model lit by a light probe and by its emissive surfaces.
+///
+/// With no SCENE, renders the built-in demo (a row of spheres from rough dielectric to
+/// polished metal, a textured box and an emissive panel under a CC0 city probe with a strong
+/// sun) to relight.png.
+#[derive(clap::Args, Debug)]
+pub struct RenderArgs {
+    /// The glTF model (.gltf or .glb) [default: the built-in demo scene].
+    pub scene: Option<PathBuf>,
+    /// The light probe [default: the built-in city probe].
+    #[arg(long, value_name = "FILE")]
+    pub probe: Option<PathBuf>,
+    /// The probe's mapping (see `relight convert --help`).
+    #[arg(long, value_enum, default_value_t = InputMapping::Auto)]
+    pub probe_mapping: InputMapping,
+    /// Rotate the probe about +Y by DEG degrees (counter-clockwise seen from above).
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub rotate_y: f32,
+    /// Multiply the probe's radiance by X.
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub probe_intensity: f32,
+    /// What camera rays that miss the scene see: probe, black, or a colour R,G,B (lighting is unaffected).
+    #[arg(long, default_value = "probe")]
+    pub background: String,
+    /// A glTF camera by index or name [default: the first; if none, frame the model].
+    #[arg(long, value_name = "INDEX|NAME")]
+    pub camera: Option<String>,
+    /// Camera position X,Y,Z (overrides the glTF camera).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub eye: Option<String>,
+    /// Point looked at X,Y,Z (with --eye; default: the model's centre).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub target: Option<String>,
+    /// Vertical field of view in degrees (overrides the camera's).
+    #[arg(long, value_name = "DEG")]
+    pub fov: Option<f32>,
+    /// Image size WxH.
+    #[arg(long, default_value = "960x540")]
+    pub size: String,
+    /// Output file (.png tonemapped sRGB, .exr/.pfm/.hdr linear).
+    #[arg(short, long, default_value = "relight.png")]
+    pub output: PathBuf,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 16)]
+    pub spp: u32,
+    /// Stop after the pass (of --pass-spp samples) that crosses this many seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub time_limit: Option<f64>,
+    /// Samples per pixel per progressive pass.
+    #[arg(long, default_value_t = 4)]
+    pub pass_spp: u32,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Maximum number of path segments, as Mitsuba 3's max_depth (1: emitters seen directly, 2: direct light).
+    #[arg(long, default_value_t = 16)]
+    pub max_depth: u32,
+    /// Estimator.
+    #[arg(long, value_enum, default_value_t = Strategy::Mis)]
+    pub strategy: Strategy,
+    /// How light sampling chooses between the environment and the area lights.
+    #[arg(long, value_enum, default_value_t = LightSelect::Power)]
+    pub light_select: LightSelect,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Exposure in stops (PNG output).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Tonemap (PNG output).
+    #[arg(long, value_enum, default_value_t = Tonemap::KhronosNeutral)]
+    pub tonemap: Tonemap,
+    /// Allow buffer and texture files outside the model's folder.
+    #[arg(long)]
+    pub allow_outside_files: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub limits: LimitArgs,
+}
+
+fn parse_vec3(s: &str, what: &str) -> Result<Vec3> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("{what}: expected X,Y,Z, got {s:?}"))?;
+    if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+        bail!("{what}: expected three finite numbers X,Y,Z, got {s:?}");
+    }
+    Ok(Vec3::new(v[0], v[1], v[2]))
+}
+
+fn parse_size(s: &str) -> Result<(usize, usize)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--size: expected WxH, got {s:?}"))?;
+    let (w, h): (usize, usize) = (
+        w.trim().parse().context("--size width")?,
+        h.trim().parse().context("--size height")?,
+    );
+    if w == 0 || h == 0 || w.saturating_mul(h) > 1 << 28 {
+        bail!("--size {s}: width and height must be positive and at most 2^28 pixels in all");
+    }
+    Ok((w, h))
+}
+
+/// Runs `relight render`.
+pub fn run(a: RenderArgs) -> Result<()> {
+    let (w, h) = parse_size(&a.size)?;
+    if a.spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    if a.max_depth == 0 {
+        bail!("--max-depth must be at least 1");
+    }
+    let limits = a.limits.limits();
+    let background = match a.background.as_str() {
+        "probe" => Background::Probe,
+        "black" => Background::Color(Vec3::ZERO),
+        s => Background::Color(
+            parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?,
+        ),
+    };
+    let opts = ImportOptions {
+        allow_outside: a.allow_outside_files,
+    };
+    let scene = match &a.scene {
+        Some(p) => import_gltf(p, &opts)?,
+        None => import_gltf_bytes(DEMO_GLB, Path::new("<built-in demo scene>"), &opts)?,
+    };
+    for wmsg in &scene.warnings {
+        eprintln!("warning: {wmsg}");
+    }
+    let src = match &a.probe {
+        Some(p) => read_probe_source(p, a.probe_mapping, &limits)?,
+        None => {
+            let name = Path::new("<built-in city probe>");
+            let (img, info) = decode_image(DEMO_PROBE_HDR, name, &limits)?;
+            probe_from_image(name, img, info, InputMapping::Latlong)?
+        }
+    };
+    super::warn_sanitized(&src.path, src.raw.bad);
+    let cube = src.to_cube(None, 0.0);
+    let env_opts = EnvLightOptions {
+        compensated: a.strategy == Strategy::MisComp,
+        rotate_y_deg: a.rotate_y,
+        intensity: a.probe_intensity,
+        ..EnvLightOptions::new()
+    };
+    let env = EnvLight::new(&cube, env_opts);
+    let aspect = w as f32 / h as f32;
+    let (center, radius) = match scene.bounds() {
+        Some((lo, hi)) => (0.5 * (lo + hi), 0.5 * (hi - lo).length()),
+        None => (Vec3::ZERO, 1.0),
+    };
+    let mut cam = match &a.camera {
+        Some(c) => {
+            let found = c
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| scene.cameras.get(i))
+                .or_else(|| scene.cameras.iter().find(|k| &k.name == c));
+            found.cloned().with_context(|| {
+                format!(
+                    "--camera {c}: the scene has {} camera(s): {}",
+                    scene.cameras.len(),
+                    scene
+                        .cameras
+                        .iter()
+                        .map(|k| k.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })?
+        }
+        None => scene
+            .cameras
+            .first()
+            .cloned()
+            .unwrap_or_else(|| Camera::framing(center, radius, aspect)),
+    };
+    if let Some(e) = &a.eye {
+        let eye = parse_vec3(e, "--eye")?;
+        let target = match &a.target {
+            Some(t) => parse_vec3(t, "--target")?,
+            None => center,
+        };
+        cam = Camera::look_at("cli", eye, target, cam.yfov);
+    } else if a.target.is_some() {
+        bail!("--target needs --eye");
+    }
+    if let Some(f) = a.fov {
+        if !(f > 0.0 && f < 180.0) {
+            bail!("--fov must be between 0 and 180 degrees");
+        }
+        cam.yfov = f.to_radians();
+    }
+    let ntris = scene.positions.len();
+    let t0 = std::time::Instant::now();
+    let world = build_world(scene, env, a.light_select, background);
+    let build = t0.elapsed();
+    let ropts = RenderOptions {
+        width: w,
+        height: h,
+        spp: a.spp,
+        spp_per_pass: a.pass_spp,
+        time_limit: a.time_limit.map(std::time::Duration::from_secs_f64),
+        seed: a.seed,
+        settings: Settings {
+            strategy: a.strategy,
+            max_depth: a.max_depth,
+            ..Settings::default()
+        },
+        progress: !a.quiet,
+    };
+    crate::image::atomic::check_parent(&a.output)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
+    let res = pool.install(|| render(&world, &cam, &ropts));
+    write_image(
+        &a.output,
+        &res.image,
+        &WriteOptions {
+            exposure: a.exposure,
+            tonemap: a.tonemap,
+            ..Default::default()
+        },
+    )?;
+    let secs = res.time.as_secs_f64().max(1e-9);
+    eprintln!(
+        "wrote {} ({}×{}, {} spp, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.2} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
+        a.output.display(),
+        w,
+        h,
+        res.spp,
+        a.strategy.name(),
+        ntris,
+        world.area.tris.len(),
+        build.as_secs_f64(),
+        secs,
+        res.rays as f64 / 1e6,
+        res.rays as f64 / secs / 1e6,
+        (w * h) as f64 * res.spp as f64 / secs / 1e6
+    );
+    if res.dropped > 0 {
+        eprintln!(
+            "warning: {} samples with NaN or infinite radiance were dropped",
+            res.dropped
+        );
+    }
+    Ok(())
+}

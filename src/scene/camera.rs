@@ -1,0 +1,60 @@
+//! Pinhole cameras (glTF perspective: looks along local -Z, +Y up, +X right).
+
+use glam::{Vec2, Vec3};
+
+/// A perspective camera.
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// Name (glTF node or camera name).
+    pub name: String,
+    /// Eye position.
+    pub eye: Vec3,
+    /// Unit forward direction.
+    pub forward: Vec3,
+    /// Unit up direction (orthogonal to forward).
+    pub up: Vec3,
+    /// Unit right direction.
+    pub right: Vec3,
+    /// Vertical field of view in radians.
+    pub yfov: f32,
+}
+
+impl Camera {
+    /// A camera at `eye` looking at `target`, with +Y as the up hint.
+    pub fn look_at(name: &str, eye: Vec3, target: Vec3, yfov: f32) -> Camera {
+        let forward = (target - eye).normalize_or(Vec3::NEG_Z);
+        let hint = if forward.cross(Vec3::Y).length_squared() < 1e-8 {
+            Vec3::Z
+        } else {
+            Vec3::Y
+        };
+        let right = forward.cross(hint).normalize();
+        let up = right.cross(forward);
+        Camera {
+            name: name.into(),
+            eye,
+            forward,
+            up,
+            right,
+            yfov,
+        }
+    }
+
+    /// A camera that frames a bounding sphere from a 3/4 view looking slightly down.
+    pub fn framing(center: Vec3, radius: f32, aspect: f32) -> Camera {
+        let yfov = 40f32.to_radians();
+        let half = (yfov * 0.5).min((yfov * 0.5).tan().atan2(1.0 / aspect.max(1e-3)));
+        let dist = radius.max(1e-3) / half.sin() * 1.05;
+        let dir = Vec3::new(0.6, 0.35, 1.0).normalize();
+        Camera::look_at("auto", center + dir * dist, center, yfov)
+    }
+
+    /// The ray direction through film point `p` in [0,1]² (x right, y down) for aspect w/h.
+    #[inline]
+    pub fn ray_dir(&self, p: Vec2, aspect: f32) -> Vec3 {
+        let t = (self.yfov * 0.5).tan();
+        let sx = (2.0 * p.x - 1.0) * t * aspect;
+        let sy = (1.0 - 2.0 * p.y) * t;
+        (self.forward + sx * self.right + sy * self.up).normalize()
+    }
+}

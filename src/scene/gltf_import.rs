@@ -1,0 +1,619 @@
+//! glTF 2.0 import (`.gltf` with external or data-URI buffers and images, and `.glb`) through
+//! the `gltf` crate: the default scene's node hierarchy with full transforms, every TRIANGLES
+//! primitive (indexed or not), positions/normals/tangents/UV0/COLOR_0, metallic-roughness
+//! materials with KHR_materials_specular/ior/emissive_strength and KHR_texture_transform,
+//! textures decoded once, perspective cameras. Instances are flattened into world space.
+
+use super::texture::{TexRef, Texture, Wrap};
+use super::{AlphaMode, Camera, Material, Scene, TriShading};
+use crate::image::tonemap::srgb_decode;
+use crate::{Error, Result};
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Extensions whose presence in `extensionsRequired` we accept (we implement or safely
+/// approximate them).
+pub const SUPPORTED_REQUIRED: &[&str] = &[
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_specular",
+    "KHR_texture_transform",
+    "KHR_lights_punctual",
+    "KHR_materials_transmission",
+    "KHR_materials_volume",
+    "KHR_materials_unlit",
+];
+
+/// Options for importing.
+#[derive(Clone, Debug, Default)]
+pub struct ImportOptions {
+    /// Allow buffer and image URIs outside the model's folder (absolute or `..` paths).
+    pub allow_outside: bool,
+}
+
+fn fmt_err(path: &Path, m: impl std::fmt::Display) -> Error {
+    Error::format(path, m.to_string())
+}
+
+/// Decodes standard base64 (for `data:` URIs).
+fn base64_decode(s: &str) -> Option<Vec<u8>> {
+    let val = |c: u8| -> Option<u32> {
+        Some(match c {
+            b'A'..=b'Z' => (c - b'A') as u32,
+            b'a'..=b'z' => (c - b'a' + 26) as u32,
+            b'0'..=b'9' => (c - b'0' + 52) as u32,
+            b'+' | b'-' => 62,
+            b'/' | b'_' => 63,
+            _ => return None,
+        })
+    };
+    let mut out = Vec::with_capacity(s.len() * 3 / 4);
+    let (mut acc, mut bits) = (0u32, 0);
+    for &c in s.as_bytes() {
+        if c == b'=' || c.is_ascii_whitespace() {
+            continue;
+        }
+        acc = (acc << 6) | val(c)?;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+        }
+    }
+    Some(out)
+}
+
+/// Resolves a URI to bytes: `data:` URIs, or a file relative to the model's folder. Refuses
+/// network URIs, and paths outside the folder unless allowed.
+fn load_uri(uri: &str, base: &Path, path: &Path, opts: &ImportOptions) -> Result<Vec<u8>> {
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let (_, data) = rest
+            .split_once(";base64,")
+            .ok_or_else(|| fmt_err(path, "data: URI is not base64"))?;
+        return base64_decode(data).ok_or_else(|| fmt_err(path, "data: URI has invalid base64"));
+    }
+    if uri.contains("://") {
+        return Err(fmt_err(path, format!("refusing network URI {uri:?}: relight does not access the network; download the file next to the model")));
+    }
+    let decoded = percent_decode(uri);
+    let rel = Path::new(&decoded);
+    if !opts.allow_outside
+        && (rel.is_absolute()
+            || rel
+                .components()
+                .any(|c| matches!(c, std::path::Component::ParentDir)))
+    {
+        return Err(fmt_err(path, format!("refusing URI {uri:?} outside the model's folder (pass --allow-outside-files to allow)")));
+    }
+    let full = base.join(rel);
+    std::fs::read(&full).map_err(|e| Error::io(full, e))
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let Ok(v) =
+                u8::from_str_radix(std::str::from_utf8(&b[i + 1..i + 3]).unwrap_or("zz"), 16)
+            {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Parses the glTF document, checking `extensionsRequired`: extensions we do not support are
+/// a clear error naming them; supported ones are removed so that the crate's validation
+/// (which knows fewer) accepts the file.
+fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<Vec<u8>>)> {
+    let (json_bytes, blob): (Vec<u8>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::binary::Glb::from_slice(bytes)
+            .map_err(|e| fmt_err(path, format!("invalid GLB: {e}")))?;
+        (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
+    } else {
+        (bytes.to_vec(), None)
+    };
+    let mut value: serde_json::Value = serde_json::from_slice(&json_bytes)
+        .map_err(|e| fmt_err(path, format!("invalid glTF JSON: {e}")))?;
+    if let Some(req) = value
+        .get_mut("extensionsRequired")
+        .and_then(|v| v.as_array_mut())
+    {
+        let names: Vec<String> = req
+            .iter()
+            .filter_map(|v| v.as_str().map(String::from))
+            .collect();
+        let unsupported: Vec<&String> = names
+            .iter()
+            .filter(|n| !SUPPORTED_REQUIRED.contains(&n.as_str()))
+            .collect();
+        if !unsupported.is_empty() {
+            let list: Vec<&str> = unsupported.iter().map(|s| s.as_str()).collect();
+            return Err(fmt_err(
+                path,
+                format!(
+                    "the file requires glTF extensions that relight does not support: {}",
+                    list.join(", ")
+                ),
+            ));
+        }
+        req.clear();
+    }
+    let root: gltf::json::Root =
+        serde_json::from_value(value).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
+    let doc =
+        gltf::Document::from_json(root).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
+    Ok((doc, blob))
+}
+
+struct Importer<'a> {
+    path: &'a Path,
+    base: PathBuf,
+    opts: &'a ImportOptions,
+    buffers: Vec<Vec<u8>>,
+    images: HashMap<usize, Option<image::DynamicImage>>,
+    textures: HashMap<(usize, bool), Option<u32>>,
+    scene: Scene,
+    limits: crate::image::Limits,
+}
+
+impl Importer<'_> {
+    fn warn(&mut self, m: String) {
+        if !self.scene.warnings.contains(&m) {
+            self.scene.warnings.push(m);
+        }
+    }
+
+    fn image(&mut self, img: gltf::Image) -> Option<&image::DynamicImage> {
+        let idx = img.index();
+        if !self.images.contains_key(&idx) {
+            let bytes: Result<Vec<u8>> = match img.source() {
+                gltf::image::Source::View { view, .. } => {
+                    let b = self.buffers.get(view.buffer().index());
+                    match b {
+                        Some(b) if view.offset() + view.length() <= b.len() => {
+                            Ok(b[view.offset()..view.offset() + view.length()].to_vec())
+                        }
+                        _ => Err(fmt_err(
+                            self.path,
+                            format!("image {idx}: buffer view out of range"),
+                        )),
+                    }
+                }
+                gltf::image::Source::Uri { uri, .. } => {
+                    load_uri(uri, &self.base, self.path, self.opts)
+                }
+            };
+            let decoded = bytes.and_then(|b| {
+                let mut r = image::ImageReader::new(std::io::Cursor::new(&b))
+                    .with_guessed_format()
+                    .map_err(|e| fmt_err(self.path, e))?;
+                let mut l = image::Limits::default();
+                l.max_alloc = Some(self.limits.max_pixels.saturating_mul(16));
+                r.limits(l);
+                r.decode()
+                    .map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))
+            });
+            let v = match decoded {
+                Ok(d) => Some(d),
+                Err(e) => {
+                    self.warn(format!("{e}; the texture is ignored"));
+                    None
+                }
+            };
+            self.images.insert(idx, v);
+        }
+        self.images.get(&idx).and_then(|o| o.as_ref())
+    }
+
+    fn texture(&mut self, tex: gltf::Texture, srgb: bool) -> Option<u32> {
+        let key = (tex.index(), srgb);
+        if let Some(v) = self.textures.get(&key) {
+            return *v;
+        }
+        let sampler = tex.sampler();
+        let wrap = |w: gltf::texture::WrappingMode| match w {
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+        };
+        let (ws, wt) = (wrap(sampler.wrap_s()), wrap(sampler.wrap_t()));
+        let nearest = matches!(
+            sampler.mag_filter(),
+            Some(gltf::texture::MagFilter::Nearest)
+        );
+        let out = self.image(tex.source()).map(|img| {
+            let rgba = img.to_rgba32f();
+            let (w, h) = (rgba.width() as usize, rgba.height() as usize);
+            let texels = rgba
+                .pixels()
+                .map(|p| {
+                    if srgb {
+                        Vec4::new(
+                            srgb_decode(p[0]),
+                            srgb_decode(p[1]),
+                            srgb_decode(p[2]),
+                            p[3],
+                        )
+                    } else {
+                        Vec4::new(p[0], p[1], p[2], p[3])
+                    }
+                })
+                .collect();
+            Texture {
+                width: w,
+                height: h,
+                texels,
+                wrap_s: ws,
+                wrap_t: wt,
+                nearest,
+            }
+        });
+        let id = out.map(|t| {
+            self.scene.textures.push(t);
+            (self.scene.textures.len() - 1) as u32
+        });
+        self.textures.insert(key, id);
+        id
+    }
+
+    fn tex_ref(
+        &mut self,
+        tex: gltf::Texture,
+        texcoord: u32,
+        tt: Option<gltf::texture::TextureTransform>,
+        srgb: bool,
+    ) -> Option<TexRef> {
+        let id = self.texture(tex, srgb)?;
+        let mut transform = Mat3::IDENTITY;
+        let mut texcoord = texcoord;
+        if let Some(t) = tt {
+            let [ox, oy] = t.offset();
+            let [sx, sy] = t.scale();
+            let r = t.rotation();
+            // KHR_texture_transform: uv' = T · R · S · uv, with R = [[cos, sin], [-sin, cos]].
+            let tm = Mat3::from_cols(Vec3::X, Vec3::Y, Vec3::new(ox, oy, 1.0));
+            let rm = Mat3::from_cols(
+                Vec3::new(r.cos(), -r.sin(), 0.0),
+                Vec3::new(r.sin(), r.cos(), 0.0),
+                Vec3::Z,
+            );
+            let sm = Mat3::from_diagonal(Vec3::new(sx, sy, 1.0));
+            transform = tm * rm * sm;
+            if let Some(tc) = t.tex_coord() {
+                texcoord = tc;
+            }
+        }
+        if texcoord != 0 {
+            self.warn(format!(
+                "a texture uses TEXCOORD_{texcoord}; relight reads TEXCOORD_0 only"
+            ));
+        }
+        Some(TexRef {
+            texture: id,
+            texcoord,
+            transform,
+        })
+    }
+
+    fn material(&mut self, m: gltf::Material) -> Material {
+        let pbr = m.pbr_metallic_roughness();
+        let mut out = Material {
+            name: m.name().unwrap_or("unnamed").to_string(),
+            base_color: Vec4::from_array(pbr.base_color_factor()),
+            metallic: pbr.metallic_factor(),
+            roughness: pbr.roughness_factor(),
+            emissive: Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0),
+            double_sided: m.double_sided(),
+            ior: m.ior().unwrap_or(1.5),
+            ..Material::default()
+        };
+        if let Some(i) = pbr.base_color_texture() {
+            out.base_color_tex =
+                self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
+        }
+        if let Some(i) = pbr.metallic_roughness_texture() {
+            out.metallic_roughness_tex =
+                self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), false);
+        }
+        if let Some(i) = m.emissive_texture() {
+            out.emissive_tex =
+                self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
+        }
+        if let Some(i) = m.normal_texture() {
+            if let Some(r) = self.tex_ref(i.texture(), i.tex_coord(), None, false) {
+                out.normal_tex = Some((r, i.scale()));
+            }
+        }
+        out.alpha = match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => AlphaMode::Mask(m.alpha_cutoff().unwrap_or(0.5)),
+            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+        };
+        if let Some(s) = m.specular() {
+            out.specular = s.specular_factor();
+            out.specular_color = Vec3::from_array(s.specular_color_factor());
+        }
+        let sanitize =
+            |x: f32, lo: f32, hi: f32, d: f32| if x.is_finite() { x.clamp(lo, hi) } else { d };
+        out.metallic = sanitize(out.metallic, 0.0, 1.0, 1.0);
+        out.roughness = sanitize(out.roughness, 0.0, 1.0, 1.0);
+        out.specular = sanitize(out.specular, 0.0, 1.0, 1.0);
+        out.ior = sanitize(out.ior, 1.0, 10.0, 1.5);
+        if !out.base_color.is_finite() {
+            out.base_color = Vec4::ONE;
+        }
+        if !out.emissive.is_finite() {
+            out.emissive = Vec3::ZERO;
+        }
+        out
+    }
+
+    fn node(
+        &mut self,
+        node: gltf::Node,
+        parent: Mat4,
+        mat_ids: &HashMap<Option<usize>, u32>,
+        depth: usize,
+    ) {
+        if depth > 256 {
+            self.warn("node hierarchy deeper than 256 levels: the rest is skipped".into());
+            return;
+        }
+        self.scene.node_count += 1;
+        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world = parent * local;
+        if let Some(cam) = node.camera() {
+            match cam.projection() {
+                gltf::camera::Projection::Perspective(p) => {
+                    let eye = world.transform_point3(Vec3::ZERO);
+                    let fwd = world
+                        .transform_vector3(Vec3::NEG_Z)
+                        .normalize_or(Vec3::NEG_Z);
+                    let up0 = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
+                    let right = fwd.cross(up0).normalize_or(Vec3::X);
+                    let up = right.cross(fwd);
+                    let yfov = if p.yfov().is_finite() && p.yfov() > 0.0 {
+                        p.yfov()
+                    } else {
+                        0.8
+                    };
+                    let name = cam.name().or(node.name()).unwrap_or("camera").to_string();
+                    self.scene.cameras.push(Camera {
+                        name,
+                        eye,
+                        forward: fwd,
+                        up,
+                        right,
+                        yfov,
+                    });
+                }
+                gltf::camera::Projection::Orthographic(_) => {
+                    self.warn("orthographic cameras are not supported yet; skipped".into());
+                }
+            }
+        }
+        if let Some(mesh) = node.mesh() {
+            let normal_m = Mat3::from_mat4(world).inverse().transpose();
+            let flip = Mat3::from_mat4(world).determinant() < 0.0;
+            for prim in mesh.primitives() {
+                if prim.mode() != gltf::mesh::Mode::Triangles {
+                    self.warn(format!(
+                        "mesh {:?}: primitive mode {:?} is not TRIANGLES; skipped",
+                        mesh.name().unwrap_or(""),
+                        prim.mode()
+                    ));
+                    continue;
+                }
+                let mat = mat_ids.get(&prim.material().index()).copied().unwrap_or(0);
+                self.primitive(&prim, world, normal_m, flip, mat, mesh.name().unwrap_or(""));
+            }
+        }
+        for child in node.children() {
+            self.node(child, world, mat_ids, depth + 1);
+        }
+    }
+
+    fn primitive(
+        &mut self,
+        prim: &gltf::Primitive,
+        world: Mat4,
+        normal_m: Mat3,
+        flip: bool,
+        mat: u32,
+        mesh_name: &str,
+    ) {
+        let buffers = &self.buffers;
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
+        let Some(pos) = reader.read_positions() else {
+            self.warn(format!(
+                "mesh {mesh_name:?}: a primitive has no positions; skipped"
+            ));
+            return;
+        };
+        let pos: Vec<Vec3> = pos
+            .map(|p| world.transform_point3(Vec3::from_array(p)))
+            .collect();
+        let nv = pos.len();
+        let normals: Option<Vec<Vec3>> = reader.read_normals().map(|it| {
+            it.map(|n| (normal_m * Vec3::from_array(n)).normalize_or_zero())
+                .collect()
+        });
+        let uvs: Option<Vec<Vec2>> = reader
+            .read_tex_coords(0)
+            .map(|it| it.into_f32().map(Vec2::from_array).collect());
+        let colors: Option<Vec<Vec4>> = reader
+            .read_colors(0)
+            .map(|it| it.into_rgba_f32().map(Vec4::from_array).collect());
+        let tangents: Option<Vec<Vec4>> = reader.read_tangents().map(|it| {
+            it.map(|t| {
+                let v = Mat3::from_mat4(world) * Vec3::new(t[0], t[1], t[2]);
+                v.normalize_or_zero().extend(t[3])
+            })
+            .collect()
+        });
+        let indices: Vec<u32> = match reader.read_indices() {
+            Some(i) => i.into_u32().collect(),
+            None => (0..nv as u32).collect(),
+        };
+        let sized = |len: Option<usize>| len.is_none_or(|l| l == nv);
+        if !sized(normals.as_ref().map(Vec::len))
+            || !sized(uvs.as_ref().map(Vec::len))
+            || !sized(colors.as_ref().map(Vec::len))
+            || !sized(tangents.as_ref().map(Vec::len))
+        {
+            self.warn(format!("mesh {mesh_name:?}: attribute counts differ from the position count; primitive skipped"));
+            return;
+        }
+        if indices.iter().any(|&i| i as usize >= nv) {
+            self.warn(format!(
+                "mesh {mesh_name:?}: index out of range ({} vertices); primitive skipped",
+                nv
+            ));
+            return;
+        }
+        let mut bad = 0usize;
+        for t in indices.chunks_exact(3) {
+            let mut ids = [t[0] as usize, t[1] as usize, t[2] as usize];
+            if flip {
+                ids.swap(1, 2);
+            }
+            let p = ids.map(|i| pos[i]);
+            if !p.iter().all(|v| v.is_finite()) {
+                bad += 1;
+                continue;
+            }
+            let ng = (p[1] - p[0]).cross(p[2] - p[0]);
+            if ng.length_squared() == 0.0 || !ng.is_finite() {
+                continue; // degenerate: invisible, skip silently
+            }
+            let ng = ng.normalize();
+            let n = match &normals {
+                Some(ns) => ids.map(|i| {
+                    if ns[i].length_squared() > 0.0 {
+                        ns[i]
+                    } else {
+                        ng
+                    }
+                }),
+                None => [ng; 3],
+            };
+            let uv = match &uvs {
+                Some(u) => ids.map(|i| u[i]),
+                None => [Vec2::ZERO; 3],
+            };
+            let color = match &colors {
+                Some(c) => ids.map(|i| c[i]),
+                None => [Vec4::ONE; 3],
+            };
+            let tangent = match &tangents {
+                Some(tg) => ids.map(|i| tg[i]),
+                None => [Vec4::ZERO; 3],
+            };
+            self.scene.push(
+                p,
+                TriShading {
+                    n,
+                    uv,
+                    color,
+                    tangent,
+                    material: mat,
+                },
+            );
+        }
+        if bad > 0 {
+            self.warn(format!(
+                "mesh {mesh_name:?}: {bad} triangles with NaN or infinite positions skipped"
+            ));
+        }
+    }
+}
+
+/// Imports a `.gltf` or `.glb` file.
+pub fn import_gltf(path: &Path, opts: &ImportOptions) -> Result<Scene> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    import_gltf_bytes(&bytes, path, opts)
+}
+
+/// Imports glTF held in memory; `path` locates external files and names errors.
+pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Result<Scene> {
+    let (doc, blob) = parse_document(bytes, path)?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut buffers = Vec::new();
+    let mut blob = blob;
+    for b in doc.buffers() {
+        let data = match b.source() {
+            gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
+                fmt_err(
+                    path,
+                    "buffer refers to the GLB binary chunk, which is missing",
+                )
+            })?,
+            gltf::buffer::Source::Uri(uri) => load_uri(uri, &base, path, opts)?,
+        };
+        if data.len() < b.length() {
+            return Err(fmt_err(
+                path,
+                format!(
+                    "buffer {} holds {} bytes, the file says {}",
+                    b.index(),
+                    data.len(),
+                    b.length()
+                ),
+            ));
+        }
+        buffers.push(data);
+    }
+    let mut imp = Importer {
+        path,
+        base,
+        opts,
+        buffers,
+        images: HashMap::new(),
+        textures: HashMap::new(),
+        scene: Scene::default(),
+        limits: crate::image::Limits::from_env(),
+    };
+    // Material 0 is the glTF default material (used by primitives without one).
+    imp.scene.materials.push(Material::default());
+    let mut mat_ids = HashMap::new();
+    mat_ids.insert(None, 0u32);
+    for m in doc.materials() {
+        let idx = m.index();
+        let mat = imp.material(m);
+        imp.scene.materials.push(mat);
+        mat_ids.insert(idx, (imp.scene.materials.len() - 1) as u32);
+    }
+    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    match scene {
+        Some(s) => {
+            for n in s.nodes() {
+                imp.node(n, Mat4::IDENTITY, &mat_ids, 0);
+            }
+        }
+        None => {
+            // No scene: every root node.
+            let mut is_child = vec![false; doc.nodes().count()];
+            for n in doc.nodes() {
+                for c in n.children() {
+                    is_child[c.index()] = true;
+                }
+            }
+            for n in doc.nodes().filter(|n| !is_child[n.index()]) {
+                imp.node(n, Mat4::IDENTITY, &mat_ids, 0);
+            }
+        }
+    }
+    if imp.scene.positions.is_empty() {
+        imp.warn("the scene has no triangles".into());
+    }
+    Ok(imp.scene)
+}

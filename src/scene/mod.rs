@@ -1,0 +1,134 @@
+//! The scene: world-space triangles with their shading data, glTF metallic-roughness
+//! materials, textures and cameras. Import from glTF is in [`gltf_import`]; the built-in demo
+//! scene is written by [`demo`].
+
+pub mod camera;
+pub mod demo;
+pub mod gltf_import;
+pub mod texture;
+
+pub use camera::Camera;
+use glam::{Vec2, Vec3, Vec4};
+pub use texture::{TexRef, Texture};
+
+/// How a material's alpha is used (glTF `alphaMode`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlphaMode {
+    /// Alpha ignored.
+    Opaque,
+    /// Alpha below the cutoff is a hole (also for shadow rays).
+    Mask(f32),
+    /// Alpha is coverage, treated stochastically.
+    Blend,
+}
+
+/// A glTF 2.0 metallic-roughness material (spec Appendix B), with KHR_materials_specular,
+/// KHR_materials_ior and KHR_materials_emissive_strength.
+#[derive(Clone, Debug)]
+pub struct Material {
+    /// Name, for messages.
+    pub name: String,
+    /// Base colour factor (linear RGBA).
+    pub base_color: Vec4,
+    /// Base colour texture (sRGB).
+    pub base_color_tex: Option<TexRef>,
+    /// Metallic factor.
+    pub metallic: f32,
+    /// Roughness factor (perceptual; α = roughness²).
+    pub roughness: f32,
+    /// Metallic (B) / roughness (G) texture.
+    pub metallic_roughness_tex: Option<TexRef>,
+    /// Emission (factor × strength), linear RGB radiance.
+    pub emissive: Vec3,
+    /// Emissive texture (sRGB).
+    pub emissive_tex: Option<TexRef>,
+    /// Tangent-space normal texture and its scale.
+    pub normal_tex: Option<(TexRef, f32)>,
+    /// Alpha mode.
+    pub alpha: AlphaMode,
+    /// Whether back faces are visible and lit as front faces.
+    pub double_sided: bool,
+    /// KHR_materials_specular `specularFactor` (1 by default).
+    pub specular: f32,
+    /// KHR_materials_specular `specularColorFactor` (1 by default).
+    pub specular_color: Vec3,
+    /// KHR_materials_ior (1.5 by default).
+    pub ior: f32,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material {
+            name: "default".into(),
+            base_color: Vec4::ONE,
+            base_color_tex: None,
+            metallic: 1.0,
+            roughness: 1.0,
+            metallic_roughness_tex: None,
+            emissive: Vec3::ZERO,
+            emissive_tex: None,
+            normal_tex: None,
+            alpha: AlphaMode::Opaque,
+            double_sided: false,
+            specular: 1.0,
+            specular_color: Vec3::ONE,
+            ior: 1.5,
+        }
+    }
+}
+
+impl Material {
+    /// True if the material emits light.
+    pub fn is_emissive(&self) -> bool {
+        self.emissive.max_element() > 0.0
+    }
+}
+
+/// Per-triangle shading data, kept apart from the intersection data.
+#[derive(Clone, Copy, Debug)]
+pub struct TriShading {
+    /// Vertex normals (world space, unit).
+    pub n: [Vec3; 3],
+    /// Vertex UVs (TEXCOORD_0).
+    pub uv: [Vec2; 3],
+    /// Vertex colours (COLOR_0; 1 when absent).
+    pub color: [Vec4; 3],
+    /// Tangents (xyz world, w = handedness), when the mesh has them or they were generated.
+    pub tangent: [Vec4; 3],
+    /// Index into [`Scene::materials`].
+    pub material: u32,
+}
+
+/// A triangle soup in world space, with materials, textures and cameras.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    /// Vertex positions per triangle (world space).
+    pub positions: Vec<[Vec3; 3]>,
+    /// Shading data per triangle.
+    pub shading: Vec<TriShading>,
+    /// Materials.
+    pub materials: Vec<Material>,
+    /// Decoded textures.
+    pub textures: Vec<Texture>,
+    /// Cameras found in the file, in node order.
+    pub cameras: Vec<Camera>,
+    /// Warnings collected while importing (one line each).
+    pub warnings: Vec<String>,
+    /// glTF nodes visited.
+    pub node_count: usize,
+}
+
+impl Scene {
+    /// Axis-aligned bounds of all triangles, or `None` for an empty scene.
+    pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mut it = self.positions.iter().flatten();
+        let first = *it.next()?;
+        Some(it.fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))))
+    }
+
+    /// Adds a triangle.
+    pub fn push(&mut self, p: [Vec3; 3], s: TriShading) {
+        self.positions.push(p);
+        self.shading.push(s);
+    }
+}
