@@ -823,3 +823,37 @@ fn rotation_moves_plus_x_towards_minus_z() {
         "after +90°, +X should be at -Z: {d}"
     );
 }
+
+#[test]
+fn one_by_one_images() {
+    // A 1×1 image is square: auto refuses it; as an explicit lat-long it is a constant sky.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("one.pfm");
+    write_image(
+        &p,
+        &Image::from_fn(1, 1, |_, _| Vec3::splat(2.0)),
+        &WriteOptions::default(),
+    )
+    .unwrap();
+    assert_clean_error(&relight(&["info", p.to_str().unwrap()]), "--from angular");
+    let r = relight(&["info", p.to_str().unwrap(), "--from", "latlong", "--json"]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    let j: serde_json::Value = serde_json::from_str(&r.1).unwrap();
+    let pw = j["power"][0].as_f64().unwrap();
+    assert!(
+        (pw - 8.0 * std::f64::consts::PI).abs() < 1e-4,
+        "1×1 constant sky power {pw}"
+    );
+    let o = dir.path().join("o.exr");
+    let r = relight(&[
+        "convert",
+        p.to_str().unwrap(),
+        "--from",
+        "latlong",
+        "--to",
+        "cross",
+        "-o",
+        o.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+}
