@@ -68,20 +68,10 @@ impl Accel {
     /// Builds the BVH over `positions` (one `[v0, v1, v2]` per triangle).
     pub fn build(positions: &[[Vec3; 3]]) -> Accel {
         if positions.is_empty() {
-            return Accel {
-                bvh: CwBvh::default(),
-                tris: Vec::new(),
-                order: Vec::new(),
-            };
+            return Accel { bvh: CwBvh::default(), tris: Vec::new(), order: Vec::new() };
         }
-        let tris: Vec<Triangle> = positions
-            .iter()
-            .map(|p| Triangle {
-                v0: p[0].into(),
-                v1: p[1].into(),
-                v2: p[2].into(),
-            })
-            .collect();
+        let tris: Vec<Triangle> =
+            positions.iter().map(|p| Triangle { v0: p[0].into(), v1: p[1].into(), v2: p[2].into() }).collect();
         let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             &tris,
             obvhs::BvhBuildParams::medium_build(),
@@ -92,18 +82,10 @@ impl Accel {
             .iter()
             .map(|&i| {
                 let p = positions[i as usize];
-                TriGeom {
-                    v0: p[0].into(),
-                    e1: (p[1] - p[0]).into(),
-                    e2: (p[2] - p[0]).into(),
-                }
+                TriGeom { v0: p[0].into(), e1: (p[1] - p[0]).into(), e2: (p[2] - p[0]).into() }
             })
             .collect();
-        Accel {
-            bvh,
-            tris: geoms,
-            order,
-        }
+        Accel { bvh, tris: geoms, order }
     }
 
     /// Number of triangles.
@@ -132,20 +114,12 @@ impl Accel {
         }
         let ray = Ray::new(o.into(), d.into(), tmin, tmax);
         let mut rh = RayHit::none();
-        let mut best = Hit {
-            t: f32::INFINITY,
-            tri: 0,
-            uv: Vec2::ZERO,
-        };
+        let mut best = Hit { t: f32::INFINITY, tri: 0, uv: Vec2::ZERO };
         let found = self.bvh.ray_traverse(ray, &mut rh, |r, id| {
             match self.tris[id].intersect(r.origin, r.direction, r.tmin, r.tmax) {
                 Some((t, u, v)) if accept(self.order[id], u, v) => {
                     if t < best.t {
-                        best = Hit {
-                            t,
-                            tri: self.order[id],
-                            uv: Vec2::new(u, v),
-                        };
+                        best = Hit { t, tri: self.order[id], uv: Vec2::new(u, v) };
                     }
                     t
                 }
@@ -157,23 +131,14 @@ impl Accel {
 
     /// True if anything (accepted by `accept`) blocks `o + t d` for `t` in `(tmin, tmax)`.
     #[inline]
-    pub fn occluded(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        tmin: f32,
-        tmax: f32,
-        accept: impl Fn(u32, f32, f32) -> bool,
-    ) -> bool {
+    pub fn occluded(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32, accept: impl Fn(u32, f32, f32) -> bool) -> bool {
         if self.tris.is_empty() {
             return false;
         }
         let ray = Ray::new(o.into(), d.into(), tmin, tmax);
-        !self.bvh.ray_traverse_miss(ray, |r, id| {
-            match self.tris[id].intersect(r.origin, r.direction, r.tmin, r.tmax) {
-                Some((t, u, v)) if accept(self.order[id], u, v) => t,
-                _ => f32::INFINITY,
-            }
+        !self.bvh.ray_traverse_miss(ray, |r, id| match self.tris[id].intersect(r.origin, r.direction, r.tmin, r.tmax) {
+            Some((t, u, v)) if accept(self.order[id], u, v) => t,
+            _ => f32::INFINITY,
         })
     }
 }

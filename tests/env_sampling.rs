@@ -12,18 +12,8 @@ use relight::sampling::rng::Rng;
 use relight::sampling::warp::{cosine_hemisphere, uniform_sphere, UNIFORM_SPHERE_PDF};
 
 fn shipped(name: &str, n: usize) -> CubeMap {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("probes")
-        .join(name);
-    read_probe_source(
-        &p,
-        InputMapping::Auto,
-        &Limits {
-            max_pixels: 1 << 27,
-        },
-    )
-    .unwrap()
-    .to_cube(Some(n), 0.0)
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes").join(name);
+    read_probe_source(&p, InputMapping::Auto, &Limits { max_pixels: 1 << 27 }).unwrap().to_cube(Some(n), 0.0)
 }
 
 fn cube_fn(n: usize, f: impl Fn(Vec3) -> Vec3 + Sync) -> CubeMap {
@@ -33,19 +23,13 @@ fn cube_fn(n: usize, f: impl Fn(Vec3) -> Vec3 + Sync) -> CubeMap {
 
 /// Sky of radiance (0.5, 0.7, 1) plus one texel of radiance 2e4 (the "sun").
 fn tiny_sun(n: usize) -> CubeMap {
-    let mut t = CubeMap::constant(n, Vec3::new(0.5, 0.7, 1.0))
-        .texels()
-        .to_vec();
+    let mut t = CubeMap::constant(n, Vec3::new(0.5, 0.7, 1.0)).texels().to_vec();
     t[(2 * n + n / 3) * n + n / 2] = Vec3::splat(2e4); // face +Y
     CubeMap::new(n, t)
 }
 
 fn opts(alias: bool, compensated: bool) -> EnvLightOptions {
-    EnvLightOptions {
-        alias,
-        compensated,
-        ..EnvLightOptions::new()
-    }
+    EnvLightOptions { alias, compensated, ..EnvLightOptions::new() }
 }
 
 /// Chi-square on a grid aligned with the cube's texels (4×4 texels per cell), where the
@@ -67,8 +51,7 @@ fn aligned_chi2(light: &EnvLight, cube: &CubeMap, n_samples: usize, seed: u64) -
                 let (a, b) = cube.texel_center_ab(x, y);
                 let d = cube_face_to_dir(f, a, b).normalize();
                 let area = (2.0 / n as f64).powi(2);
-                probs[(f * g + y / 4) * g + x / 4] +=
-                    light.pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
+                probs[(f * g + y / 4) * g + x / 4] += light.pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
             }
         }
     }
@@ -88,12 +71,7 @@ fn chi2_env_sampler_on_a_real_probe() {
     for alias in [false, true] {
         let light = EnvLight::new(&cube, opts(alias, false));
         // Cube-face cells, 2×2 per texel: texel edges fall on cell edges.
-        let r = Chi2Test::cube(64).run(
-            1_000_000,
-            7,
-            |u| light.sample(u).map(|s| s.dir),
-            |d| light.pdf(d),
-        );
+        let r = Chi2Test::cube(64).run(1_000_000, 7, |u| light.sample(u).map(|s| s.dir), |d| light.pdf(d));
         assert!(r.p_value > SIGNIFICANCE, "alias={alias}: {r:?}");
     }
 }
@@ -101,10 +79,7 @@ fn chi2_env_sampler_on_a_real_probe() {
 #[test]
 fn chi2_env_sampler_on_sunny_probes() {
     // A real sunny probe and a synthetic one-texel sun, on texel-aligned grids.
-    for (name, cube) in [
-        ("city_512.hdr", shipped("city_512.hdr", 64)),
-        ("tiny sun", tiny_sun(64)),
-    ] {
+    for (name, cube) in [("city_512.hdr", shipped("city_512.hdr", 64)), ("tiny sun", tiny_sun(64))] {
         for alias in [false, true] {
             let light = EnvLight::new(&cube, opts(alias, false));
             let p = aligned_chi2(&light, &cube, 1_000_000, 3);
@@ -119,20 +94,10 @@ fn chi2_env_sampler_within_texels() {
     // coarse size makes that the whole pdf, tested on cells 8×8 times finer than the texels.
     let cube = CubeMap::constant(4, Vec3::ONE);
     let light = EnvLight::new(&cube, opts(false, false));
-    let r = Chi2Test::cube(32).run(
-        1_000_000,
-        5,
-        |u| light.sample(u).map(|s| s.dir),
-        |d| light.pdf(d),
-    );
+    let r = Chi2Test::cube(32).run(1_000_000, 5, |u| light.sample(u).map(|s| s.dir), |d| light.pdf(d));
     assert!(r.p_value > SIGNIFICANCE, "{r:?}");
     // And the same test rejects a sampler that ignores the Jacobian (uniform in the sphere).
-    let r = Chi2Test::cube(32).run(
-        1_000_000,
-        5,
-        |u| light.sample(u).map(|s| s.dir),
-        |_| UNIFORM_SPHERE_PDF,
-    );
+    let r = Chi2Test::cube(32).run(1_000_000, 5, |u| light.sample(u).map(|s| s.dir), |_| UNIFORM_SPHERE_PDF);
     assert!(r.p_value < 1e-6, "the within-texel test cannot fail: {r:?}");
 }
 
@@ -177,25 +142,15 @@ fn pdf_integrates_to_one() {
         for compensated in [false, true] {
             for alias in [false, true] {
                 let light = EnvLight::new(&cube, opts(alias, compensated));
-                let total: f64 = Chi2Test::cube(cube.size())
-                    .expected_probs(&|d| light.pdf(d))
-                    .iter()
-                    .sum();
-                assert!(
-                    (total - 1.0).abs() < 1e-3,
-                    "{name} compensated={compensated} alias={alias}: ∫p dω = {total}"
-                );
+                let total: f64 = Chi2Test::cube(cube.size()).expected_probs(&|d| light.pdf(d)).iter().sum();
+                assert!((total - 1.0).abs() < 1e-3, "{name} compensated={compensated} alias={alias}: ∫p dω = {total}");
             }
         }
     }
     // A θ/φ quadrature (independent of the cube parameterisation) agrees to 1%: it converges
     // slowly across the pdf's texel-edge jumps, which is why the tests above use face cells.
     let light = EnvLight::new(&shipped("forest_256.hdr", 32), opts(false, false));
-    let total: f64 = Chi2Test::new(512, 1024)
-        .quadrature(2)
-        .expected_probs(&|d| light.pdf(d))
-        .iter()
-        .sum();
+    let total: f64 = Chi2Test::new(512, 1024).quadrature(2).expected_probs(&|d| light.pdf(d)).iter().sum();
     assert!((total - 1.0).abs() < 1e-2, "θ/φ quadrature: {total}");
 }
 
@@ -204,22 +159,12 @@ fn sampled_pdf_equals_pdf_of_the_direction() {
     for (cube, rot) in [(shipped("city_512.hdr", 64), 0.0), (tiny_sun(16), 37.0)] {
         for alias in [false, true] {
             for compensated in [false, true] {
-                let light = EnvLight::new(
-                    &cube,
-                    EnvLightOptions {
-                        rotate_y_deg: rot,
-                        ..opts(alias, compensated)
-                    },
-                );
+                let light = EnvLight::new(&cube, EnvLightOptions { rotate_y_deg: rot, ..opts(alias, compensated) });
                 let mut rng = Rng::new(11);
                 for _ in 0..100_000 {
                     let s = light.sample(rng.next_vec2()).unwrap();
                     let p = light.pdf(s.dir);
-                    assert!(
-                        (p - s.pdf).abs() <= 1e-4 * s.pdf,
-                        "pdf {p} vs sampled {}",
-                        s.pdf
-                    );
+                    assert!((p - s.pdf).abs() <= 1e-4 * s.pdf, "pdf {p} vs sampled {}", s.pdf);
                     assert_eq!(light.radiance(s.dir), s.radiance);
                 }
             }
@@ -260,14 +205,8 @@ fn importance_sampled_power_is_unbiased_and_far_less_noisy() {
     let (m_u, var_u) = (s_u / nf, s2_u / nf - (s_u / nf).powi(2));
     let se_is = (var_is / nf).sqrt();
     let se_u = (var_u / nf).sqrt();
-    assert!(
-        (m_is - exact).abs() < 3.0 * se_is.max(1e-9 * exact),
-        "IS mean {m_is} vs exact {exact} (se {se_is})"
-    );
-    assert!(
-        (m_u - exact).abs() < 3.0 * se_u,
-        "uniform mean {m_u} vs exact {exact} (se {se_u})"
-    );
+    assert!((m_is - exact).abs() < 3.0 * se_is.max(1e-9 * exact), "IS mean {m_is} vs exact {exact} (se {se_is})");
+    assert!((m_u - exact).abs() < 3.0 * se_u, "uniform mean {m_u} vs exact {exact} (se {se_u})");
     let ratio = var_u / var_is;
     eprintln!("city_512: variance uniform / importance = {ratio:.3e}");
     assert!(ratio > 100.0, "variance ratio {ratio}");
@@ -291,10 +230,7 @@ fn mis_compensation_stays_unbiased_and_is_measured() {
                         let a = 2.0 * (x as f32 + (i as f32 + 0.5) / m as f32) / n as f32 - 1.0;
                         let b = 2.0 * (y as f32 + (j as f32 + 0.5) / m as f32) / n as f32 - 1.0;
                         let d = cube_face_to_dir(f, a, b).normalize();
-                        exact += l
-                            * d.y.max(0.0) as f64
-                            * cube_jacobian(a, b) as f64
-                            * (2.0 / (n * m) as f64).powi(2);
+                        exact += l * d.y.max(0.0) as f64 * cube_jacobian(a, b) as f64 * (2.0 / (n * m) as f64).powi(2);
                     }
                 }
             }
@@ -329,16 +265,10 @@ fn mis_compensation_stays_unbiased_and_is_measured() {
         let mean = s / count as f64;
         let var = s2 / count as f64 - mean * mean;
         let se = (var / count as f64).sqrt();
-        assert!(
-            (mean - exact).abs() < 4.0 * se,
-            "compensated={compensated}: {mean} vs exact {exact} (se {se})"
-        );
+        assert!((mean - exact).abs() < 4.0 * se, "compensated={compensated}: {mean} vs exact {exact} (se {se})");
         vars.push(var);
     }
-    eprintln!(
-        "city_512 upward irradiance, MIS variance plain / compensated = {:.3}",
-        vars[0] / vars[1]
-    );
+    eprintln!("city_512 upward irradiance, MIS variance plain / compensated = {:.3}", vars[0] / vars[1]);
 }
 
 #[test]
@@ -392,8 +322,6 @@ fn rotation_and_intensity_apply_without_rebuilding() {
     let rd = relight::probe::mapping::rotate_y(d, 90.0);
     assert_eq!(light.radiance(rd), 2.0 * l0);
     assert!((light.pdf(rd) - p0).abs() < 1e-4 * p0);
-    assert!(
-        (light.power() - 2.0 * EnvLight::new(&cube, opts(false, false)).power()).length() < 1e-3
-    );
+    assert!((light.power() - 2.0 * EnvLight::new(&cube, opts(false, false)).power()).length() < 1e-3);
     let _ = cube_fn(2, |d| d);
 }

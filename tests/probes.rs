@@ -14,9 +14,7 @@ use std::f32::consts::PI;
 use std::path::Path;
 
 fn limits() -> Limits {
-    Limits {
-        max_pixels: Limits::DEFAULT_MAX_PIXELS,
-    }
+    Limits { max_pixels: Limits::DEFAULT_MAX_PIXELS }
 }
 
 /// A cube map whose texels store their own direction (+2, so all values are positive).
@@ -34,14 +32,7 @@ fn convert(cube: &CubeMap, to: Mapping, dir: &Path, name: &str) -> std::path::Pa
     )
     .unwrap();
     let out = dir.join(name);
-    let r = relight(&[
-        "convert",
-        src.to_str().unwrap(),
-        "--to",
-        to.name(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let r = relight(&["convert", src.to_str().unwrap(), "--to", to.name(), "-o", out.to_str().unwrap()]);
     assert_eq!(r.0, 0, "{}", r.2);
     out
 }
@@ -98,15 +89,8 @@ fn doc_pixel(m: Mapping, d: Vec3, w: f32, h: f32) -> Option<(f32, f32)> {
             };
             let (cx, cy, rot) = cell(n);
             let (fa, fb) = if rot { (-fa, -fb) } else { (fa, fb) };
-            let face = if m == Mapping::Cross {
-                w / 4.0
-            } else {
-                w / 3.0
-            };
-            Some((
-                (cx + (fa + 1.0) / 2.0) * face,
-                (cy + (fb + 1.0) / 2.0) * face,
-            ))
+            let face = if m == Mapping::Cross { w / 4.0 } else { w / 3.0 };
+            Some(((cx + (fa + 1.0) / 2.0) * face, (cy + (fb + 1.0) / 2.0) * face))
         }
         _ => None,
     }
@@ -116,13 +100,7 @@ fn doc_pixel(m: Mapping, d: Vec3, w: f32, h: f32) -> Option<(f32, f32)> {
 fn every_mapping_and_layout_is_oriented_as_documented() {
     let dir = tempfile::tempdir().unwrap();
     let cube = direction_probe(32);
-    for m in [
-        Mapping::Latlong,
-        Mapping::Angular,
-        Mapping::Sphere,
-        Mapping::Cross,
-        Mapping::Vcross,
-    ] {
+    for m in [Mapping::Latlong, Mapping::Angular, Mapping::Sphere, Mapping::Cross, Mapping::Vcross] {
         let out = convert(&cube, m, dir.path(), &format!("o_{}.pfm", m.name()));
         let (img, _) = read_image(&out, &limits()).unwrap();
         let mut rng = Rng::new(42);
@@ -134,17 +112,10 @@ fn every_mapping_and_layout_is_oriented_as_documented() {
                 continue;
             }
             let (x, y) = doc_pixel(m, d, img.width as f32, img.height as f32).unwrap();
-            let (xi, yi) = (
-                (x as usize).min(img.width - 1),
-                (y as usize).min(img.height - 1),
-            );
+            let (xi, yi) = ((x as usize).min(img.width - 1), (y as usize).min(img.height - 1));
             let got = (img.get(xi, yi) - Vec3::splat(2.0)).normalize();
             // One texel is at most ~0.07 rad across here; a wrong orientation is off by ~1 rad.
-            assert!(
-                got.dot(d) > 0.1f32.cos(),
-                "{}: direction {d} stored at ({xi},{yi}) reads {got}",
-                m.name()
-            );
+            assert!(got.dot(d) > 0.1f32.cos(), "{}: direction {d} stored at ({xi},{yi}) reads {got}", m.name());
             checked += 1;
         }
         assert!(checked > 300);
@@ -157,38 +128,17 @@ fn axis_colours_land_where_the_conventions_say() {
     let dir = tempfile::tempdir().unwrap();
     let c0 = CubeMap::constant(16, Vec3::ZERO);
     let cube = CubeMap::from_fn(16, |f, x, y| axis_colour(c0.texel_dir(f, x, y)));
-    let (red, cyan, green, magenta, blue, yellow) = (
-        Vec3::X,
-        Vec3::new(0.0, 1.0, 1.0),
-        Vec3::Y,
-        Vec3::new(1.0, 0.0, 1.0),
-        Vec3::Z,
-        Vec3::new(1.0, 1.0, 0.0),
-    );
-    let at = |img: &Image, u: f32, v: f32| {
-        img.get(
-            (u * img.width as f32) as usize,
-            (v * img.height as f32) as usize,
-        )
-    };
-    let ll = read_image(
-        &convert(&cube, Mapping::Latlong, dir.path(), "ll.pfm"),
-        &limits(),
-    )
-    .unwrap()
-    .0;
+    let (red, cyan, green, magenta, blue, yellow) =
+        (Vec3::X, Vec3::new(0.0, 1.0, 1.0), Vec3::Y, Vec3::new(1.0, 0.0, 1.0), Vec3::Z, Vec3::new(1.0, 1.0, 0.0));
+    let at = |img: &Image, u: f32, v: f32| img.get((u * img.width as f32) as usize, (v * img.height as f32) as usize);
+    let ll = read_image(&convert(&cube, Mapping::Latlong, dir.path(), "ll.pfm"), &limits()).unwrap().0;
     assert_eq!(at(&ll, 0.5, 0.5), red, "lat-long centre is +X");
     assert_eq!(at(&ll, 0.25, 0.5), yellow, "lat-long u = 0.25 is -Z");
     assert_eq!(at(&ll, 0.75, 0.5), blue, "lat-long u = 0.75 is +Z");
     assert_eq!(at(&ll, 0.01, 0.5), cyan, "lat-long seam is -X");
     assert_eq!(at(&ll, 0.3, 0.02), green, "lat-long top is +Y");
     assert_eq!(at(&ll, 0.3, 0.98), magenta, "lat-long bottom is -Y");
-    let an = read_image(
-        &convert(&cube, Mapping::Angular, dir.path(), "an.pfm"),
-        &limits(),
-    )
-    .unwrap()
-    .0;
+    let an = read_image(&convert(&cube, Mapping::Angular, dir.path(), "an.pfm"), &limits()).unwrap().0;
     assert_eq!(at(&an, 0.5, 0.5), yellow, "angular centre is -Z");
     assert_eq!(at(&an, 0.76, 0.5), red);
     assert_eq!(at(&an, 0.5, 0.24), green);
@@ -196,22 +146,12 @@ fn axis_colours_land_where_the_conventions_say() {
     assert_eq!(at(&an, 0.5, 0.76), magenta);
     assert_eq!(at(&an, 0.99, 0.5), blue, "angular rim is +Z");
     assert_eq!(at(&an, 0.01, 0.01), Vec3::ZERO, "outside the disk is black");
-    let sp = read_image(
-        &convert(&cube, Mapping::Sphere, dir.path(), "sp.pfm"),
-        &limits(),
-    )
-    .unwrap()
-    .0;
+    let sp = read_image(&convert(&cube, Mapping::Sphere, dir.path(), "sp.pfm"), &limits()).unwrap().0;
     assert_eq!(at(&sp, 0.5, 0.5), blue, "mirror-ball centre is +Z");
     assert_eq!(at(&sp, 0.9, 0.5), red);
     assert_eq!(at(&sp, 0.5, 0.1), green);
     assert_eq!(at(&sp, 0.995, 0.5), yellow, "mirror-ball rim is -Z");
-    let cr = read_image(
-        &convert(&cube, Mapping::Cross, dir.path(), "cr.pfm"),
-        &limits(),
-    )
-    .unwrap()
-    .0;
+    let cr = read_image(&convert(&cube, Mapping::Cross, dir.path(), "cr.pfm"), &limits()).unwrap().0;
     for (u, v, c) in [
         (1.5, 0.5, green),
         (0.5, 1.5, cyan),
@@ -223,12 +163,7 @@ fn axis_colours_land_where_the_conventions_say() {
     ] {
         assert_eq!(at(&cr, u / 4.0, v / 3.0), c, "cross cell ({u}, {v})");
     }
-    let vc = read_image(
-        &convert(&cube, Mapping::Vcross, dir.path(), "vc.pfm"),
-        &limits(),
-    )
-    .unwrap()
-    .0;
+    let vc = read_image(&convert(&cube, Mapping::Vcross, dir.path(), "vc.pfm"), &limits()).unwrap().0;
     for (u, v, c) in [
         (1.5, 0.5, green),
         (0.5, 1.5, cyan),
@@ -249,12 +184,7 @@ fn edge_pairs(c: &CubeMap) -> Vec<(usize, usize)> {
     for f in 0..6 {
         let fr = relight::probe::mapping::FACES[f];
         for k in 0..n {
-            for (x, y, out) in [
-                (0, k, -fr.right),
-                (n - 1, k, fr.right),
-                (k, 0, -fr.down),
-                (k, n - 1, fr.down),
-            ] {
+            for (x, y, out) in [(0, k, -fr.right), (n - 1, k, fr.right), (k, 0, -fr.down), (k, n - 1, fr.down)] {
                 let d = c.texel_dir(f, x, y);
                 let across = (d + out * (1.5 / n as f32)).normalize();
                 let (g, gx, gy) = c.texel_of(across);
@@ -276,14 +206,7 @@ fn written_cubes_are_seamless_on_all_12_edges() {
     let cube = CubeMap::from_fn(n, |f, x, y| smooth(c0.texel_dir(f, x, y)));
     // The 12 edges: pairs of axes; points along each edge, nudged half a texel to either side,
     // looked up in the written file with the doc's formulas (independent of the library).
-    let axes = [
-        Vec3::X,
-        Vec3::NEG_X,
-        Vec3::Y,
-        Vec3::NEG_Y,
-        Vec3::Z,
-        Vec3::NEG_Z,
-    ];
+    let axes = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
     let mut edges = Vec::new();
     for i in 0..6 {
         for j in i + 1..6 {
@@ -314,22 +237,13 @@ fn written_cubes_are_seamless_on_all_12_edges() {
         }
         // Texels across an edge are about one texel (≈ 2/n rad) apart and |∇smooth| < 1, so they
         // differ by less than 2/n ≈ 0.031; a misplaced or mirrored face differs by O(1).
-        assert!(
-            worst < 2.0 / n as f32,
-            "{}: worst edge mismatch {worst}",
-            m.name()
-        );
+        assert!(worst < 2.0 / n as f32, "{}: worst edge mismatch {worst}", m.name());
     }
     // The six-file layout, read back: texels across each edge agree.
     let out = convert(&cube, Mapping::Faces, dir.path(), "seam_faces.exr");
-    let c = read_probe_source(&out, InputMapping::Faces, &limits())
-        .unwrap()
-        .to_cube(None, 0.0);
+    let c = read_probe_source(&out, InputMapping::Faces, &limits()).unwrap().to_cube(None, 0.0);
     let t = c.texels();
-    let worst = edge_pairs(&c)
-        .iter()
-        .map(|&(i, j)| (t[i] - t[j]).length())
-        .fold(0.0f32, f32::max);
+    let worst = edge_pairs(&c).iter().map(|&(i, j)| (t[i] - t[j]).length()).fold(0.0f32, f32::max);
     assert!(worst < 2.0 / n as f32, "faces: worst edge mismatch {worst}");
 }
 
@@ -347,31 +261,9 @@ fn round_trips_through_the_cube_are_accurate() {
     let p = dir.path().join("ll.exr");
     write_image(&p, &ll, &WriteOptions::default()).unwrap();
     let o1 = dir.path().join("cube.exr");
-    assert_eq!(
-        relight(&[
-            "convert",
-            p.to_str().unwrap(),
-            "--to",
-            "cross",
-            "-o",
-            o1.to_str().unwrap()
-        ])
-        .0,
-        0
-    );
+    assert_eq!(relight(&["convert", p.to_str().unwrap(), "--to", "cross", "-o", o1.to_str().unwrap()]).0, 0);
     let o2 = dir.path().join("ll2.exr");
-    assert_eq!(
-        relight(&[
-            "convert",
-            o1.to_str().unwrap(),
-            "--to",
-            "latlong",
-            "-o",
-            o2.to_str().unwrap()
-        ])
-        .0,
-        0
-    );
+    assert_eq!(relight(&["convert", o1.to_str().unwrap(), "--to", "latlong", "-o", o2.to_str().unwrap()]).0, 0);
     let back = read_image(&o2, &limits()).unwrap().0;
     let e = rel_rmse(&back, &ll);
     // Two bilinear resamplings of a smooth function at equal density: error O(h²).
@@ -392,41 +284,17 @@ fn round_trips_through_the_cube_are_accurate() {
     write_image(&p, &an, &WriteOptions::default()).unwrap();
     let o1 = dir.path().join("an_cube.exr");
     assert_eq!(
-        relight(&[
-            "convert",
-            p.to_str().unwrap(),
-            "--from",
-            "angular",
-            "--to",
-            "cross",
-            "-o",
-            o1.to_str().unwrap()
-        ])
-        .0,
+        relight(&["convert", p.to_str().unwrap(), "--from", "angular", "--to", "cross", "-o", o1.to_str().unwrap()]).0,
         0
     );
     let o2 = dir.path().join("an2.exr");
-    assert_eq!(
-        relight(&[
-            "convert",
-            o1.to_str().unwrap(),
-            "--to",
-            "angular",
-            "-o",
-            o2.to_str().unwrap()
-        ])
-        .0,
-        0
-    );
+    assert_eq!(relight(&["convert", o1.to_str().unwrap(), "--to", "angular", "-o", o2.to_str().unwrap()]).0, 0);
     let back = read_image(&o2, &limits()).unwrap().0;
     // Compare inside r < 0.9: the angular map's rim (+Z) is squeezed into a thin ring that a
     // 64² cube face cannot represent texel for texel.
     let mask = |img: &Image| {
         Image::from_fn(s, s, |x, y| {
-            let (u, v) = (
-                2.0 * (x as f32 + 0.5) / s as f32 - 1.0,
-                2.0 * (y as f32 + 0.5) / s as f32 - 1.0,
-            );
+            let (u, v) = (2.0 * (x as f32 + 0.5) / s as f32 - 1.0, 2.0 * (y as f32 + 0.5) / s as f32 - 1.0);
             if u * u + v * v < 0.81 {
                 img.get(x, y)
             } else {
@@ -477,14 +345,7 @@ fn every_conversion_preserves_power() {
         (Mapping::Latlong, Some(300)),
     ] {
         let out = dir.path().join(format!("o_{}.exr", m.name()));
-        let mut args = vec![
-            "convert",
-            p.to_str().unwrap(),
-            "--to",
-            m.name(),
-            "-o",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["convert", p.to_str().unwrap(), "--to", m.name(), "-o", out.to_str().unwrap()];
         let s = size.map(|s| s.to_string()).unwrap_or_default();
         if size.is_some() {
             args.extend(["--size", &s]);
@@ -518,16 +379,11 @@ fn pfm_reads_both_byte_orders_bottom_up() {
     let (w, h) = (3, 2);
     let vals = |x: usize, y: usize| Vec3::new(x as f32, y as f32, 0.5 + (x * y) as f32);
     for little in [true, false] {
-        let mut bytes =
-            format!("PF\n{w} {h}\n{}\n", if little { "-1.0" } else { "1.0" }).into_bytes();
+        let mut bytes = format!("PF\n{w} {h}\n{}\n", if little { "-1.0" } else { "1.0" }).into_bytes();
         for y in (0..h).rev() {
             for x in 0..w {
                 for c in vals(x, y).to_array() {
-                    bytes.extend_from_slice(&if little {
-                        c.to_le_bytes()
-                    } else {
-                        c.to_be_bytes()
-                    });
+                    bytes.extend_from_slice(&if little { c.to_le_bytes() } else { c.to_be_bytes() });
                 }
             }
         }
@@ -553,19 +409,14 @@ fn pfm_reads_both_byte_orders_bottom_up() {
 #[test]
 fn every_writer_round_trips() {
     let dir = tempfile::tempdir().unwrap();
-    let img = Image::from_fn(8, 4, |x, y| {
-        Vec3::new(x as f32 * 0.5, y as f32 * 2.0, 0.125)
-    });
+    let img = Image::from_fn(8, 4, |x, y| Vec3::new(x as f32 * 0.5, y as f32 * 2.0, 0.125));
     for (ext, tol) in [("exr", 0.0), ("pfm", 0.0), ("hdr", 1.0 / 128.0)] {
         let p = dir.path().join(format!("w.{ext}"));
         write_image(&p, &img, &WriteOptions::default()).unwrap();
         let back = read_image(&p, &limits()).unwrap().0;
         for (a, b) in back.pixels.iter().zip(&img.pixels) {
             // RGBE keeps 8 bits of mantissa per channel relative to the largest channel.
-            assert!(
-                (*a - *b).abs().max_element() <= tol * b.max_element().max(1e-6),
-                "{ext}: {a} vs {b}"
-            );
+            assert!((*a - *b).abs().max_element() <= tol * b.max_element().max(1e-6), "{ext}: {a} vs {b}");
         }
     }
 }
@@ -577,12 +428,7 @@ fn bad_inputs_give_clear_errors() {
     let s = |p: &std::path::PathBuf| p.to_str().unwrap().to_string();
     // A good EXR to corrupt.
     let good = d("good.exr");
-    write_image(
-        &good,
-        &Image::from_fn(64, 32, |x, _| Vec3::splat(x as f32)),
-        &WriteOptions::default(),
-    )
-    .unwrap();
+    write_image(&good, &Image::from_fn(64, 32, |x, _| Vec3::splat(x as f32)), &WriteOptions::default()).unwrap();
     let bytes = std::fs::read(&good).unwrap();
     std::fs::write(d("trunc.exr"), &bytes[..bytes.len() / 2]).unwrap();
     std::fs::write(d("trunc_header.exr"), &bytes[..20]).unwrap();
@@ -596,11 +442,7 @@ fn bad_inputs_give_clear_errors() {
     std::fs::write(d("huge.pfm"), b"PF\n100000 100000\n-1\n\0\0\0\0").unwrap();
     std::fs::write(d("zero.pfm"), b"PF\n0 0\n-1\n").unwrap();
     std::fs::write(d("short.pfm"), b"PF\n4 4\n-1\n\0\0\0\0").unwrap();
-    std::fs::write(
-        d("huge.hdr"),
-        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2000000000 +X 2000000000\n",
-    )
-    .unwrap();
+    std::fs::write(d("huge.hdr"), b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2000000000 +X 2000000000\n").unwrap();
     let mut square = b"PF\n8 8\n-1\n".to_vec();
     square.extend(std::iter::repeat_n(0u8, 8 * 8 * 12));
     std::fs::write(d("square.pfm"), &square).unwrap();
@@ -609,38 +451,18 @@ fn bad_inputs_give_clear_errors() {
     std::fs::write(d("wide.pfm"), &wide).unwrap();
     let cases: Vec<(String, Vec<String>, &str)> = vec![
         ("trunc".into(), vec![s(&d("trunc.exr"))], "trunc.exr"),
-        (
-            "trunc_header".into(),
-            vec![s(&d("trunc_header.exr"))],
-            "trunc_header.exr",
-        ),
+        ("trunc_header".into(), vec![s(&d("trunc_header.exr"))], "trunc_header.exr"),
         ("corrupt".into(), vec![s(&d("corrupt.exr"))], "corrupt.exr"),
-        (
-            "magic".into(),
-            vec![s(&d("magic.exr"))],
-            "not a recognised image",
-        ),
+        ("magic".into(), vec![s(&d("magic.exr"))], "not a recognised image"),
         ("empty".into(), vec![s(&d("empty.hdr"))], "empty"),
         ("missing".into(), vec![s(&d("nope.exr"))], "nope.exr"),
         ("huge pfm".into(), vec![s(&d("huge.pfm"))], "limit"),
         ("zero".into(), vec![s(&d("zero.pfm"))], "empty"),
         ("short".into(), vec![s(&d("short.pfm"))], "truncated"),
         ("huge hdr".into(), vec![s(&d("huge.hdr"))], "huge.hdr"),
-        (
-            "square auto".into(),
-            vec![s(&d("square.pfm"))],
-            "--from angular",
-        ),
-        (
-            "non-square angular".into(),
-            vec![s(&d("wide.pfm")), "--from".into(), "angular".into()],
-            "square",
-        ),
-        (
-            "bad aspect".into(),
-            vec![s(&d("wide.pfm"))],
-            "cannot tell the mapping",
-        ),
+        ("square auto".into(), vec![s(&d("square.pfm"))], "--from angular"),
+        ("non-square angular".into(), vec![s(&d("wide.pfm")), "--from".into(), "angular".into()], "square"),
+        ("bad aspect".into(), vec![s(&d("wide.pfm"))], "cannot tell the mapping"),
     ];
     for (what, args, needle) in cases {
         let mut a = vec!["convert".to_string()];
@@ -652,20 +474,10 @@ fn bad_inputs_give_clear_errors() {
         a.extend(args);
         let r = relight(&a.iter().map(String::as_str).collect::<Vec<_>>());
         assert_clean_error(&r, needle);
-        assert!(
-            !d("out.exr").exists(),
-            "{what}: output written despite the error"
-        );
+        assert!(!d("out.exr").exists(), "{what}: output written despite the error");
     }
     // A missing output folder: an error naming it, and nothing left behind.
-    let r = relight(&[
-        "convert",
-        &s(&good),
-        "--to",
-        "cross",
-        "-o",
-        &s(&d("no/such/dir/out.exr")),
-    ]);
+    let r = relight(&["convert", &s(&good), "--to", "cross", "-o", &s(&d("no/such/dir/out.exr"))]);
     assert_clean_error(&r, "does not exist");
     let leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
@@ -674,17 +486,7 @@ fn bad_inputs_give_clear_errors() {
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
     // An unknown output extension.
-    assert_clean_error(
-        &relight(&[
-            "convert",
-            &s(&good),
-            "--to",
-            "cross",
-            "-o",
-            &s(&d("x.tiff")),
-        ]),
-        "extension",
-    );
+    assert_clean_error(&relight(&["convert", &s(&good), "--to", "cross", "-o", &s(&d("x.tiff"))]), "extension");
 }
 
 #[test]
@@ -703,24 +505,10 @@ fn nan_inf_and_negative_texels_are_replaced_and_counted() {
     assert_eq!(j["inf_count"], 2);
     assert_eq!(j["negative_count"], 2);
     let src = read_probe_source(&p, InputMapping::Auto, &limits()).unwrap();
-    assert!(src
-        .image
-        .pixels
-        .iter()
-        .all(|p| p.is_finite() && p.min_element() >= 0.0));
-    let r = relight(&[
-        "convert",
-        p.to_str().unwrap(),
-        "--to",
-        "cross",
-        "-o",
-        dir.path().join("o.exr").to_str().unwrap(),
-    ]);
-    assert!(
-        r.2.contains("replaced 1 NaN, 2 infinite and 2 negative"),
-        "{}",
-        r.2
-    );
+    assert!(src.image.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0));
+    let r =
+        relight(&["convert", p.to_str().unwrap(), "--to", "cross", "-o", dir.path().join("o.exr").to_str().unwrap()]);
+    assert!(r.2.contains("replaced 1 NaN, 2 infinite and 2 negative"), "{}", r.2);
 }
 
 #[test]
@@ -728,12 +516,7 @@ fn info_json_has_every_key_and_right_values() {
     // Constant radiance 1 over the sphere: power 4π, upward irradiance π, sun fraction 1%.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("one.exr");
-    write_image(
-        &p,
-        &Image::from_fn(64, 32, |_, _| Vec3::ONE),
-        &WriteOptions::default(),
-    )
-    .unwrap();
+    write_image(&p, &Image::from_fn(64, 32, |_, _| Vec3::ONE), &WriteOptions::default()).unwrap();
     let r = relight(&["info", p.to_str().unwrap(), "--json"]);
     assert_eq!(r.0, 0, "{}", r.2);
     let j: serde_json::Value = serde_json::from_str(&r.1).unwrap();
@@ -765,10 +548,7 @@ fn info_json_has_every_key_and_right_values() {
     assert!((pw - 4.0 * std::f64::consts::PI).abs() < 1e-4, "power {pw}");
     let irr = j["irradiance_up"][0].as_f64().unwrap();
     // Midpoint rule over 32 rows: error O(1/32²) relative.
-    assert!(
-        (irr - std::f64::consts::PI).abs() < 2e-3 * std::f64::consts::PI,
-        "irradiance {irr}"
-    );
+    assert!((irr - std::f64::consts::PI).abs() < 2e-3 * std::f64::consts::PI, "irradiance {irr}");
     let sf = j["sun_fraction"].as_f64().unwrap();
     assert!((sf - 0.01).abs() < 1e-6, "sun fraction {sf}");
 }
@@ -786,10 +566,7 @@ fn brightest_direction_and_azimuth_are_in_the_world_frame() {
     let az = j["brightest_azimuth_deg"].as_f64().unwrap();
     let el = j["brightest_elevation_deg"].as_f64().unwrap();
     // The texel centre is half a texel (2.8°) off the axis in each direction.
-    assert!(
-        (az - 90.0).abs() < 6.0 && el.abs() < 6.0,
-        "azimuth {az}, elevation {el}"
-    );
+    assert!((az - 90.0).abs() < 6.0 && el.abs() < 6.0, "azimuth {az}, elevation {el}");
     assert!(j["brightest_direction"][0].as_f64().unwrap() > 0.99);
 }
 
@@ -802,26 +579,12 @@ fn rotation_moves_plus_x_towards_minus_z() {
     write_image(&p, &img, &WriteOptions::default()).unwrap();
     let o = dir.path().join("rot.exr");
     assert_eq!(
-        relight(&[
-            "convert",
-            p.to_str().unwrap(),
-            "--to",
-            "latlong",
-            "--rotate-y",
-            "90",
-            "-o",
-            o.to_str().unwrap()
-        ])
-        .0,
+        relight(&["convert", p.to_str().unwrap(), "--to", "latlong", "--rotate-y", "90", "-o", o.to_str().unwrap()]).0,
         0
     );
-    let j: serde_json::Value =
-        serde_json::from_str(&relight(&["info", o.to_str().unwrap(), "--json"]).1).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&relight(&["info", o.to_str().unwrap(), "--json"]).1).unwrap();
     let d = &j["brightest_direction"];
-    assert!(
-        d[2].as_f64().unwrap() < -0.98,
-        "after +90°, +X should be at -Z: {d}"
-    );
+    assert!(d[2].as_f64().unwrap() < -0.98, "after +90°, +X should be at -Z: {d}");
 }
 
 #[test]
@@ -829,31 +592,14 @@ fn one_by_one_images() {
     // A 1×1 image is square: auto refuses it; as an explicit lat-long it is a constant sky.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("one.pfm");
-    write_image(
-        &p,
-        &Image::from_fn(1, 1, |_, _| Vec3::splat(2.0)),
-        &WriteOptions::default(),
-    )
-    .unwrap();
+    write_image(&p, &Image::from_fn(1, 1, |_, _| Vec3::splat(2.0)), &WriteOptions::default()).unwrap();
     assert_clean_error(&relight(&["info", p.to_str().unwrap()]), "--from angular");
     let r = relight(&["info", p.to_str().unwrap(), "--from", "latlong", "--json"]);
     assert_eq!(r.0, 0, "{}", r.2);
     let j: serde_json::Value = serde_json::from_str(&r.1).unwrap();
     let pw = j["power"][0].as_f64().unwrap();
-    assert!(
-        (pw - 8.0 * std::f64::consts::PI).abs() < 1e-4,
-        "1×1 constant sky power {pw}"
-    );
+    assert!((pw - 8.0 * std::f64::consts::PI).abs() < 1e-4, "1×1 constant sky power {pw}");
     let o = dir.path().join("o.exr");
-    let r = relight(&[
-        "convert",
-        p.to_str().unwrap(),
-        "--from",
-        "latlong",
-        "--to",
-        "cross",
-        "-o",
-        o.to_str().unwrap(),
-    ]);
+    let r = relight(&["convert", p.to_str().unwrap(), "--from", "latlong", "--to", "cross", "-o", o.to_str().unwrap()]);
     assert_eq!(r.0, 0, "{}", r.2);
 }

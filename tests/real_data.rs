@@ -13,9 +13,7 @@ use relight::probe::stats::{probe_info, TexelSet};
 use relight::probe::{read_probe_source, InputMapping, Mapping};
 
 fn limits() -> Limits {
-    Limits {
-        max_pixels: Limits::DEFAULT_MAX_PIXELS,
-    }
+    Limits { max_pixels: Limits::DEFAULT_MAX_PIXELS }
 }
 
 fn from_for(path: &str) -> InputMapping {
@@ -62,8 +60,7 @@ const ALL_PROBES: &[&str] = &[
 fn every_real_probe_loads_with_its_mapping() {
     let data = data_dir();
     for p in ALL_PROBES {
-        let src = read_probe_source(&data.join(p), from_for(p), &limits())
-            .unwrap_or_else(|e| panic!("{p}: {e}"));
+        let src = read_probe_source(&data.join(p), from_for(p), &limits()).unwrap_or_else(|e| panic!("{p}: {e}"));
         let want = if p.contains("/cube/") {
             Mapping::Strip
         } else if p.contains("/angular/") {
@@ -75,38 +72,17 @@ fn every_real_probe_loads_with_its_mapping() {
         };
         assert_eq!(src.mapping, want, "{p}");
         let info = probe_info(&src);
-        assert!(
-            info.power.iter().all(|&x| x > 0.0 && x.is_finite()),
-            "{p}: {:?}",
-            info.power
-        );
+        assert!(info.power.iter().all(|&x| x > 0.0 && x.is_finite()), "{p}: {:?}", info.power);
     }
     // Details the issue names: DWAB decodes; tiled, mip-mapped files give level 0.
-    let city = read_probe_source(
-        &data.join("probes/latlong/city_dwab.exr"),
-        InputMapping::Auto,
-        &limits(),
-    )
-    .unwrap();
+    let city = read_probe_source(&data.join("probes/latlong/city_dwab.exr"), InputMapping::Auto, &limits()).unwrap();
     assert_eq!(city.file.compression, "dwab");
-    let stage = read_probe_source(
-        &data.join("probes/latlong/StageEnvLatLong.exr"),
-        InputMapping::Auto,
-        &limits(),
-    )
-    .unwrap();
+    let stage =
+        read_probe_source(&data.join("probes/latlong/StageEnvLatLong.exr"), InputMapping::Auto, &limits()).unwrap();
     assert_eq!((stage.file.width, stage.file.height), (1000, 500));
-    let sphere = read_probe_source(
-        &data.join("probes/sphere/WavyLinesSphere.exr"),
-        InputMapping::Sphere,
-        &limits(),
-    )
-    .unwrap();
-    assert!(
-        sphere.file.channels.starts_with("RGBA"),
-        "{}",
-        sphere.file.channels
-    );
+    let sphere =
+        read_probe_source(&data.join("probes/sphere/WavyLinesSphere.exr"), InputMapping::Sphere, &limits()).unwrap();
+    assert!(sphere.file.channels.starts_with("RGBA"), "{}", sphere.file.channels);
 }
 
 #[test]
@@ -115,32 +91,14 @@ fn power_matches_the_manifest() {
     let data = data_dir();
     // ∫ L dω per channel as MANIFEST.md gives it (oiiotool / Blender-side integrals).
     let cases: &[(&str, [f64; 3])] = &[
-        (
-            "probes/latlong/forest_half_zip.exr",
-            [6.6578, 6.8146, 7.1469],
-        ),
-        (
-            "probes/latlong/studio_float_zip.exr",
-            [3.8542, 4.3027, 4.6372],
-        ),
+        ("probes/latlong/forest_half_zip.exr", [6.6578, 6.8146, 7.1469]),
+        ("probes/latlong/studio_float_zip.exr", [3.8542, 4.3027, 4.6372]),
         ("probes/latlong/studio.pfm", [3.8542, 4.3027, 4.6372]),
         ("probes/latlong/axes_latlong.exr", [6.2832, 6.2832, 6.2832]),
-        (
-            "probes/angular/forest_angular_cycles.exr",
-            [6.6578, 6.8146, 7.1468],
-        ),
-        (
-            "probes/angular/studio_angular_cycles.exr",
-            [3.8537, 4.3022, 4.6367],
-        ),
-        (
-            "probes/angular/axes_angular_cycles.exr",
-            [6.2825, 6.2826, 6.2832],
-        ),
-        (
-            "probes/sphere/forest_mirrorball_cycles.exr",
-            [6.6563, 6.8132, 7.1456],
-        ),
+        ("probes/angular/forest_angular_cycles.exr", [6.6578, 6.8146, 7.1468]),
+        ("probes/angular/studio_angular_cycles.exr", [3.8537, 4.3022, 4.6367]),
+        ("probes/angular/axes_angular_cycles.exr", [6.2825, 6.2826, 6.2832]),
+        ("probes/sphere/forest_mirrorball_cycles.exr", [6.6563, 6.8132, 7.1456]),
     ];
     for (p, want) in cases {
         let src = read_probe_source(&data.join(p), from_for(p), &limits()).unwrap();
@@ -149,12 +107,7 @@ fn power_matches_the_manifest() {
             let rel = (got[c] - want[c]).abs() / want[c];
             // The studio files hold 3 tiny negative values and forest 784 (clamped to 0 here):
             // a difference far below 0.1%.
-            assert!(
-                rel < 1e-3,
-                "{p} channel {c}: {} vs MANIFEST {}",
-                got[c],
-                want[c]
-            );
+            assert!(rel < 1e-3, "{p} channel {c}: {} vs MANIFEST {}", got[c], want[c]);
         }
     }
 }
@@ -206,13 +159,7 @@ fn every_conversion_preserves_the_power_of_real_probes() {
             let p1 = TexelSet::of_source(&back).power();
             for c in 0..3 {
                 let rel = (p1[c] - p0[c]).abs() / p0[c];
-                assert!(
-                    rel < 0.005,
-                    "{p} → {to}: channel {c} {} vs {} ({:.3}%)",
-                    p1[c],
-                    p0[c],
-                    100.0 * rel
-                );
+                assert!(rel < 0.005, "{p} → {to}: channel {c} {} vs {} ({:.3}%)", p1[c], p0[c], 100.0 * rel);
             }
         }
     }
@@ -225,20 +172,12 @@ fn openexr_cube_strip_matches_its_latlong_twin() {
     // scene: read both into cubes of one size and compare.
     let data = data_dir();
     let n = 64;
-    let cube = read_probe_source(
-        &data.join("probes/cube/StageEnvCube.exr"),
-        InputMapping::Auto,
-        &limits(),
-    )
-    .unwrap()
-    .to_cube(Some(n), 0.0);
-    let ll = read_probe_source(
-        &data.join("probes/latlong/StageEnvLatLong.exr"),
-        InputMapping::Auto,
-        &limits(),
-    )
-    .unwrap()
-    .to_cube(Some(n), 0.0);
+    let cube = read_probe_source(&data.join("probes/cube/StageEnvCube.exr"), InputMapping::Auto, &limits())
+        .unwrap()
+        .to_cube(Some(n), 0.0);
+    let ll = read_probe_source(&data.join("probes/latlong/StageEnvLatLong.exr"), InputMapping::Auto, &limits())
+        .unwrap()
+        .to_cube(Some(n), 0.0);
     let (mut num, mut den) = (0.0f64, 0.0f64);
     for (a, b) in cube.texels().iter().zip(ll.texels()) {
         num += (*a - *b).length_squared() as f64;
@@ -249,8 +188,7 @@ fn openexr_cube_strip_matches_its_latlong_twin() {
     // any wrong face order or orientation gives errors near 1.
     assert!(e < 0.1, "strip vs lat-long relative RMSE {e}");
     // A rotated strip (the wrong frame) must be far off: the comparison can fail.
-    let wrong =
-        relight::probe::resample::to_cube(&relight::probe::source::Source::Cube(&cube), n, 90.0);
+    let wrong = relight::probe::resample::to_cube(&relight::probe::source::Source::Cube(&cube), n, 90.0);
     let (mut num, mut den) = (0.0f64, 0.0f64);
     for (a, b) in wrong.texels().iter().zip(ll.texels()) {
         num += (*a - *b).length_squared() as f64;
@@ -265,24 +203,11 @@ fn cycles_angular_and_mirror_ball_renders_match_our_mappings() {
     // The axes probe rendered by Blender Cycles into an angular map and a mirror ball, against
     // our own conversion of the lat-long axes probe.
     let data = data_dir();
-    let ll = read_probe_source(
-        &data.join("probes/latlong/axes_latlong.exr"),
-        InputMapping::Auto,
-        &limits(),
-    )
-    .unwrap();
+    let ll = read_probe_source(&data.join("probes/latlong/axes_latlong.exr"), InputMapping::Auto, &limits()).unwrap();
     let cube = ll.to_cube(Some(128), 0.0);
     for (file, m, rmax) in [
-        (
-            "probes/angular/axes_angular_cycles.exr",
-            Mapping::Angular,
-            0.97f32,
-        ),
-        (
-            "probes/sphere/axes_mirrorball_cycles.exr",
-            Mapping::Sphere,
-            0.9,
-        ),
+        ("probes/angular/axes_angular_cycles.exr", Mapping::Angular, 0.97f32),
+        ("probes/sphere/axes_mirrorball_cycles.exr", Mapping::Sphere, 0.9),
     ] {
         let (theirs, _) = read_image(&data.join(file), &limits()).unwrap();
         let ours = cube_to_image(&cube, m, theirs.width, theirs.height, 0.0);
@@ -306,21 +231,11 @@ fn cycles_angular_and_mirror_ball_renders_match_our_mappings() {
         let frac = agreement(&ours);
         // Pixels on colour boundaries are blends and may differ; everything else must agree.
         // Measured: 100% of the pixels agree for both maps.
-        assert!(
-            frac > 0.98,
-            "{file}: only {:.1}% of pixels agree",
-            100.0 * frac
-        );
+        assert!(frac > 0.98, "{file}: only {:.1}% of pixels agree", 100.0 * frac);
         // A mirrored map agrees on far fewer pixels: the comparison can fail.
-        let flipped = relight::image::Image::from_fn(ours.width, ours.height, |x, y| {
-            ours.get(ours.width - 1 - x, y)
-        });
+        let flipped = relight::image::Image::from_fn(ours.width, ours.height, |x, y| ours.get(ours.width - 1 - x, y));
         let fr = agreement(&flipped);
-        assert!(
-            fr < 0.9,
-            "{file}: a mirrored map still agrees on {:.1}%",
-            100.0 * fr
-        );
+        assert!(fr < 0.9, "{file}: a mirrored map still agrees on {:.1}%", 100.0 * fr);
     }
 }
 
@@ -335,58 +250,27 @@ fn gltf_models_import_with_expected_counts() {
         ("models/DamagedHelmet/DamagedHelmet.glb", 2, 15452, 2, 4, 0),
         ("models/FlightHelmet/FlightHelmet.gltf", 6, 94722, 7, 15, 0),
         ("models/CornellBox/CornellBox.glb", 4, 36, 6, 0, 0),
-        (
-            "models/ClearCoatTest/ClearCoatTest.gltf",
-            33,
-            37116,
-            20,
-            9,
-            0,
-        ),
-        (
-            "models/TextureTransformTest/TextureTransformTest.gltf",
-            12,
-            24,
-            10,
-            5,
-            0,
-        ),
+        ("models/ClearCoatTest/ClearCoatTest.gltf", 33, 37116, 20, 9, 0),
+        ("models/TextureTransformTest/TextureTransformTest.gltf", 12, 24, 10, 5, 0),
         ("models/Cameras/Cameras.gltf", 3, 2, 1, 0, 1),
         ("models/BoxTextured/BoxTextured.glb", 2, 12, 2, 1, 0),
     ];
     for &(p, nodes, tris, mats, texs, cams) in cases {
-        let s =
-            import_gltf(&data.join(p), &Default::default()).unwrap_or_else(|e| panic!("{p}: {e}"));
+        let s = import_gltf(&data.join(p), &Default::default()).unwrap_or_else(|e| panic!("{p}: {e}"));
         assert_eq!(
-            (
-                s.node_count,
-                s.positions.len(),
-                s.materials.len(),
-                s.textures.len(),
-                s.cameras.len()
-            ),
+            (s.node_count, s.positions.len(), s.materials.len(), s.textures.len(), s.cameras.len()),
             (nodes, tris, mats, texs, cams),
             "{p}"
         );
     }
     // CornellBox's light is emissive with KHR_materials_emissive_strength.
-    let cb = import_gltf(
-        &data.join("models/CornellBox/CornellBox.glb"),
-        &Default::default(),
-    )
-    .unwrap();
+    let cb = import_gltf(&data.join("models/CornellBox/CornellBox.glb"), &Default::default()).unwrap();
     assert!(cb.materials.iter().any(|m| m.is_emissive()));
     // The gltfpack model requires extensions we do not decode: a clear error naming them.
-    let e = import_gltf(
-        &data.join("models/DamagedHelmet_gltfpack_ktx2/DamagedHelmet.glb"),
-        &Default::default(),
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        e.contains("KHR_mesh_quantization") && e.contains("KHR_texture_basisu"),
-        "{e}"
-    );
+    let e = import_gltf(&data.join("models/DamagedHelmet_gltfpack_ktx2/DamagedHelmet.glb"), &Default::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("KHR_mesh_quantization") && e.contains("KHR_texture_basisu"), "{e}");
 }
 
 #[test]
@@ -395,18 +279,9 @@ fn real_models_render_with_real_probes() {
     let data = data_dir();
     let dir = tempfile::tempdir().unwrap();
     for (m, p) in [
-        (
-            "models/FlightHelmet/FlightHelmet.gltf",
-            "probes/latlong/StageEnvLatLong.exr",
-        ),
-        (
-            "models/CornellBox/CornellBox.glb",
-            "probes/latlong/studio.pfm",
-        ),
-        (
-            "models/DamagedHelmet/DamagedHelmet.glb",
-            "probes/latlong/chinese_garden_1k.hdr",
-        ),
+        ("models/FlightHelmet/FlightHelmet.gltf", "probes/latlong/StageEnvLatLong.exr"),
+        ("models/CornellBox/CornellBox.glb", "probes/latlong/studio.pfm"),
+        ("models/DamagedHelmet/DamagedHelmet.glb", "probes/latlong/chinese_garden_1k.hdr"),
     ] {
         let out = dir.path().join("o.exr");
         let r = relight(&[
@@ -424,13 +299,7 @@ fn real_models_render_with_real_probes() {
         ]);
         assert_eq!(r.0, 0, "{m}: {}", r.2);
         let (img, _) = read_image(&out, &limits()).unwrap();
-        assert!(
-            img.pixels.iter().all(|p| p.is_finite()),
-            "{m}: non-finite pixels"
-        );
-        assert!(
-            img.pixels.iter().any(|p| p.max_element() > 0.0),
-            "{m}: black image"
-        );
+        assert!(img.pixels.iter().all(|p| p.is_finite()), "{m}: non-finite pixels");
+        assert!(img.pixels.iter().any(|p| p.max_element() > 0.0), "{m}: black image");
     }
 }

@@ -25,14 +25,7 @@ fn lambert(c: f32) -> Material {
     }
 }
 
-fn opts(
-    w: usize,
-    h: usize,
-    spp: u32,
-    seed: u64,
-    strategy: Strategy,
-    max_depth: u32,
-) -> RenderOptions {
+fn opts(w: usize, h: usize, spp: u32, seed: u64, strategy: Strategy, max_depth: u32) -> RenderOptions {
     RenderOptions {
         width: w,
         height: h,
@@ -40,11 +33,7 @@ fn opts(
         spp_per_pass: spp,
         time_limit: None,
         seed,
-        settings: Settings {
-            strategy,
-            max_depth,
-            ..Settings::default()
-        },
+        settings: Settings { strategy, max_depth, ..Settings::default() },
         progress: false,
     }
 }
@@ -61,14 +50,8 @@ fn mean_se(k: u64, mut f: impl FnMut(u64) -> Image) -> (f64, f64) {
     (m, (var / k as f64).sqrt())
 }
 
-const ALL: [Strategy; 6] = [
-    Strategy::Mis,
-    Strategy::MisComp,
-    Strategy::Env,
-    Strategy::Bsdf,
-    Strategy::Cosine,
-    Strategy::Uniform,
-];
+const ALL: [Strategy; 6] =
+    [Strategy::Mis, Strategy::MisComp, Strategy::Env, Strategy::Bsdf, Strategy::Cosine, Strategy::Uniform];
 
 #[test]
 fn white_furnace_every_strategy() {
@@ -81,10 +64,7 @@ fn white_furnace_every_strategy() {
     for s in ALL {
         let env = EnvLight::new(
             &CubeMap::constant(8, Vec3::ONE),
-            EnvLightOptions {
-                compensated: s == Strategy::MisComp,
-                ..EnvLightOptions::new()
-            },
+            EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() },
         );
         let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
         let img = render(&world, &cam, &opts(16, 16, 64, 1, s, 16)).image;
@@ -99,43 +79,22 @@ fn white_furnace_every_strategy() {
     }
     // A GGX metal sphere (base 1, roughness 0.5) loses energy (single scattering) but never gains.
     let mut scene = Scene::default();
-    scene.materials.push(Material {
-        base_color: Vec4::ONE,
-        metallic: 1.0,
-        roughness: 0.5,
-        ..Material::default()
-    });
+    scene.materials.push(Material { base_color: Vec4::ONE, metallic: 1.0, roughness: 0.5, ..Material::default() });
     sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
     let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), EnvLightOptions::new());
-    let world = build_world(
-        scene,
-        env,
-        LightSelect::Power,
-        Background::Color(Vec3::ZERO),
-    );
+    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.5);
     let img = render(&world, &cam, &opts(16, 16, 64, 2, Strategy::Mis, 16)).image;
     let centre = img.get(8, 8).x;
-    assert!(
-        centre <= 1.0 + 0.05 && centre > 0.8,
-        "GGX furnace at the centre {centre}"
-    );
-    assert!(
-        img.pixels.iter().all(|p| p.x <= 1.1),
-        "a GGX pixel gained energy"
-    );
+    assert!(centre <= 1.0 + 0.05 && centre > 0.8, "GGX furnace at the centre {centre}");
+    assert!(img.pixels.iter().all(|p| p.x <= 1.1), "a GGX pixel gained energy");
 }
 
 fn plane_scene(albedo: f32) -> Scene {
     let mut scene = Scene::default();
     scene.materials.push(lambert(albedo));
-    quad(
-        Vec3::new(-50.0, 0.0, 50.0),
-        Vec3::new(100.0, 0.0, 0.0),
-        Vec3::new(0.0, 0.0, -100.0),
-        1.0,
-    )
-    .add_to(&mut scene, 0);
+    quad(Vec3::new(-50.0, 0.0, 50.0), Vec3::new(100.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -100.0), 1.0)
+        .add_to(&mut scene, 0);
     scene
 }
 
@@ -145,34 +104,17 @@ fn lambertian_plane_under_a_constant_sky_matches_the_closed_form() {
     // radiance is ρ Ls = 0.5 · 2 = 1 for every strategy.
     let cube = {
         let c0 = CubeMap::constant(16, Vec3::ZERO);
-        CubeMap::from_fn(16, |f, x, y| {
-            if c0.texel_dir(f, x, y).y > 0.0 {
-                Vec3::splat(2.0)
-            } else {
-                Vec3::ZERO
-            }
-        })
+        CubeMap::from_fn(16, |f, x, y| if c0.texel_dir(f, x, y).y > 0.0 { Vec3::splat(2.0) } else { Vec3::ZERO })
     };
     // The cube's upper hemisphere is made of whole texels of the ±X/±Z faces' upper halves and
     // the +Y face, so the sky is exactly the hemisphere (n even).
     let cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
     for s in ALL {
-        let env = EnvLight::new(
-            &cube,
-            EnvLightOptions {
-                compensated: s == Strategy::MisComp,
-                ..EnvLightOptions::new()
-            },
-        );
+        let env =
+            EnvLight::new(&cube, EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() });
         let world = build_world(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
-        let (m, se) = mean_se(6, |seed| {
-            render(&world, &cam, &opts(8, 8, 32, seed, s, 2)).image
-        });
-        assert!(
-            (m - 1.0).abs() < 4.0 * se.max(1e-4),
-            "{}: {m} ± {se} vs 1",
-            s.name()
-        );
+        let (m, se) = mean_se(6, |seed| render(&world, &cam, &opts(8, 8, 32, seed, s, 2)).image);
+        assert!((m - 1.0).abs() < 4.0 * se.max(1e-4), "{}: {m} ± {se} vs 1", s.name());
     }
 }
 
@@ -185,9 +127,7 @@ fn lambertian_plane_under_a_square_panel_matches_the_form_factor() {
     // F₁ = 1/(2π) [X/√(1+X²) atan(Y/√(1+X²)) + Y/√(1+Y²) atan(X/√(1+Y²))].
     let (a, h, le, rho) = (0.5f64, 1.0f64, 3.0f32, 0.8f32);
     let x = a / h;
-    let f1 = 1.0 / (2.0 * std::f64::consts::PI)
-        * 2.0
-        * (x / (1.0 + x * x).sqrt() * (x / (1.0 + x * x).sqrt()).atan());
+    let f1 = 1.0 / (2.0 * std::f64::consts::PI) * 2.0 * (x / (1.0 + x * x).sqrt() * (x / (1.0 + x * x).sqrt()).atan());
     let expected = rho as f64 * le as f64 * 4.0 * f1; // L = ρ/π · E = ρ Le F
     let mut scene = plane_scene(rho);
     scene.materials.push(Material {
@@ -197,36 +137,14 @@ fn lambertian_plane_under_a_square_panel_matches_the_form_factor() {
         ..Material::default()
     });
     // Normal u × v = -Y (downwards).
-    quad(
-        Vec3::new(-0.5, 1.0, -0.5),
-        Vec3::new(1.0, 0.0, 0.0),
-        Vec3::new(0.0, 0.0, 1.0),
-        1.0,
-    )
-    .add_to(&mut scene, 1);
+    quad(Vec3::new(-0.5, 1.0, -0.5), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), 1.0).add_to(&mut scene, 1);
     // A narrow camera from the side, aimed at the origin under the panel.
     let cam = Camera::look_at("c", Vec3::new(3.0, 0.6, 0.0), Vec3::ZERO, 0.004);
-    for s in [
-        Strategy::Mis,
-        Strategy::Env,
-        Strategy::Bsdf,
-        Strategy::Cosine,
-    ] {
+    for s in [Strategy::Mis, Strategy::Env, Strategy::Bsdf, Strategy::Cosine] {
         let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
-        let world = build_world(
-            scene.clone(),
-            env,
-            LightSelect::Power,
-            Background::Color(Vec3::ZERO),
-        );
-        let (m, se) = mean_se(6, |seed| {
-            render(&world, &cam, &opts(4, 4, 64, seed, s, 2)).image
-        });
-        assert!(
-            (m - expected).abs() < 4.0 * se.max(1e-4),
-            "{}: {m} ± {se} vs form factor {expected}",
-            s.name()
-        );
+        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let (m, se) = mean_se(6, |seed| render(&world, &cam, &opts(4, 4, 64, seed, s, 2)).image);
+        assert!((m - expected).abs() < 4.0 * se.max(1e-4), "{}: {m} ± {se} vs form factor {expected}", s.name());
     }
 }
 
@@ -253,39 +171,16 @@ fn every_strategy_converges_to_the_same_image() {
     let cam = scene.cameras[0].clone();
     let mut results = Vec::new();
     for s in ALL {
-        let env = EnvLight::new(
-            &cube,
-            EnvLightOptions {
-                compensated: s == Strategy::MisComp,
-                ..EnvLightOptions::new()
-            },
-        );
-        let world = build_world(
-            scene.clone(),
-            env,
-            LightSelect::Power,
-            Background::Color(Vec3::ZERO),
-        );
-        let spp = if matches!(s, Strategy::Mis | Strategy::MisComp | Strategy::Env) {
-            4
-        } else {
-            16
-        };
-        results.push((
-            s,
-            mean_se(8, |seed| {
-                render(&world, &cam, &opts(24, 14, spp, seed, s, 4)).image
-            }),
-        ));
+        let env =
+            EnvLight::new(&cube, EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() });
+        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let spp = if matches!(s, Strategy::Mis | Strategy::MisComp | Strategy::Env) { 4 } else { 16 };
+        results.push((s, mean_se(8, |seed| render(&world, &cam, &opts(24, 14, spp, seed, s, 4)).image)));
     }
     let (m0, se0) = results[0].1;
     for (s, (m, se)) in &results[1..] {
         let bound = 4.0 * (se0 * se0 + se * se).sqrt();
-        assert!(
-            (m - m0).abs() < bound,
-            "{}: mean {m} ± {se} vs mis {m0} ± {se0}",
-            s.name()
-        );
+        assert!((m - m0).abs() < bound, "{}: mean {m} ± {se} vs mis {m0} ± {se0}", s.name());
     }
 }
 
@@ -293,14 +188,7 @@ fn every_strategy_converges_to_the_same_image() {
 fn chi2_bsdf_sampling_and_pdf_agreement() {
     let mut rng = relight::sampling::rng::Rng::new(4);
     for (metallic, rough) in [(0.0, 1.0), (0.0, 0.5), (0.5, 0.3), (1.0, 0.3), (1.0, 0.6)] {
-        let b = Bsdf::new(
-            Vec3::new(0.8, 0.6, 0.4),
-            metallic,
-            rough,
-            1.0,
-            Vec3::ONE,
-            1.5,
-        );
+        let b = Bsdf::new(Vec3::new(0.8, 0.6, 0.4), metallic, rough, 1.0, Vec3::ONE, 1.5);
         for theta in [10f32, 45.0, 75.0] {
             let t = theta.to_radians();
             let wo = Vec3::new(t.sin(), 0.0, t.cos());
@@ -311,10 +199,7 @@ fn chi2_bsdf_sampling_and_pdf_agreement() {
                 |u| b.sample(wo, lobe.next_f32(), u).map(|s| s.wi),
                 |wi| b.pdf(wo, wi),
             );
-            assert!(
-                r.p_value > SIGNIFICANCE,
-                "metallic {metallic} roughness {rough} θo {theta}: {r:?}"
-            );
+            assert!(r.p_value > SIGNIFICANCE, "metallic {metallic} roughness {rough} θo {theta}: {r:?}");
             for _ in 0..2000 {
                 if let Some(s) = b.sample(wo, rng.next_f32(), rng.next_vec2()) {
                     assert!((b.pdf(wo, s.wi) - s.pdf).abs() <= 1e-4 * s.pdf.max(1e-6));
@@ -328,10 +213,7 @@ fn chi2_bsdf_sampling_and_pdf_agreement() {
     for _ in 0..1000 {
         let a = relight::sampling::warp::cosine_hemisphere(rng.next_vec2());
         let c = relight::sampling::warp::cosine_hemisphere(rng.next_vec2());
-        assert!(
-            (b.eval(a, c) - b.eval(c, a)).abs().max_element()
-                < 1e-4 * b.eval(a, c).max_element().max(1.0)
-        );
+        assert!((b.eval(a, c) - b.eval(c, a)).abs().max_element() < 1e-4 * b.eval(a, c).max_element().max(1.0));
     }
     let _ = Vec2::ZERO;
 }
@@ -342,41 +224,15 @@ fn same_image_with_one_and_two_threads() {
     let a = dir.path().join("a.exr");
     let b = dir.path().join("b.exr");
     for (p, t) in [(&a, "1"), (&b, "2")] {
-        let r = relight(&[
-            "render",
-            "--size",
-            "64x36",
-            "--spp",
-            "4",
-            "--threads",
-            t,
-            "--quiet",
-            "-o",
-            p.to_str().unwrap(),
-        ]);
+        let r =
+            relight(&["render", "--size", "64x36", "--spp", "4", "--threads", t, "--quiet", "-o", p.to_str().unwrap()]);
         assert_eq!(r.0, 0, "{}", r.2);
     }
-    assert_eq!(
-        std::fs::read(&a).unwrap(),
-        std::fs::read(&b).unwrap(),
-        "renders differ between 1 and 2 threads"
-    );
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "renders differ between 1 and 2 threads");
     // A different seed gives a different image (the comparison can fail).
     let c = dir.path().join("c.exr");
     assert_eq!(
-        relight(&[
-            "render",
-            "--size",
-            "64x36",
-            "--spp",
-            "4",
-            "--seed",
-            "1",
-            "--quiet",
-            "-o",
-            c.to_str().unwrap()
-        ])
-        .0,
+        relight(&["render", "--size", "64x36", "--spp", "4", "--seed", "1", "--quiet", "-o", c.to_str().unwrap()]).0,
         0
     );
     assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&c).unwrap());
@@ -394,17 +250,17 @@ fn render_bad_input_gives_clear_errors() {
         br#"{"asset":{"version":"2.0"},"buffers":[{"uri":"missing.bin","byteLength":12}]}"#,
     )
     .unwrap();
-    std::fs::write(d("http.gltf"), br#"{"asset":{"version":"2.0"},"buffers":[{"uri":"https://example.com/x.bin","byteLength":12}]}"#).unwrap();
+    std::fs::write(
+        d("http.gltf"),
+        br#"{"asset":{"version":"2.0"},"buffers":[{"uri":"https://example.com/x.bin","byteLength":12}]}"#,
+    )
+    .unwrap();
     std::fs::write(
         d("escape.gltf"),
         br#"{"asset":{"version":"2.0"},"buffers":[{"uri":"../../etc/passwd","byteLength":12}]}"#,
     )
     .unwrap();
-    std::fs::write(
-        d("badidx.gltf"),
-        br#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[5]}],"nodes":[]}"#,
-    )
-    .unwrap();
+    std::fs::write(d("badidx.gltf"), br#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[5]}],"nodes":[]}"#).unwrap();
     let out = d("out.png");
     for (f, needle) in [
         ("bad.glb", "bad.glb"),
@@ -416,17 +272,7 @@ fn render_bad_input_gives_clear_errors() {
         ("badidx.gltf", "badidx.gltf"),
         ("nope.glb", "nope.glb"),
     ] {
-        let r = relight(&[
-            "render",
-            &d(f),
-            "--quiet",
-            "--size",
-            "8x8",
-            "--spp",
-            "1",
-            "-o",
-            &out,
-        ]);
+        let r = relight(&["render", &d(f), "--quiet", "--size", "8x8", "--spp", "1", "-o", &out]);
         assert_clean_error(&r, needle);
     }
     for args in [

@@ -58,14 +58,7 @@ fn lum(v: Vec3) -> f32 {
 
 impl Bsdf {
     /// The BSDF of glTF parameters. `roughness` is perceptual (α = roughness²).
-    pub fn new(
-        base: Vec3,
-        metallic: f32,
-        roughness: f32,
-        specular: f32,
-        specular_color: Vec3,
-        ior: f32,
-    ) -> Bsdf {
+    pub fn new(base: Vec3, metallic: f32, roughness: f32, specular: f32, specular_color: Vec3, ior: f32) -> Bsdf {
         let m = metallic.clamp(0.0, 1.0);
         let r = roughness.clamp(0.0, 1.0);
         let alpha = (r * r).max(MIN_ALPHA);
@@ -85,14 +78,7 @@ impl Bsdf {
             (w_spec / (w_spec + w_diff)).clamp(0.1, 0.9)
         };
         let p_spec = if m >= 1.0 { 1.0 } else { p_spec };
-        Bsdf {
-            base,
-            metallic: m,
-            alpha,
-            specular: s,
-            f0,
-            p_spec,
-        }
+        Bsdf { base, metallic: m, alpha, specular: s, f0, p_spec }
     }
 
     /// A white Lambertian BSDF of albedo `c` (metallic 0, specular 0).
@@ -135,8 +121,7 @@ impl Bsdf {
         let schlick = (1.0 - voh).powi(5);
         let dv = self.d(h.z) * self.vis(wi.z, wo.z);
         let fd = self.f0 + (Vec3::ONE - self.f0) * schlick;
-        let diel =
-            self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
+        let diel = self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
         let fm = self.base + (Vec3::ONE - self.base) * schlick;
         (1.0 - self.metallic) * diel + self.metallic * fm * dv
     }
@@ -157,16 +142,8 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return 0.0;
         }
-        let ps = if self.p_spec > 0.0 {
-            self.p_spec * self.pdf_spec(wo, wi)
-        } else {
-            0.0
-        };
-        let pd = if self.p_spec < 1.0 {
-            (1.0 - self.p_spec) * wi.z * FRAC_1_PI
-        } else {
-            0.0
-        };
+        let ps = if self.p_spec > 0.0 { self.p_spec * self.pdf_spec(wo, wi) } else { 0.0 };
+        let pd = if self.p_spec < 1.0 { (1.0 - self.p_spec) * wi.z * FRAC_1_PI } else { 0.0 };
         ps + pd
     }
 
@@ -191,11 +168,7 @@ impl Bsdf {
         if pdf <= 0.0 || !pdf.is_finite() {
             return None;
         }
-        Some(BsdfSample {
-            wi,
-            f: self.eval(wo, wi),
-            pdf,
-        })
+        Some(BsdfSample { wi, f: self.eval(wo, wi), pdf })
     }
 }
 
@@ -205,11 +178,7 @@ impl Bsdf {
 pub fn sample_vndf(wo: Vec3, alpha: f32, u: Vec2) -> Vec3 {
     let vh = Vec3::new(alpha * wo.x, alpha * wo.y, wo.z).normalize();
     let lensq = vh.x * vh.x + vh.y * vh.y;
-    let t1 = if lensq > 0.0 {
-        Vec3::new(-vh.y, vh.x, 0.0) / lensq.sqrt()
-    } else {
-        Vec3::X
-    };
+    let t1 = if lensq > 0.0 { Vec3::new(-vh.y, vh.x, 0.0) / lensq.sqrt() } else { Vec3::X };
     let t2 = vh.cross(t1);
     let r = u.x.sqrt();
     let phi = 2.0 * PI * u.y;

@@ -42,20 +42,10 @@ pub struct ConvertArgs {
     pub size: Option<usize>,
     /// Rotate the environment about +Y by DEG degrees, counter-clockwise seen from above
     /// (a direction at +X moves towards -Z for +90).
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
     pub rotate_y: f32,
     /// Scale radiance by 2^EV (all output formats).
-    #[arg(
-        long,
-        value_name = "EV",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
     /// Tonemap for .png output.
     #[arg(long, value_enum, default_value_t = Tonemap::None)]
@@ -69,17 +59,9 @@ pub struct ConvertArgs {
 }
 
 /// Writes `cube` to `out` in mapping `to` (already rotated and scaled).
-pub fn write_probe(
-    cube: &CubeMap,
-    to: Mapping,
-    out: &Path,
-    tonemap: Tonemap,
-) -> crate::Result<Vec<PathBuf>> {
+pub fn write_probe(cube: &CubeMap, to: Mapping, out: &Path, tonemap: Tonemap) -> crate::Result<Vec<PathBuf>> {
     let n = cube.size();
-    let opts = WriteOptions {
-        tonemap,
-        ..Default::default()
-    };
+    let opts = WriteOptions { tonemap, ..Default::default() };
     match to {
         Mapping::Latlong | Mapping::Angular | Mapping::Sphere => {
             let (w, h) = to.image_size(n);
@@ -89,24 +71,13 @@ pub fn write_probe(
             Ok(vec![out.to_path_buf()])
         }
         Mapping::Cross | Mapping::Vcross => {
-            let img = cube_to_cross(
-                cube,
-                if to == Mapping::Cross {
-                    &HCROSS
-                } else {
-                    &VCROSS
-                },
-            );
+            let img = cube_to_cross(cube, if to == Mapping::Cross { &HCROSS } else { &VCROSS });
             write_image(out, &img, &opts)?;
             Ok(vec![out.to_path_buf()])
         }
         Mapping::Strip => {
             let img = cube_to_strip(cube, n, 0.0);
-            let o = WriteOptions {
-                envmap: Some(EnvmapAttr::Cube),
-                exr_display_window: Some((n, n)),
-                ..opts
-            };
+            let o = WriteOptions { envmap: Some(EnvmapAttr::Cube), exr_display_window: Some((n, n)), ..opts };
             write_image(out, &img, &o)?;
             Ok(vec![out.to_path_buf()])
         }
@@ -139,12 +110,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     }
     let written = write_probe(&cube, a.to, &a.output, a.tonemap)?;
     for p in written {
-        eprintln!(
-            "wrote {} ({} → {}, face size {n})",
-            p.display(),
-            src.mapping.name(),
-            a.to.name()
-        );
+        eprintln!("wrote {} ({} → {}, face size {n})", p.display(), src.mapping.name(), a.to.name());
     }
     Ok(())
 }

@@ -42,18 +42,12 @@ pub fn run(a: InfoArgs) -> Result<()> {
     }
     warn_sanitized(&src.path, src.raw.bad);
     println!("file            {}", i.file);
-    println!(
-        "format          {:?}, {}×{}, {}, compression {}",
-        i.format, i.width, i.height, i.channels, i.compression
-    );
+    println!("format          {:?}, {}×{}, {}, compression {}", i.format, i.width, i.height, i.channels, i.compression);
     println!("mapping         {}", i.mapping.name());
     println!("min (r g b)     {}", rgb(i.min));
     println!("max (r g b)     {}", rgb(i.max));
     println!("mean (r g b)    {}", rgb(i.mean));
-    println!(
-        "bad values      {} NaN, {} Inf, {} negative",
-        i.nan_count, i.inf_count, i.negative_count
-    );
+    println!("bad values      {} NaN, {} Inf, {} negative", i.nan_count, i.inf_count, i.negative_count);
     println!("dynamic range   {:.1} stops", i.dynamic_range_stops);
     println!("power ∫L dω     {}", rgb(i.power));
     println!("irradiance up   {}", rgb(i.irradiance_up));
@@ -62,9 +56,6 @@ pub fn run(a: InfoArgs) -> Result<()> {
         "brightest       ({:.4}, {:.4}, {:.4}), azimuth {:.1}°, elevation {:.1}°",
         d[0], d[1], d[2], i.brightest_azimuth_deg, i.brightest_elevation_deg
     );
-    println!(
-        "sun fraction    {:.3} of the power in the brightest 1% of the sphere",
-        i.sun_fraction
-    );
+    println!("sun fraction    {:.3} of the power in the brightest 1% of the sphere", i.sun_fraction);
     Ok(())
 }

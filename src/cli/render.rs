@@ -31,12 +31,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = InputMapping::Auto)]
     pub probe_mapping: InputMapping,
     /// Rotate the probe about +Y by DEG degrees (counter-clockwise seen from above).
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 0.0,
-        allow_negative_numbers = true
-    )]
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
     pub rotate_y: f32,
     /// Multiply the probe's radiance by X.
     #[arg(long, value_name = "X", default_value_t = 1.0)]
@@ -116,13 +111,9 @@ fn parse_vec3(s: &str, what: &str) -> Result<Vec3> {
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize)> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .with_context(|| format!("--size: expected WxH, got {s:?}"))?;
-    let (w, h): (usize, usize) = (
-        w.trim().parse().context("--size width")?,
-        h.trim().parse().context("--size height")?,
-    );
+    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size: expected WxH, got {s:?}"))?;
+    let (w, h): (usize, usize) =
+        (w.trim().parse().context("--size width")?, h.trim().parse().context("--size height")?);
     if w == 0 || h == 0 || w.saturating_mul(h) > 1 << 28 {
         bail!("--size {s}: width and height must be positive and at most 2^28 pixels in all");
     }
@@ -142,13 +133,9 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let background = match a.background.as_str() {
         "probe" => Background::Probe,
         "black" => Background::Color(Vec3::ZERO),
-        s => Background::Color(
-            parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?,
-        ),
+        s => Background::Color(parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?),
     };
-    let opts = ImportOptions {
-        allow_outside: a.allow_outside_files,
-    };
+    let opts = ImportOptions { allow_outside: a.allow_outside_files };
     let scene = match &a.scene {
         Some(p) => import_gltf(p, &opts)?,
         None => import_gltf_bytes(DEMO_GLB, Path::new("<built-in demo scene>"), &opts)?,
@@ -168,11 +155,12 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let cube = src.to_cube(None, 0.0);
     let env_opts = EnvLightOptions {
         compensated: a.strategy == Strategy::MisComp,
+        // Alias tables: about twice as fast to sample as the CDF on large probes (benches/probe.rs).
+        alias: true,
         rotate_y_deg: a.rotate_y,
         intensity: a.probe_intensity,
-        ..EnvLightOptions::new()
     };
-    let env = EnvLight::new(&cube, env_opts);
+    let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
     let aspect = w as f32 / h as f32;
     let (center, radius) = match scene.bounds() {
         Some((lo, hi)) => (0.5 * (lo + hi), 0.5 * (hi - lo).length()),
@@ -189,20 +177,11 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 format!(
                     "--camera {c}: the scene has {} camera(s): {}",
                     scene.cameras.len(),
-                    scene
-                        .cameras
-                        .iter()
-                        .map(|k| k.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    scene.cameras.iter().map(|k| k.name.as_str()).collect::<Vec<_>>().join(", ")
                 )
             })?
         }
-        None => scene
-            .cameras
-            .first()
-            .cloned()
-            .unwrap_or_else(|| Camera::framing(center, radius, aspect)),
+        None => scene.cameras.first().cloned().unwrap_or_else(|| Camera::framing(center, radius, aspect)),
     };
     if let Some(e) = &a.eye {
         let eye = parse_vec3(e, "--eye")?;
@@ -231,27 +210,16 @@ pub fn run(a: RenderArgs) -> Result<()> {
         spp_per_pass: a.pass_spp,
         time_limit: a.time_limit.map(std::time::Duration::from_secs_f64),
         seed: a.seed,
-        settings: Settings {
-            strategy: a.strategy,
-            max_depth: a.max_depth,
-            ..Settings::default()
-        },
+        settings: Settings { strategy: a.strategy, max_depth: a.max_depth, ..Settings::default() },
         progress: !a.quiet,
     };
     crate::image::atomic::check_parent(&a.output)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()
-        .context("thread pool")?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
     let res = pool.install(|| render(&world, &cam, &ropts));
     write_image(
         &a.output,
         &res.image,
-        &WriteOptions {
-            exposure: a.exposure,
-            tonemap: a.tonemap,
-            ..Default::default()
-        },
+        &WriteOptions { exposure: a.exposure, tonemap: a.tonemap, ..Default::default() },
     )?;
     let secs = res.time.as_secs_f64().max(1e-9);
     eprintln!(
@@ -270,10 +238,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         (w * h) as f64 * res.spp as f64 / secs / 1e6
     );
     if res.dropped > 0 {
-        eprintln!(
-            "warning: {} samples with NaN or infinite radiance were dropped",
-            res.dropped
-        );
+        eprintln!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
     }
     Ok(())
 }

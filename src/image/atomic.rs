@@ -7,10 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// The temporary path used while writing `path` (same folder, so the rename is atomic).
 fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = format!(".{name}.{}.tmp", std::process::id());
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.join(tmp),
@@ -22,10 +19,7 @@ fn temp_path(path: &Path) -> PathBuf {
 pub fn check_parent(path: &Path) -> Result<()> {
     if let Some(parent) = path.parent() {
         if !parent.as_os_str().is_empty() && !parent.is_dir() {
-            return Err(Error::format(
-                path,
-                format!("output folder {} does not exist", parent.display()),
-            ));
+            return Err(Error::format(path, format!("output folder {} does not exist", parent.display())));
         }
     }
     Ok(())
@@ -45,9 +39,7 @@ pub fn write_atomic(
         let mut w = std::io::BufWriter::new(file);
         write(&mut w)?;
         w.flush().map_err(|e| Error::io(path, e))?;
-        let file = w
-            .into_inner()
-            .map_err(|e| Error::io(path, e.into_error()))?;
+        let file = w.into_inner().map_err(|e| Error::io(path, e.into_error()))?;
         file.sync_all().map_err(|e| Error::io(path, e))?;
         std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
     })();

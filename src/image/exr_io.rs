@@ -14,10 +14,9 @@ use std::path::Path;
 
 fn exr_err(path: &Path, e: exr::error::Error) -> Error {
     match e {
-        exr::error::Error::NotSupported(m) => Error::format(
-            path,
-            format!("OpenEXR feature not supported by the exr crate: {m}"),
-        ),
+        exr::error::Error::NotSupported(m) => {
+            Error::format(path, format!("OpenEXR feature not supported by the exr crate: {m}"))
+        }
         exr::error::Error::Invalid(m) => Error::format(path, format!("invalid OpenEXR file: {m}")),
         exr::error::Error::Io(io) => {
             if io.kind() == std::io::ErrorKind::UnexpectedEof {
@@ -63,18 +62,14 @@ fn base_name(name: &str) -> &str {
 
 /// Decodes an OpenEXR file held in memory.
 pub fn decode_exr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, FileInfo)> {
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
-        .map_err(|e| exr_err(path, e))?;
-    let header = meta.headers.iter().find(|h| !h.deep).ok_or_else(|| {
-        Error::format(
-            path,
-            "OpenEXR deep data is not supported (no flat layer found)",
-        )
-    })?;
-    if matches!(
-        header.compression,
-        ex::Compression::HTJ2K32 | ex::Compression::HTJ2K256
-    ) {
+    let meta =
+        exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false).map_err(|e| exr_err(path, e))?;
+    let header = meta
+        .headers
+        .iter()
+        .find(|h| !h.deep)
+        .ok_or_else(|| Error::format(path, "OpenEXR deep data is not supported (no flat layer found)"))?;
+    if matches!(header.compression, ex::Compression::HTJ2K32 | ex::Compression::HTJ2K256) {
         return Err(Error::format(
             path,
             format!(
@@ -86,12 +81,8 @@ pub fn decode_exr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
     }
     let (w, h) = (header.layer_size.width(), header.layer_size.height());
     limits.check(path, w as u64, h as u64)?;
-    let descs: Vec<(String, ex::SampleType)> = header
-        .channels
-        .list
-        .iter()
-        .map(|c| (c.name.to_string(), c.sample_type))
-        .collect();
+    let descs: Vec<(String, ex::SampleType)> =
+        header.channels.list.iter().map(|c| (c.name.to_string(), c.sample_type)).collect();
     let compression = compression_name(header.compression);
     let envmap = header.own_attributes.environment_map.map(|e| match e {
         EnvironmentMap::LatitudeLongitude => EnvmapAttr::LatLong,
@@ -109,21 +100,10 @@ pub fn decode_exr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
     let layer = &image.layer_data;
     let (lw, lh) = (layer.size.width(), layer.size.height());
     if lw != w || lh != h {
-        return Err(Error::format(
-            path,
-            "OpenEXR layer size differs from its header",
-        ));
+        return Err(Error::format(path, "OpenEXR layer size differs from its header"));
     }
-    let find = |n: &str| {
-        layer
-            .channel_data
-            .list
-            .iter()
-            .find(|c| base_name(&c.name.to_string()) == n)
-    };
-    let to_vec = |c: &ex::AnyChannel<ex::FlatSamples>| -> Vec<f32> {
-        c.sample_data.values_as_f32().collect()
-    };
+    let find = |n: &str| layer.channel_data.list.iter().find(|c| base_name(&c.name.to_string()) == n);
+    let to_vec = |c: &ex::AnyChannel<ex::FlatSamples>| -> Vec<f32> { c.sample_data.values_as_f32().collect() };
     let n = w * h;
     let (planes, kind): (Vec<Vec<f32>>, &str) = match (find("R"), find("G"), find("B"), find("Y")) {
         (Some(r), Some(g), Some(b), _) => (vec![to_vec(r), to_vec(g), to_vec(b)], "RGB"),
@@ -133,18 +113,12 @@ pub fn decode_exr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
             let names: Vec<&str> = descs.iter().map(|d| d.0.as_str()).collect();
             return Err(Error::format(
                 path,
-                format!(
-                    "OpenEXR layer has no R,G,B or Y channels (channels: {})",
-                    names.join(", ")
-                ),
+                format!("OpenEXR layer has no R,G,B or Y channels (channels: {})", names.join(", ")),
             ));
         }
     };
     if planes.iter().any(|p| p.len() != n) {
-        return Err(Error::format(
-            path,
-            "OpenEXR channel has the wrong number of samples",
-        ));
+        return Err(Error::format(path, "OpenEXR channel has the wrong number of samples"));
     }
     let pixels = (0..n)
         .map(|i| {
@@ -158,28 +132,9 @@ pub fn decode_exr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
     let has_alpha = find("A").is_some();
     let mut types: Vec<&str> = descs.iter().map(|d| sample_type_name(d.1)).collect();
     types.dedup();
-    let channels = format!(
-        "{}{} {}",
-        kind,
-        if has_alpha { "A" } else { "" },
-        types.join("/")
-    );
-    let info = FileInfo {
-        format: FileFormat::Exr,
-        width: w,
-        height: h,
-        channels,
-        compression,
-        envmap,
-    };
-    Ok((
-        Image {
-            width: w,
-            height: h,
-            pixels,
-        },
-        info,
-    ))
+    let channels = format!("{}{} {}", kind, if has_alpha { "A" } else { "" }, types.join("/"));
+    let info = FileInfo { format: FileFormat::Exr, width: w, height: h, channels, compression, envmap };
+    Ok((Image { width: w, height: h, pixels }, info))
 }
 
 /// Writes a linear float RGB OpenEXR (ZIP, scanlines) atomically, with the optional
@@ -207,7 +162,5 @@ pub fn write_exr(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
     if let Some((dw, dh)) = opts.exr_display_window {
         image.attributes.display_window = ex::IntegerBounds::from_dimensions((dw, dh));
     }
-    atomic::write_atomic(path, |wr| {
-        image.write().to_buffered(wr).map_err(|e| exr_err(path, e))
-    })
+    atomic::write_atomic(path, |wr| image.write().to_buffered(wr).map_err(|e| exr_err(path, e)))
 }

@@ -19,10 +19,7 @@ pub fn decode_hdr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
     let img = Image {
         width: w as usize,
         height: h as usize,
-        pixels: buf
-            .chunks_exact(3)
-            .map(|c| Vec3::new(c[0], c[1], c[2]))
-            .collect(),
+        pixels: buf.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
     };
     let info = FileInfo {
         format: FileFormat::Hdr,
@@ -37,11 +34,8 @@ pub fn decode_hdr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
 
 /// Writes a Radiance HDR file atomically (negative values become 0).
 pub fn write_hdr(path: &Path, img: &Image) -> Result<()> {
-    let px: Vec<image::Rgb<f32>> = img
-        .pixels
-        .iter()
-        .map(|p| image::Rgb([p.x.max(0.0), p.y.max(0.0), p.z.max(0.0)]))
-        .collect();
+    let px: Vec<image::Rgb<f32>> =
+        img.pixels.iter().map(|p| image::Rgb([p.x.max(0.0), p.y.max(0.0), p.z.max(0.0)])).collect();
     atomic::write_atomic(path, |w| {
         image::codecs::hdr::HdrEncoder::new(w)
             .encode(&px, img.width, img.height)

@@ -97,10 +97,7 @@ pub fn decode_image(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image
         return Err(Error::format(path, "file is empty"));
     }
     let format = FileFormat::from_magic(bytes).ok_or_else(|| {
-        Error::format(
-            path,
-            "not a recognised image (expected OpenEXR, PFM, Radiance HDR, PNG or JPEG magic bytes)",
-        )
+        Error::format(path, "not a recognised image (expected OpenEXR, PFM, Radiance HDR, PNG or JPEG magic bytes)")
     })?;
     match format {
         FileFormat::Exr => exr_io::decode_exr(bytes, path, limits),
@@ -125,23 +122,14 @@ pub struct WriteOptions {
 
 impl Default for WriteOptions {
     fn default() -> Self {
-        WriteOptions {
-            exposure: 0.0,
-            tonemap: super::tonemap::Tonemap::None,
-            envmap: None,
-            exr_display_window: None,
-        }
+        WriteOptions { exposure: 0.0, tonemap: super::tonemap::Tonemap::None, envmap: None, exr_display_window: None }
     }
 }
 
 /// Writes an image atomically, in the format given by `path`'s extension.
 pub fn write_image(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
-    let format = FileFormat::from_extension(path).ok_or_else(|| {
-        Error::format(
-            path,
-            "unknown output extension (use .exr, .pfm, .hdr or .png)",
-        )
-    })?;
+    let format = FileFormat::from_extension(path)
+        .ok_or_else(|| Error::format(path, "unknown output extension (use .exr, .pfm, .hdr or .png)"))?;
     if img.width == 0 || img.height == 0 {
         return Err(Error::format(path, "refusing to write an empty image"));
     }
@@ -150,9 +138,6 @@ pub fn write_image(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> 
         FileFormat::Pfm => pfm::write_pfm(path, img),
         FileFormat::Hdr => hdr::write_hdr(path, img),
         FileFormat::Png => ldr::write_png(path, img, opts.exposure, opts.tonemap),
-        FileFormat::Jpeg => Err(Error::format(
-            path,
-            "JPEG output is not supported; use .png",
-        )),
+        FileFormat::Jpeg => Err(Error::format(path, "JPEG output is not supported; use .png")),
     }
 }

@@ -9,12 +9,7 @@ use image::ImageEncoder;
 use std::path::Path;
 
 /// Decodes a PNG or JPEG held in memory to linear RGB (alpha is dropped).
-pub fn decode_ldr(
-    bytes: &[u8],
-    path: &Path,
-    limits: &Limits,
-    format: FileFormat,
-) -> Result<(Image, FileInfo)> {
+pub fn decode_ldr(bytes: &[u8], path: &Path, limits: &Limits, format: FileFormat) -> Result<(Image, FileInfo)> {
     let fmt = match format {
         FileFormat::Png => image::ImageFormat::Png,
         _ => image::ImageFormat::Jpeg,
@@ -23,52 +18,31 @@ pub fn decode_ldr(
     let mut lim = image::Limits::default();
     lim.max_alloc = Some(limits.max_pixels.saturating_mul(16));
     reader.limits(lim);
-    let (w, h) = reader
-        .into_dimensions()
-        .map_err(|e| Error::format(path, format!("{fmt:?}: {e}")))?;
+    let (w, h) = reader.into_dimensions().map_err(|e| Error::format(path, format!("{fmt:?}: {e}")))?;
     limits.check(path, w as u64, h as u64)?;
     let mut reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), fmt);
     let mut lim = image::Limits::default();
     lim.max_alloc = Some(limits.max_pixels.saturating_mul(16));
     reader.limits(lim);
-    let dynimg = reader
-        .decode()
-        .map_err(|e| Error::format(path, format!("{fmt:?}: {e}")))?;
+    let dynimg = reader.decode().map_err(|e| Error::format(path, format!("{fmt:?}: {e}")))?;
     let channels = format!("{:?}", dynimg.color());
     let rgb = dynimg.into_rgb32f();
-    let pixels = rgb
-        .pixels()
-        .map(|p| Vec3::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2])))
-        .collect();
+    let pixels = rgb.pixels().map(|p| Vec3::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]))).collect();
     let info = FileInfo {
         format,
         width: w as usize,
         height: h as usize,
         channels,
-        compression: if format == FileFormat::Png {
-            "deflate".into()
-        } else {
-            "jpeg".into()
-        },
+        compression: if format == FileFormat::Png { "deflate".into() } else { "jpeg".into() },
         envmap: None,
     };
-    Ok((
-        Image {
-            width: w as usize,
-            height: h as usize,
-            pixels,
-        },
-        info,
-    ))
+    Ok((Image { width: w as usize, height: h as usize, pixels }, info))
 }
 
 /// Encodes an image to 8-bit sRGB RGB bytes with exposure (stops) and a tonemap.
 pub fn encode_srgb8(img: &Image, exposure: f32, tonemap: Tonemap) -> Vec<u8> {
     let s = exposure.exp2();
-    img.pixels
-        .iter()
-        .flat_map(|&p| to_srgb8(p, s, tonemap))
-        .collect()
+    img.pixels.iter().flat_map(|&p| to_srgb8(p, s, tonemap)).collect()
 }
 
 /// Writes a tonemapped, sRGB-encoded 8-bit PNG atomically.
@@ -81,12 +55,7 @@ pub fn write_png(path: &Path, img: &Image, exposure: f32, tonemap: Tonemap) -> R
 pub fn write_png_rgb8(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result<()> {
     atomic::write_atomic(path, |w| {
         image::codecs::png::PngEncoder::new(w)
-            .write_image(
-                rgb,
-                width as u32,
-                height as u32,
-                image::ExtendedColorType::Rgb8,
-            )
+            .write_image(rgb, width as u32, height as u32, image::ExtendedColorType::Rgb8)
             .map_err(|e| Error::format(path, format!("PNG encoder: {e}")))
     })
 }

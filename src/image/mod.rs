@@ -34,11 +34,7 @@ pub struct Image {
 impl Image {
     /// A black image.
     pub fn new(width: usize, height: usize) -> Self {
-        Image {
-            width,
-            height,
-            pixels: vec![Vec3::ZERO; width * height],
-        }
+        Image { width, height, pixels: vec![Vec3::ZERO; width * height] }
     }
 
     /// An image from a function of the pixel coordinates.
@@ -49,11 +45,7 @@ impl Image {
                 pixels.push(f(x, y));
             }
         }
-        Image {
-            width,
-            height,
-            pixels,
-        }
+        Image { width, height, pixels }
     }
 
     /// The pixel at `(x, y)`.
@@ -159,10 +151,7 @@ impl Limits {
     /// Checks a claimed image size against the cap.
     pub fn check(&self, path: &std::path::Path, width: u64, height: u64) -> crate::Result<()> {
         if width == 0 || height == 0 {
-            return Err(crate::Error::format(
-                path,
-                format!("image is empty ({width}×{height})"),
-            ));
+            return Err(crate::Error::format(path, format!("image is empty ({width}×{height})")));
         }
         let n = width.saturating_mul(height);
         if n > self.max_pixels {

@@ -19,13 +19,9 @@ fn token<'a>(bytes: &'a [u8], pos: &mut usize, path: &Path, what: &str) -> Resul
         *pos += 1;
     }
     if start == *pos {
-        return Err(Error::format(
-            path,
-            format!("PFM header truncated: missing {what}"),
-        ));
+        return Err(Error::format(path, format!("PFM header truncated: missing {what}")));
     }
-    std::str::from_utf8(&bytes[start..*pos])
-        .map_err(|_| Error::format(path, format!("PFM header: {what} is not text")))
+    std::str::from_utf8(&bytes[start..*pos]).map_err(|_| Error::format(path, format!("PFM header: {what} is not text")))
 }
 
 /// Decodes a PFM file held in memory.
@@ -35,12 +31,7 @@ pub fn decode_pfm(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
     let channels = match magic {
         "PF" => 3,
         "Pf" => 1,
-        _ => {
-            return Err(Error::format(
-                path,
-                format!("not a PFM file (magic {magic:?})"),
-            ))
-        }
+        _ => return Err(Error::format(path, format!("not a PFM file (magic {magic:?})"))),
     };
     let w: u64 = token(bytes, &mut pos, path, "width")?
         .parse()
@@ -52,10 +43,7 @@ pub fn decode_pfm(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
         .parse()
         .map_err(|_| Error::format(path, "PFM header: scale is not a number"))?;
     if !scale.is_finite() || scale == 0.0 {
-        return Err(Error::format(
-            path,
-            "PFM header: scale must be a finite non-zero number",
-        ));
+        return Err(Error::format(path, "PFM header: scale must be a finite non-zero number"));
     }
     limits.check(path, w, h)?;
     // Exactly one whitespace byte separates the header from the data.
@@ -70,19 +58,11 @@ pub fn decode_pfm(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
     if data.len() < need {
         return Err(Error::format(
             path,
-            format!(
-                "PFM truncated: {w}×{h}×{channels} needs {need} bytes of pixels, found {}",
-                data.len()
-            ),
+            format!("PFM truncated: {w}×{h}×{channels} needs {need} bytes of pixels, found {}", data.len()),
         ));
     }
     let read = |i: usize| {
-        let b = [
-            data[4 * i],
-            data[4 * i + 1],
-            data[4 * i + 2],
-            data[4 * i + 3],
-        ];
+        let b = [data[4 * i], data[4 * i + 1], data[4 * i + 2], data[4 * i + 3]];
         if little {
             f32::from_le_bytes(b)
         } else {
@@ -102,11 +82,7 @@ pub fn decode_pfm(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
         format: FileFormat::Pfm,
         width: w,
         height: h,
-        channels: if channels == 3 {
-            "RGB float".into()
-        } else {
-            "Y float".into()
-        },
+        channels: if channels == 3 { "RGB float".into() } else { "Y float".into() },
         compression: "none".into(),
         envmap: None,
     };
@@ -131,7 +107,5 @@ pub fn encode_pfm(img: &Image) -> Vec<u8> {
 /// Writes an RGB little-endian PFM atomically.
 pub fn write_pfm(path: &Path, img: &Image) -> Result<()> {
     let bytes = encode_pfm(img);
-    atomic::write_atomic(path, |w| {
-        w.write_all(&bytes).map_err(|e| Error::io(path, e))
-    })
+    atomic::write_atomic(path, |w| w.write_all(&bytes).map_err(|e| Error::io(path, e)))
 }

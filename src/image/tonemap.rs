@@ -41,12 +41,10 @@ pub fn srgb_decode(x: f32) -> f32 {
 
 fn aces(c: Vec3) -> Vec3 {
     // Hill's fit: rows of the matrices below, applied as M · v.
-    let input = Mat3::from_cols_array(&[
-        0.59719, 0.07600, 0.02840, 0.35458, 0.90834, 0.13383, 0.04823, 0.01566, 0.83777,
-    ]);
-    let output = Mat3::from_cols_array(&[
-        1.60475, -0.10208, -0.00327, -0.53108, 1.10813, -0.07276, -0.07367, -0.00605, 1.07602,
-    ]);
+    let input =
+        Mat3::from_cols_array(&[0.59719, 0.07600, 0.02840, 0.35458, 0.90834, 0.13383, 0.04823, 0.01566, 0.83777]);
+    let output =
+        Mat3::from_cols_array(&[1.60475, -0.10208, -0.00327, -0.53108, 1.10813, -0.07276, -0.07367, -0.00605, 1.07602]);
     let v = input * c;
     let a = v * (v + 0.024_578_6) - 0.000_090_537;
     let b = v * (0.983_729 * v + 0.432_951) + 0.238_081;
@@ -82,8 +80,7 @@ fn agx(c: Vec3) -> Vec3 {
     let v = v.to_array().map(|x| {
         let t = (x.log2().clamp(min_ev, max_ev) - min_ev) / (max_ev - min_ev);
         let (t2, t4) = (t * t, t * t * t * t);
-        15.5 * t4 * t2 - 40.14 * t4 * t + 31.96 * t4 - 6.868 * t2 * t + 0.4298 * t2 + 0.1191 * t
-            - 0.00232
+        15.5 * t4 * t2 - 40.14 * t4 * t + 31.96 * t4 - 6.868 * t2 * t + 0.4298 * t2 + 0.1191 * t - 0.00232
     });
     let v = m_inv * Vec3::from_array(v);
     // The curve's output is display-encoded with a 2.2 gamma: return to linear.
@@ -104,8 +101,7 @@ fn khronos_neutral(mut c: Vec3) -> Vec3 {
     let new_peak = 1.0 - d * d / (peak + d - START);
     c *= new_peak / peak;
     let g = 1.0 - 1.0 / (DESAT * (peak - new_peak) + 1.0);
-    c.lerp(Vec3::splat(new_peak), g)
-        .clamp(Vec3::ZERO, Vec3::ONE)
+    c.lerp(Vec3::splat(new_peak), g).clamp(Vec3::ZERO, Vec3::ONE)
 }
 
 impl Tonemap {
@@ -146,12 +142,7 @@ mod tests {
 
     #[test]
     fn tonemaps_are_monotone_and_bounded() {
-        for t in [
-            Tonemap::None,
-            Tonemap::Aces,
-            Tonemap::Agx,
-            Tonemap::KhronosNeutral,
-        ] {
+        for t in [Tonemap::None, Tonemap::Aces, Tonemap::Agx, Tonemap::KhronosNeutral] {
             let mut prev = -1.0;
             for i in 0..200 {
                 let x = (i as f32 / 20.0 - 6.0).exp2();

@@ -17,9 +17,7 @@ use crate::light::area::AreaLights;
 use crate::light::EnvLight;
 use crate::sampling::power_heuristic;
 use crate::sampling::rng::Rng;
-use crate::sampling::warp::{
-    cosine_hemisphere, orthonormal_basis, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF,
-};
+use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF};
 use crate::scene::{AlphaMode, Material, Scene};
 use glam::{Vec2, Vec3, Vec4};
 
@@ -99,11 +97,7 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings {
-            strategy: Strategy::Mis,
-            max_depth: 16,
-            rr_depth: 4,
-        }
+        Settings { strategy: Strategy::Mis, max_depth: 16, rr_depth: 4 }
     }
 }
 
@@ -119,9 +113,7 @@ struct Surface {
 /// A cheap deterministic hash to [0, 1) of a hit (stochastic alpha blending).
 #[inline]
 fn hash01(tri: u32, u: f32, v: f32) -> f32 {
-    let h = crate::sampling::rng::mix64(
-        ((tri as u64) << 32) ^ ((u.to_bits() as u64) << 16) ^ v.to_bits() as u64,
-    );
+    let h = crate::sampling::rng::mix64(((tri as u64) << 32) ^ ((u.to_bits() as u64) << 16) ^ v.to_bits() as u64);
     (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
@@ -167,8 +159,7 @@ impl World {
         let mut n = (s.n[0] * w.x + s.n[1] * w.y + s.n[2] * w.z).normalize_or(ng);
         let tuv = s.uv[0] * w.x + s.uv[1] * w.y + s.uv[2] * w.z;
         let col: Vec4 = s.color[0] * w.x + s.color[1] * w.y + s.color[2] * w.z;
-        let tex =
-            |t: &crate::scene::TexRef| self.scene.textures[t.texture as usize].sample(t.uv(tuv));
+        let tex = |t: &crate::scene::TexRef| self.scene.textures[t.texture as usize].sample(t.uv(tuv));
         if let Some((t, scale)) = &m.normal_tex {
             // Tangent frame from the triangle's UV gradients (per-triangle, right-handed).
             let (e1, e2) = (pos[1] - pos[0], pos[2] - pos[0]);
@@ -204,21 +195,11 @@ impl World {
             rough *= c.y;
             metallic *= c.z;
         }
-        let mut emission = if front || m.double_sided {
-            m.emissive
-        } else {
-            Vec3::ZERO
-        };
+        let mut emission = if front || m.double_sided { m.emissive } else { Vec3::ZERO };
         if let Some(t) = &m.emissive_tex {
             emission *= tex(t).truncate();
         }
-        Surface {
-            p,
-            ng,
-            n,
-            emission,
-            bsdf: Bsdf::new(base, metallic, rough, m.specular, m.specular_color, m.ior),
-        }
+        Surface { p, ng, n, emission, bsdf: Bsdf::new(base, metallic, rough, m.specular, m.specular_color, m.ior) }
     }
 
     /// Ray origin offset off a surface along the geometric normal, on the side of `dir`.
@@ -246,14 +227,7 @@ impl World {
     }
 
     /// Radiance along a camera ray; `rays` counts rays traced.
-    pub fn li(
-        &self,
-        mut o: Vec3,
-        mut d: Vec3,
-        rng: &mut Rng,
-        st: &Settings,
-        rays: &mut u64,
-    ) -> Vec3 {
+    pub fn li(&self, mut o: Vec3, mut d: Vec3, rng: &mut Rng, st: &Settings, rays: &mut u64) -> Vec3 {
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
         let mut prev_pdf = 0.0f32; // BSDF/direction pdf of the last bounce (for MIS)
@@ -261,9 +235,7 @@ impl World {
         let strategy = st.strategy;
         for depth in 1..=st.max_depth {
             *rays += 1;
-            let hit = self
-                .accel
-                .closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v));
+            let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v));
             let Some(hit) = hit else {
                 if depth == 1 {
                     l += beta
@@ -273,9 +245,7 @@ impl World {
                         };
                 } else {
                     let w = match strategy {
-                        Strategy::Mis | Strategy::MisComp => {
-                            power_heuristic(prev_pdf, self.p_env * self.env.pdf(d))
-                        }
+                        Strategy::Mis | Strategy::MisComp => power_heuristic(prev_pdf, self.p_env * self.env.pdf(d)),
                         Strategy::Env => 0.0,
                         _ => 1.0,
                     };
@@ -292,10 +262,9 @@ impl World {
                     1.0
                 } else {
                     match strategy {
-                        Strategy::Mis | Strategy::MisComp => power_heuristic(
-                            prev_pdf,
-                            self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng),
-                        ),
+                        Strategy::Mis | Strategy::MisComp => {
+                            power_heuristic(prev_pdf, self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng))
+                        }
                         Strategy::Env => 0.0,
                         _ => 1.0,
                     }
@@ -326,28 +295,16 @@ impl World {
                             if f != Vec3::ZERO {
                                 *rays += 1;
                                 let org = self.offset(sf.p, sf.ng, s.dir);
-                                if !self.accel.occluded(
-                                    org,
-                                    s.dir,
-                                    0.0,
-                                    f32::INFINITY,
-                                    |t, u, v| self.accept(t, u, v),
-                                ) {
+                                if !self.accel.occluded(org, s.dir, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v))
+                                {
                                     let pl = self.p_env * s.pdf;
-                                    let w = if mis {
-                                        power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l))
-                                    } else {
-                                        1.0
-                                    };
+                                    let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
                                     l += beta * f * wi_l.z * s.radiance * (w / pl);
                                 }
                             }
                         }
                     }
-                } else if let Some(s) =
-                    self.area
-                        .sample(&self.scene, (u_sel - self.p_env) / (1.0 - self.p_env), u)
-                {
+                } else if let Some(s) = self.area.sample(&self.scene, (u_sel - self.p_env) / (1.0 - self.p_env), u) {
                     let dvec = s.p - sf.p;
                     let dist2 = dvec.length_squared();
                     let dir = dvec / dist2.sqrt();
@@ -359,12 +316,8 @@ impl World {
                         let mut le = m.emissive;
                         if let Some(tx) = &m.emissive_tex {
                             let sh = &self.scene.shading[s.tri as usize];
-                            let uv = sh.uv[0] * (1.0 - s.uv.x - s.uv.y)
-                                + sh.uv[1] * s.uv.x
-                                + sh.uv[2] * s.uv.y;
-                            le *= self.scene.textures[tx.texture as usize]
-                                .sample(tx.uv(uv))
-                                .truncate();
+                            let uv = sh.uv[0] * (1.0 - s.uv.x - s.uv.y) + sh.uv[1] * s.uv.x + sh.uv[2] * s.uv.y;
+                            le *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).truncate();
                         }
                         let f = sf.bsdf.eval(wo_l, wi_l);
                         if f != Vec3::ZERO && le != Vec3::ZERO {
@@ -372,16 +325,9 @@ impl World {
                             let org = self.offset(sf.p, sf.ng, dir);
                             let dist = dist2.sqrt();
                             let tmax = dist * (1.0 - 1e-4) - self.eps;
-                            if !self
-                                .accel
-                                .occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v))
-                            {
+                            if !self.accel.occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v)) {
                                 let pl = (1.0 - self.p_env) * s.pdf_area * dist2 / cos_l.abs();
-                                let w = if mis {
-                                    power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l))
-                                } else {
-                                    1.0
-                                };
+                                let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
                                 l += beta * f * wi_l.z * le * (w / pl);
                             }
                         }

@@ -55,10 +55,7 @@ impl AreaLights {
                 e *= *means[k].get_or_insert_with(|| scene.textures[k].mean().truncate());
             }
             let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
-            let w = std::f32::consts::PI
-                * a
-                * crate::image::luminance(e)
-                * if m.double_sided { 2.0 } else { 1.0 };
+            let w = std::f32::consts::PI * a * crate::image::luminance(e) * if m.double_sided { 2.0 } else { 1.0 };
             if !(w > 0.0 && w.is_finite()) {
                 continue;
             }
@@ -69,13 +66,7 @@ impl AreaLights {
         }
         let power = weights.iter().map(|&w| w as f64).sum();
         let table = (!weights.is_empty()).then(|| AliasTable::new(&weights));
-        AreaLights {
-            tris,
-            table,
-            light_of,
-            area,
-            power,
-        }
+        AreaLights { tris, table, light_of, area, power }
     }
 
     /// True if there are no area lights.
@@ -94,13 +85,7 @@ impl AreaLights {
         let (b1, b2) = (b.y, 1.0 - b.x - b.y);
         let pt = p[0] * b.x + p[1] * b.y + p[2] * (1.0 - b.x - b.y);
         let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
-        Some(AreaSample {
-            p: pt,
-            n,
-            tri,
-            uv: Vec2::new(b1, b2),
-            pdf_area: pmf / self.area[li],
-        })
+        Some(AreaSample { p: pt, n, tri, uv: Vec2::new(b1, b2), pdf_area: pmf / self.area[li] })
     }
 
     /// Pdf in area measure of sampling a point on scene triangle `tri` (0 if not a light).

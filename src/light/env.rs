@@ -23,7 +23,7 @@
 use crate::image::luminance;
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
 use crate::probe::CubeMap;
-use crate::sampling::alias::AliasTable2D;
+use crate::sampling::alias::AliasTable;
 use crate::sampling::distrib::Distribution2D;
 use glam::{Vec2, Vec3};
 
@@ -43,10 +43,7 @@ pub struct EnvLightOptions {
 impl EnvLightOptions {
     /// Plain weights, inverse-CDF sampling, no rotation, intensity 1.
     pub fn new() -> Self {
-        EnvLightOptions {
-            intensity: 1.0,
-            ..Default::default()
-        }
+        EnvLightOptions { intensity: 1.0, ..Default::default() }
     }
 }
 
@@ -61,31 +58,116 @@ pub struct EnvSample {
     pub pdf: f32,
 }
 
+/// One texel of the flat alias table: Walker's threshold and alias (a column of the same
+/// row), plus the texel's joint pmf and radiance, so that a sample touches one or two bins and
+/// nothing else.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+struct EnvBin {
+    q: f32,
+    alias: u32,
+    pmf: f32,
+    rgb: [f32; 3],
+}
+
+/// Alias tables over the `6n × n` texel grid: one over rows, one per row, all rows in one
+/// flat array (Vose's method with reused scratch buffers).
+#[derive(Clone, Debug)]
+struct FlatAlias {
+    n: usize,
+    rows: AliasTable,
+    bins: Vec<EnvBin>,
+    /// The joint pmf again, 4 bytes a texel, for `pdf` lookups (cache-friendlier than the bins).
+    pmf: Vec<f32>,
+}
+
+impl FlatAlias {
+    fn new(weights: &[f32], texels: &[Vec3], n: usize) -> FlatAlias {
+        use rayon::prelude::*;
+        let row_sums: Vec<f32> =
+            weights.par_chunks(n).map(|r| r.iter().map(|&w| w as f64).sum::<f64>() as f32).collect();
+        let rows = AliasTable::new(&row_sums);
+        let mut bins = vec![EnvBin::default(); weights.len()];
+        bins.par_chunks_mut(n).zip(weights.par_chunks(n)).zip(texels.par_chunks(n)).enumerate().for_each_init(
+            || (vec![0f64; n], Vec::with_capacity(n), Vec::with_capacity(n)),
+            |(scaled, small, large), (r, ((b, w), t))| {
+                let sum: f64 = w.iter().map(|&x| x as f64).sum();
+                let pr = rows.pmf(r);
+                for i in 0..n {
+                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0, rgb: t[i].to_array() };
+                }
+                if sum <= 0.0 {
+                    return;
+                }
+                small.clear();
+                large.clear();
+                for i in 0..n {
+                    scaled[i] = w[i] as f64 * n as f64 / sum;
+                    b[i].pmf = pr * (w[i] as f64 / sum) as f32;
+                    if scaled[i] < 1.0 {
+                        small.push(i as u32)
+                    } else {
+                        large.push(i as u32)
+                    }
+                }
+                while let (Some(&sm), Some(&lg)) = (small.last(), large.last()) {
+                    small.pop();
+                    let (sm, lg) = (sm as usize, lg as usize);
+                    b[sm].q = scaled[sm] as f32;
+                    b[sm].alias = lg as u32;
+                    scaled[lg] = (scaled[lg] + scaled[sm]) - 1.0;
+                    if scaled[lg] < 1.0 {
+                        large.pop();
+                        small.push(lg as u32);
+                    }
+                }
+                // Leftovers (rounding) keep themselves with probability 1.
+                for &i in large.iter().chain(small.iter()) {
+                    b[i as usize].q = 1.0;
+                    b[i as usize].alias = i;
+                }
+            },
+        );
+        let pmf = bins.par_iter().map(|b| b.pmf).collect();
+        FlatAlias { n, rows, bins, pmf }
+    }
+
+    /// Chooses a texel: `(col, row, bin, remapped u)`.
+    #[inline]
+    fn sample(&self, u: Vec2) -> (usize, usize, &EnvBin, Vec2) {
+        let (row, _, ry) = self.rows.sample(u.y);
+        let x = u.x * self.n as f32;
+        let col = (x as usize).min(self.n - 1);
+        let f = (x - col as f32).clamp(0.0, crate::sampling::rng::ONE_MINUS_EPSILON);
+        let b = &self.bins[row * self.n + col];
+        if f < b.q {
+            (col, row, b, Vec2::new((f / b.q).min(crate::sampling::rng::ONE_MINUS_EPSILON), ry))
+        } else {
+            let a = b.alias as usize;
+            let rx = ((f - b.q) / (1.0 - b.q)).clamp(0.0, crate::sampling::rng::ONE_MINUS_EPSILON);
+            (a, row, &self.bins[row * self.n + a], Vec2::new(rx, ry))
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 enum TexelSampler {
     Cdf(Distribution2D),
-    Alias(AliasTable2D),
+    Alias(FlatAlias),
 }
 
 impl TexelSampler {
     #[inline]
-    fn sample(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
-        match self {
-            TexelSampler::Cdf(d) => d.sample_discrete(u),
-            TexelSampler::Alias(a) => a.sample_discrete(u),
-        }
-    }
-    #[inline]
     fn pmf(&self, col: usize, row: usize) -> f32 {
         match self {
             TexelSampler::Cdf(d) => d.pmf(col, row),
-            TexelSampler::Alias(a) => a.pmf(col, row),
+            TexelSampler::Alias(a) => a.pmf[row * a.n + col],
         }
     }
     fn is_zero(&self) -> bool {
         match self {
             TexelSampler::Cdf(d) => d.is_zero(),
-            TexelSampler::Alias(a) => a.is_zero(),
+            TexelSampler::Alias(a) => a.rows.is_zero(),
         }
     }
 }
@@ -93,7 +175,7 @@ impl TexelSampler {
 /// The environment light.
 #[derive(Clone, Debug)]
 pub struct EnvLight {
-    cube: CubeMap,
+    cube: std::sync::Arc<CubeMap>,
     n: usize,
     sampler: TexelSampler,
     rot_deg: f32,
@@ -103,44 +185,44 @@ pub struct EnvLight {
 }
 
 impl EnvLight {
-    /// Builds the light from a cube map. Texels that are NaN, infinite or negative are treated
-    /// as black (the loader already sanitises, but the builder does not rely on it).
+    /// Builds the light from a cube map (copied). Texels that are NaN, infinite or negative
+    /// are treated as black (the loader already sanitises, but the builder does not rely on it).
     pub fn new(cube: &CubeMap, opts: EnvLightOptions) -> Self {
-        let n = cube.size();
-        let clean = |c: Vec3| {
-            let f = |x: f32| if x.is_finite() && x > 0.0 { x } else { 0.0 };
-            Vec3::new(f(c.x), f(c.y), f(c.z))
+        Self::from_shared(std::sync::Arc::new(cube.clone()), opts)
+    }
+
+    /// Builds the light from a shared cube map without copying it (unless it holds NaN,
+    /// infinite or negative texels, which are then replaced by 0 in a private copy).
+    pub fn from_shared(cube: std::sync::Arc<CubeMap>, opts: EnvLightOptions) -> Self {
+        let (cube, weights, power, total) = match Self::weights(&cube) {
+            Some((w, p, t)) => (cube, w, p, t),
+            None => {
+                // Rare path: NaN, infinite or negative texels. Clean a private copy.
+                let ok = |x: f32| if x.is_finite() && x >= 0.0 { x } else { 0.0 };
+                let t = cube.texels().iter().map(|c| Vec3::new(ok(c.x), ok(c.y), ok(c.z))).collect();
+                let clean = std::sync::Arc::new(CubeMap::new(cube.size(), t));
+                let (w, p, t) = Self::weights(&clean).unwrap_or_default();
+                (clean, w, p, t)
+            }
         };
-        let texels: Vec<Vec3> = cube.texels().iter().map(|&c| clean(c)).collect();
-        let cube = CubeMap::new(n, texels);
-        let mut power = glam::DVec3::ZERO;
-        let mut weights = vec![0f32; 6 * n * n];
+        let n = cube.size();
         let nn = n * n;
-        for (i, t) in cube.texels().iter().enumerate() {
-            let dw = cube.texel_solid_angle(i % n, (i % nn) / n);
-            power += t.as_dvec3() * dw as f64;
-            weights[i] = luminance(*t) * dw;
-        }
-        let total: f64 = weights.iter().map(|&w| w as f64).sum();
+        let sa = cube.solid_angles();
+        let texels = cube.texels();
+        let mut weights = weights;
         if opts.compensated && total > 0.0 {
             // Subtract the solid-angle-weighted mean luminance, total / 4π.
             let mean = (total / (4.0 * std::f64::consts::PI)) as f32;
-            let comp: Vec<f32> = cube
-                .texels()
-                .iter()
-                .enumerate()
-                .map(|(i, t)| {
-                    (luminance(*t) - mean).max(0.0) * cube.texel_solid_angle(i % n, (i % nn) / n)
-                })
-                .collect();
+            let comp: Vec<f32> =
+                texels.iter().enumerate().map(|(i, t)| (luminance(*t) - mean).max(0.0) * sa[i % nn]).collect();
             if comp.iter().any(|&w| w > 0.0) {
                 weights = comp;
             }
         }
         let sampler = if opts.alias {
-            TexelSampler::Alias(AliasTable2D::new(&weights, n, 6 * n))
+            TexelSampler::Alias(FlatAlias::new(&weights, cube.texels(), n))
         } else {
-            TexelSampler::Cdf(Distribution2D::new(&weights, n, 6 * n))
+            TexelSampler::Cdf(Distribution2D::from_weights(weights, n, 6 * n))
         };
         let black = sampler.is_zero();
         EnvLight {
@@ -148,14 +230,37 @@ impl EnvLight {
             n,
             sampler,
             rot_deg: opts.rotate_y_deg,
-            scale: if opts.intensity.is_finite() {
-                opts.intensity.max(0.0)
-            } else {
-                1.0
-            },
+            scale: if opts.intensity.is_finite() { opts.intensity.max(0.0) } else { 1.0 },
             power: power.as_vec3(),
             black,
         }
+    }
+
+    /// Weights `luminance · Δω` of every texel, the power per channel and the total weight,
+    /// one row of texels per task; `None` if any texel is NaN, infinite or negative.
+    fn weights(cube: &CubeMap) -> Option<(Vec<f32>, glam::DVec3, f64)> {
+        use rayon::prelude::*;
+        let n = cube.size();
+        let sa = cube.solid_angles();
+        let mut weights = vec![0f32; 6 * n * n];
+        let (power, total, bad) = weights
+            .par_chunks_mut(n)
+            .zip(cube.texels().par_chunks(n))
+            .enumerate()
+            .map(|(r, (w, t))| {
+                let sa_row = &sa[(r % n) * n..(r % n + 1) * n];
+                let (mut p, mut tot, mut bad) = (Vec3::ZERO, 0.0f32, false);
+                for i in 0..n {
+                    let c = t[i];
+                    bad |= !(c.is_finite() && c.min_element() >= 0.0);
+                    p += c * sa_row[i];
+                    w[i] = luminance(c) * sa_row[i];
+                    tot += w[i];
+                }
+                (p.as_dvec3(), tot as f64, bad)
+            })
+            .reduce(|| (glam::DVec3::ZERO, 0.0, false), |a, b| (a.0 + b.0, a.1 + b.1, a.2 | b.2));
+        (!bad).then_some((weights, power, total))
     }
 
     /// Changes rotation and intensity without rebuilding the distribution.
@@ -217,28 +322,45 @@ impl EnvLight {
         if self.is_black() {
             return None;
         }
-        let (x, row, pmf, r) = self.sampler.sample(u);
+        let (x, row, pmf, rgb, r) = match &self.sampler {
+            TexelSampler::Cdf(d) => {
+                let (x, row, pmf, r) = d.sample_discrete(u);
+                (x, row, pmf, None, r)
+            }
+            TexelSampler::Alias(a) => {
+                let (x, row, b, r) = a.sample(u);
+                (x, row, b.pmf, Some(Vec3::from_array(b.rgb)), r)
+            }
+        };
         if pmf <= 0.0 {
             return None;
         }
-        let (face, y) = (row / self.n, row % self.n);
-        let nf = self.n as f32;
+        let n = self.n;
+        let (face, y) = (row / n, row % n);
+        let nf = n as f32;
         let a = 2.0 * (x as f32 + r.x) / nf - 1.0;
         let b = 2.0 * (y as f32 + r.y) / nf - 1.0;
         let dir = self.to_world(cube_face_to_dir(face, a, b).normalize());
-        // Pdf and radiance are evaluated from the final direction, exactly as `pdf` and
-        // `radiance` do, so that a point within rounding of a texel edge (or moved across one by
-        // the rotation) gets the values of the texel it is attributed to: `pdf(s.dir) == s.pdf`.
+        // Pdf and radiance are those of the texel the final direction falls in, exactly as
+        // `pdf` and `radiance` compute them, so that a point within rounding of a texel edge (or
+        // moved across one by the rotation) gets the values of the texel it is attributed to:
+        // `pdf(s.dir) == s.pdf`. Almost always that is the sampled texel, found by arithmetic.
         let local = self.to_local(dir);
-        let pdf = self.pdf_local(local);
+        let (f2, a2, b2) = cube_dir_to_face(local);
+        let x2 = (((a2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
+        let y2 = (((b2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
+        let q = 1.0 + a2 * a2 + b2 * b2;
+        let jac = 0.25 * nf * nf * q * q.sqrt();
+        let (pmf, rgb) = if (f2, x2, y2) == (face, x, y) {
+            (pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+        } else {
+            (self.sampler.pmf(x2, f2 * n + y2), self.cube.texel(f2, x2, y2))
+        };
+        let pdf = pmf * jac;
         if pdf <= 0.0 {
             return None;
         }
-        Some(EnvSample {
-            dir,
-            radiance: self.cube.lookup_nearest(local) * self.scale,
-            pdf,
-        })
+        Some(EnvSample { dir, radiance: rgb * self.scale, pdf })
     }
 
     /// Pdf in solid angle with which [`Self::sample`] picks world direction `d` (unit).

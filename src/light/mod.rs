@@ -22,12 +22,7 @@ pub enum LightSelect {
 /// The environment's power is estimated as the flux it sends through a disc of the scene's
 /// bounding radius, `π R² · luminance(∫ L dω) / (4π) · 4` (i.e. `R² · luminance(∫L dω)`), the
 /// area lights' as `Σ π A luminance(Le)`.
-pub fn env_probability(
-    select: LightSelect,
-    env_power_lum: f64,
-    area_power: f64,
-    scene_radius: f32,
-) -> f32 {
+pub fn env_probability(select: LightSelect, env_power_lum: f64, area_power: f64, scene_radius: f32) -> f32 {
     let has_env = env_power_lum > 0.0;
     let has_area = area_power > 0.0;
     match (has_env, has_area) {

@@ -2,7 +2,32 @@
 //! [`super::mapping::FACES`], with exact texel solid angles and bilinear lookups that are
 //! continuous across face edges (each face keeps a one-texel border copied from its neighbours).
 
-use super::mapping::{cube_dir_to_face, cube_face_to_dir, cube_texel_solid_angle};
+use super::mapping::{cube_dir_to_face, cube_face_to_dir};
+
+/// The exact solid angle of every texel of an `n × n` face, from the `(n + 1)²` corner values
+/// of `F(a, b) = atan2(a b, sqrt(a² + b² + 1))`: texel `(x, y)` subtends
+/// `F(a1,b1) - F(a0,b1) - F(a1,b0) + F(a0,b0)` (the same as
+/// [`super::mapping::cube_texel_solid_angle`], with each corner evaluated once).
+fn solid_angle_table(n: usize) -> Vec<f32> {
+    let c = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
+    let m = n + 1;
+    let mut f = vec![0.0f64; m * m];
+    for j in 0..m {
+        let b = c(j);
+        for i in 0..m {
+            let a = c(i);
+            f[j * m + i] = (a * b).atan2((a * a + b * b + 1.0).sqrt());
+        }
+    }
+    let mut out = Vec::with_capacity(n * n);
+    for y in 0..n {
+        for x in 0..n {
+            let v = f[(y + 1) * m + x + 1] - f[(y + 1) * m + x] - f[y * m + x + 1] + f[y * m + x];
+            out.push(v as f32);
+        }
+    }
+    out
+}
 use glam::Vec3;
 
 /// A cube map of linear RGB radiance.
@@ -18,15 +43,8 @@ impl CubeMap {
     /// A cube map from `6 n²` texels in face order, row-major within a face.
     pub fn new(n: usize, texels: Vec<Vec3>) -> Self {
         assert!(n > 0 && texels.len() == 6 * n * n, "CubeMap::new: bad size");
-        let solid_angle = (0..n * n)
-            .map(|i| cube_texel_solid_angle(n, i % n, i / n) as f32)
-            .collect();
-        let mut c = CubeMap {
-            n,
-            texels,
-            padded: Vec::new(),
-            solid_angle,
-        };
+        let solid_angle = solid_angle_table(n);
+        let mut c = CubeMap { n, texels, padded: Vec::new(), solid_angle };
         c.rebuild_border();
         c
     }
@@ -71,6 +89,11 @@ impl CubeMap {
         self.texels[self.index(face, x, y)]
     }
 
+    /// The solid angles of one face's texels, row-major (the same for every face).
+    pub fn solid_angles(&self) -> &[f32] {
+        &self.solid_angle
+    }
+
     /// Exact solid angle of texel `(x, y)` (the same on every face).
     #[inline]
     pub fn texel_solid_angle(&self, x: usize, y: usize) -> f32 {
@@ -81,10 +104,7 @@ impl CubeMap {
     #[inline]
     pub fn texel_center_ab(&self, x: usize, y: usize) -> (f32, f32) {
         let n = self.n as f32;
-        (
-            2.0 * (x as f32 + 0.5) / n - 1.0,
-            2.0 * (y as f32 + 0.5) / n - 1.0,
-        )
+        (2.0 * (x as f32 + 0.5) / n - 1.0, 2.0 * (y as f32 + 0.5) / n - 1.0)
     }
 
     /// The unit direction through the centre of texel `(face, x, y)`.
@@ -178,12 +198,9 @@ impl CubeMap {
                     padded[(f * p + py) * p + px] = v;
                 }
             }
-            for (cx, cy, dx, dy) in [
-                (0, 0, 1, 1),
-                (p - 1, 0, p - 2, 1),
-                (0, p - 1, 1, p - 2),
-                (p - 1, p - 1, p - 2, p - 2),
-            ] {
+            for (cx, cy, dx, dy) in
+                [(0, 0, 1, 1), (p - 1, 0, p - 2, 1), (0, p - 1, 1, p - 2), (p - 1, p - 1, p - 2, p - 2)]
+            {
                 let at = |x: usize, y: usize| padded[(f * p + y) * p + x];
                 let v = (at(dx, dy) + at(cx, dy) + at(dx, cy)) / 3.0;
                 padded[(f * p + cy) * p + cx] = v;
@@ -196,6 +213,18 @@ impl CubeMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn solid_angle_table_matches_the_per_texel_formula() {
+        let n = 37;
+        let t = solid_angle_table(n);
+        for y in 0..n {
+            for x in 0..n {
+                let e = crate::probe::mapping::cube_texel_solid_angle(n, x, y);
+                assert!((t[y * n + x] as f64 - e).abs() < 1e-7 * e.max(1e-3), "({x},{y})");
+            }
+        }
+    }
 
     #[test]
     fn texel_of_inverts_texel_dir() {
@@ -215,9 +244,7 @@ mod tests {
         // two sides of every face edge agree.
         let g = |d: Vec3| Vec3::new(1.0 + d.x, 1.0 + 0.5 * d.y, 2.0 + d.z * d.x);
         let n = 32;
-        let c = CubeMap::from_fn(n, |f, x, y| {
-            g(CubeMap::constant(n, Vec3::ZERO).texel_dir(f, x, y))
-        });
+        let c = CubeMap::from_fn(n, |f, x, y| g(CubeMap::constant(n, Vec3::ZERO).texel_dir(f, x, y)));
         for f in 0..6 {
             for (x, y) in [(3, 4), (10, 20), (31, 0)] {
                 assert!((c.lookup(c.texel_dir(f, x, y)) - c.texel(f, x, y)).length() < 1e-5);
@@ -230,11 +257,7 @@ mod tests {
             let d = crate::sampling::warp::uniform_sphere(rng.next_vec2());
             let (f, a, b) = cube_dir_to_face(d);
             // Project onto the nearest edge of the face.
-            let (a2, b2) = if a.abs() > b.abs() {
-                (a.signum(), b)
-            } else {
-                (a, b.signum())
-            };
+            let (a2, b2) = if a.abs() > b.abs() { (a.signum(), b) } else { (a, b.signum()) };
             let e = cube_face_to_dir(f, a2, b2).normalize();
             let t = if a.abs() > b.abs() {
                 crate::probe::mapping::FACES[f].right * a.signum()

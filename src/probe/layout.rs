@@ -59,46 +59,24 @@ pub fn face_image(cube: &CubeMap, f: usize) -> Image {
 /// Splits `path` into the base that face suffixes attach to and the extension:
 /// `sky_px.exr` and `sky.exr` both give `("sky", "exr")` in the same folder.
 pub fn faces_base(path: &Path) -> (PathBuf, String) {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let base = FACES
-        .iter()
-        .find_map(|f| stem.strip_suffix(&format!("_{}", f.suffix)))
-        .unwrap_or(&stem)
-        .to_string();
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let base = FACES.iter().find_map(|f| stem.strip_suffix(&format!("_{}", f.suffix))).unwrap_or(&stem).to_string();
     (path.with_file_name(base), ext)
 }
 
 /// The six face file names of a faces set, in face order.
 pub fn face_paths(path: &Path) -> [PathBuf; 6] {
     let (base, ext) = faces_base(path);
-    let name = base
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = base.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     FACES.map(|f| {
-        let file = if ext.is_empty() {
-            format!("{name}_{}", f.suffix)
-        } else {
-            format!("{name}_{}.{ext}", f.suffix)
-        };
+        let file = if ext.is_empty() { format!("{name}_{}", f.suffix) } else { format!("{name}_{}.{ext}", f.suffix) };
         base.with_file_name(file)
     })
 }
 
 /// True if the file name ends in a face suffix (`_px`, `_nx`, ...).
 pub fn has_face_suffix(path: &Path) -> bool {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    FACES
-        .iter()
-        .any(|f| stem.ends_with(&format!("_{}", f.suffix)))
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    FACES.iter().any(|f| stem.ends_with(&format!("_{}", f.suffix)))
 }

@@ -28,11 +28,7 @@ pub struct RawStats {
 
 impl RawStats {
     fn of(images: &[&Image]) -> RawStats {
-        let mut s = RawStats {
-            min: [f64::INFINITY; 3],
-            max: [f64::NEG_INFINITY; 3],
-            ..Default::default()
-        };
+        let mut s = RawStats { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3], ..Default::default() };
         let mut n = [0u64; 3];
         for img in images {
             for p in &img.pixels {
@@ -103,9 +99,7 @@ fn decide_mapping(path: &Path, img: &Image, info: &FileInfo) -> Result<Mapping> 
     } else if w == h {
         Err(Error::format(
             path,
-            format!(
-                "{w}×{h} is square: say which mapping it is with --from angular or --from sphere"
-            ),
+            format!("{w}×{h} is square: say which mapping it is with --from angular or --from sphere"),
         ))
     } else {
         Err(Error::format(
@@ -122,13 +116,10 @@ fn check_shape(path: &Path, m: Mapping, img: &Image) -> Result<()> {
     let (w, h) = (img.width, img.height);
     let bad = |msg: String| Err(Error::format(path, msg));
     match m {
-        Mapping::Angular | Mapping::Sphere if w != h => bad(format!(
-            "{} maps must be square; this image is {w}×{h}",
-            m.name()
-        )),
-        Mapping::Strip if h != 6 * w => {
-            bad(format!("a strip must be n × 6n; this image is {w}×{h}"))
+        Mapping::Angular | Mapping::Sphere if w != h => {
+            bad(format!("{} maps must be square; this image is {w}×{h}", m.name()))
         }
+        Mapping::Strip if h != 6 * w => bad(format!("a strip must be n × 6n; this image is {w}×{h}")),
         _ => Ok(()),
     }
 }
@@ -137,8 +128,7 @@ fn check_shape(path: &Path, m: Mapping, img: &Image) -> Result<()> {
 /// `_px`-style file name, then the aspect ratio). NaN, Inf and negative values are replaced
 /// by 0 and counted in `raw.bad`.
 pub fn read_probe_source(path: &Path, from: InputMapping, limits: &Limits) -> Result<ProbeSource> {
-    let faces =
-        from == InputMapping::Faces || (from == InputMapping::Auto && has_face_suffix(path));
+    let faces = from == InputMapping::Faces || (from == InputMapping::Auto && has_face_suffix(path));
     if faces {
         return read_faces(path, limits);
     }
@@ -147,12 +137,7 @@ pub fn read_probe_source(path: &Path, from: InputMapping, limits: &Limits) -> Re
 }
 
 /// Makes a probe source from a decoded image (e.g. one embedded in the binary).
-pub fn probe_from_image(
-    path: &Path,
-    mut img: Image,
-    file: FileInfo,
-    from: InputMapping,
-) -> Result<ProbeSource> {
+pub fn probe_from_image(path: &Path, mut img: Image, file: FileInfo, from: InputMapping) -> Result<ProbeSource> {
     let mapping = match from.fixed() {
         Some(m) => m,
         None => decide_mapping(path, &img, &file)?,
@@ -165,14 +150,7 @@ pub fn probe_from_image(
         Mapping::Vcross => Some(cross_to_cube(&img, &VCROSS, path)?),
         _ => None,
     };
-    Ok(ProbeSource {
-        path: path.to_path_buf(),
-        mapping,
-        file,
-        raw,
-        image: img,
-        cube,
-    })
+    Ok(ProbeSource { path: path.to_path_buf(), mapping, file, raw, image: img, cube })
 }
 
 fn read_faces(path: &Path, limits: &Limits) -> Result<ProbeSource> {
@@ -181,19 +159,13 @@ fn read_faces(path: &Path, limits: &Limits) -> Result<ProbeSource> {
     let mut first_info = None;
     for p in &paths {
         if !p.exists() {
-            return Err(Error::format(
-                p,
-                "face file is missing (a faces set needs _px _nx _py _ny _pz _nz)",
-            ));
+            return Err(Error::format(p, "face file is missing (a faces set needs _px _nx _py _ny _pz _nz)"));
         }
         let (img, info) = read_image(p, limits)?;
         if img.width != img.height {
             return Err(Error::format(
                 p,
-                format!(
-                    "cube faces must be square; this one is {}×{}",
-                    img.width, img.height
-                ),
+                format!("cube faces must be square; this one is {}×{}", img.width, img.height),
             ));
         }
         if let Some(f) = faces.first() {
@@ -201,10 +173,7 @@ fn read_faces(path: &Path, limits: &Limits) -> Result<ProbeSource> {
             if f.width != img.width {
                 return Err(Error::format(
                     p,
-                    format!(
-                        "face size {} differs from the first face's {}",
-                        img.width, f.width
-                    ),
+                    format!("face size {} differs from the first face's {}", img.width, f.width),
                 ));
             }
         }

@@ -86,11 +86,7 @@ pub fn angular_jacobian(uv: Vec2) -> f32 {
 #[inline]
 pub fn sphere_dir_to_uv(d: Vec3) -> Vec2 {
     let k = (2.0 * (1.0 + d.z)).max(0.0).sqrt();
-    let (s, t) = if k > 1e-12 {
-        (d.x / k, d.y / k)
-    } else {
-        (1.0, 0.0)
-    };
+    let (s, t) = if k > 1e-12 { (d.x / k, d.y / k) } else { (1.0, 0.0) };
     Vec2::new((s + 1.0) * 0.5, (1.0 - t) * 0.5)
 }
 
@@ -136,42 +132,12 @@ pub struct FaceFrame {
 /// The one table of cube face frames, in face order +X, -X, +Y, -Y, +Z, -Z. Side faces have
 /// +Y up and image-right `n × (+Y)`; +Y has right +X and down -Z; -Y has right +X and down +Z.
 pub const FACES: [FaceFrame; 6] = [
-    FaceFrame {
-        n: Vec3::X,
-        right: Vec3::Z,
-        down: Vec3::NEG_Y,
-        suffix: "px",
-    },
-    FaceFrame {
-        n: Vec3::NEG_X,
-        right: Vec3::NEG_Z,
-        down: Vec3::NEG_Y,
-        suffix: "nx",
-    },
-    FaceFrame {
-        n: Vec3::Y,
-        right: Vec3::X,
-        down: Vec3::NEG_Z,
-        suffix: "py",
-    },
-    FaceFrame {
-        n: Vec3::NEG_Y,
-        right: Vec3::X,
-        down: Vec3::Z,
-        suffix: "ny",
-    },
-    FaceFrame {
-        n: Vec3::Z,
-        right: Vec3::NEG_X,
-        down: Vec3::NEG_Y,
-        suffix: "pz",
-    },
-    FaceFrame {
-        n: Vec3::NEG_Z,
-        right: Vec3::X,
-        down: Vec3::NEG_Y,
-        suffix: "nz",
-    },
+    FaceFrame { n: Vec3::X, right: Vec3::Z, down: Vec3::NEG_Y, suffix: "px" },
+    FaceFrame { n: Vec3::NEG_X, right: Vec3::NEG_Z, down: Vec3::NEG_Y, suffix: "nx" },
+    FaceFrame { n: Vec3::Y, right: Vec3::X, down: Vec3::NEG_Z, suffix: "py" },
+    FaceFrame { n: Vec3::NEG_Y, right: Vec3::X, down: Vec3::Z, suffix: "ny" },
+    FaceFrame { n: Vec3::Z, right: Vec3::NEG_X, down: Vec3::NEG_Y, suffix: "pz" },
+    FaceFrame { n: Vec3::NEG_Z, right: Vec3::X, down: Vec3::NEG_Y, suffix: "nz" },
 ];
 
 /// Face index of +X, -X, +Y, -Y, +Z, -Z in [`FACES`].
@@ -258,28 +224,14 @@ pub struct CrossLayout {
 pub const HCROSS: CrossLayout = CrossLayout {
     cols: 4,
     rows: 3,
-    cells: [
-        (2, 1, false),
-        (0, 1, false),
-        (1, 0, false),
-        (1, 2, false),
-        (3, 1, false),
-        (1, 1, false),
-    ],
+    cells: [(2, 1, false), (0, 1, false), (1, 0, false), (1, 2, false), (3, 1, false), (1, 1, false)],
 };
 
 /// Vertical cross, 3:4: the horizontal cross's first three columns, with +Z below -Y rotated 180°.
 pub const VCROSS: CrossLayout = CrossLayout {
     cols: 3,
     rows: 4,
-    cells: [
-        (2, 1, false),
-        (0, 1, false),
-        (1, 0, false),
-        (1, 2, false),
-        (1, 3, true),
-        (1, 1, false),
-    ],
+    cells: [(2, 1, false), (0, 1, false), (1, 0, false), (1, 2, false), (1, 3, true), (1, 1, false)],
 };
 
 /// The rotation `R_y(θ)` about +Y, counter-clockwise seen from above (+X goes to -Z for +90°):
@@ -305,23 +257,11 @@ pub mod exr_strip {
         let s = (sof as f32 - 1.0).max(0.0);
         let (face, px, py) = if a.x >= a.y && a.x >= a.z {
             let m = a.x.max(1e-30);
-            (
-                if e.x > 0.0 { 0 } else { 1 },
-                (e.y / m + 1.0) / 2.0 * s,
-                (e.z / m + 1.0) / 2.0 * s,
-            )
+            (if e.x > 0.0 { 0 } else { 1 }, (e.y / m + 1.0) / 2.0 * s, (e.z / m + 1.0) / 2.0 * s)
         } else if a.y >= a.z {
-            (
-                if e.y > 0.0 { 2 } else { 3 },
-                (e.x / a.y + 1.0) / 2.0 * s,
-                (e.z / a.y + 1.0) / 2.0 * s,
-            )
+            (if e.y > 0.0 { 2 } else { 3 }, (e.x / a.y + 1.0) / 2.0 * s, (e.z / a.y + 1.0) / 2.0 * s)
         } else {
-            (
-                if e.z > 0.0 { 4 } else { 5 },
-                (e.x / a.z + 1.0) / 2.0 * s,
-                (e.y / a.z + 1.0) / 2.0 * s,
-            )
+            (if e.z > 0.0 { 4 } else { 5 }, (e.x / a.z + 1.0) / 2.0 * s, (e.y / a.z + 1.0) / 2.0 * s)
         };
         let (min_y, max_x, max_y) = ((face * sof) as f32, s, (face * sof) as f32 + s);
         let (x, y) = match face {
@@ -356,16 +296,8 @@ pub mod exr_strip {
             4 => (s - lx, s - ly),
             _ => (lx, s - ly),
         };
-        let (p, q) = if sof > 1 {
-            (px / s * 2.0 - 1.0, py / s * 2.0 - 1.0)
-        } else {
-            (0.0, 0.0)
-        };
-        let jac = if sof > 1 {
-            super::cube_jacobian(p, q) * 4.0 / (s * s)
-        } else {
-            1.0
-        };
+        let (p, q) = if sof > 1 { (px / s * 2.0 - 1.0, py / s * 2.0 - 1.0) } else { (0.0, 0.0) };
+        let jac = if sof > 1 { super::cube_jacobian(p, q) * 4.0 / (s * s) } else { 1.0 };
         let e = match face {
             0 => Vec3::new(1.0, p, q),
             1 => Vec3::new(-1.0, p, q),
@@ -401,43 +333,22 @@ mod tests {
 
     #[test]
     fn angular_pins_conventions() {
-        assert!(close(
-            angular_uv_to_dir(Vec2::new(0.5, 0.5)).unwrap(),
-            Vec3::NEG_Z
-        ));
+        assert!(close(angular_uv_to_dir(Vec2::new(0.5, 0.5)).unwrap(), Vec3::NEG_Z));
         // Half-way to the right edge is 90° from forward: +X. Half-way up: +Y.
-        assert!(close(
-            angular_uv_to_dir(Vec2::new(0.75, 0.5)).unwrap(),
-            Vec3::X
-        ));
-        assert!(close(
-            angular_uv_to_dir(Vec2::new(0.5, 0.25)).unwrap(),
-            Vec3::Y
-        ));
-        assert!(close(
-            angular_uv_to_dir(Vec2::new(1.0, 0.5)).unwrap(),
-            Vec3::Z
-        ));
+        assert!(close(angular_uv_to_dir(Vec2::new(0.75, 0.5)).unwrap(), Vec3::X));
+        assert!(close(angular_uv_to_dir(Vec2::new(0.5, 0.25)).unwrap(), Vec3::Y));
+        assert!(close(angular_uv_to_dir(Vec2::new(1.0, 0.5)).unwrap(), Vec3::Z));
         assert!(angular_uv_to_dir(Vec2::new(0.99, 0.99)).is_none());
     }
 
     #[test]
     fn sphere_pins_conventions() {
-        assert!(close(
-            sphere_uv_to_dir(Vec2::new(0.5, 0.5)).unwrap(),
-            Vec3::Z
-        ));
-        assert!(close(
-            sphere_uv_to_dir(Vec2::new(1.0, 0.5)).unwrap(),
-            Vec3::NEG_Z
-        ));
+        assert!(close(sphere_uv_to_dir(Vec2::new(0.5, 0.5)).unwrap(), Vec3::Z));
+        assert!(close(sphere_uv_to_dir(Vec2::new(1.0, 0.5)).unwrap(), Vec3::NEG_Z));
         // (s, t) = (1/√2, 0) is +X: (dx, dy) / sqrt(2 (1 + 0)).
         let u = (1.0 / 2f32.sqrt() + 1.0) / 2.0;
         assert!(close(sphere_uv_to_dir(Vec2::new(u, 0.5)).unwrap(), Vec3::X));
-        assert!(close(
-            sphere_uv_to_dir(Vec2::new(0.5, 1.0 - u)).unwrap(),
-            Vec3::Y
-        ));
+        assert!(close(sphere_uv_to_dir(Vec2::new(0.5, 1.0 - u)).unwrap(), Vec3::Y));
     }
 
     #[test]
@@ -447,16 +358,10 @@ mod tests {
             let d = crate::sampling::warp::uniform_sphere(rng.next_vec2());
             assert!(close(latlong_uv_to_dir(latlong_dir_to_uv(d)), d), "{d}");
             if d.z < 0.999 {
-                assert!(
-                    close(angular_uv_to_dir(angular_dir_to_uv(d)).unwrap(), d),
-                    "{d}"
-                );
+                assert!(close(angular_uv_to_dir(angular_dir_to_uv(d)).unwrap(), d), "{d}");
             }
             if d.z > -0.999 {
-                assert!(
-                    (sphere_uv_to_dir(sphere_dir_to_uv(d)).unwrap() - d).length() < 1e-4,
-                    "{d}"
-                );
+                assert!((sphere_uv_to_dir(sphere_dir_to_uv(d)).unwrap() - d).length() < 1e-4, "{d}");
             }
             let (f, a, b) = cube_dir_to_face(d);
             assert!(a.abs() <= 1.0 && b.abs() <= 1.0);
@@ -475,14 +380,8 @@ mod tests {
             assert_eq!(fr.down, Vec3::NEG_Y);
             assert!(close(fr.right, fr.n.cross(Vec3::Y)));
         }
-        assert_eq!(
-            (FACES[face::PY].right, FACES[face::PY].down),
-            (Vec3::X, Vec3::NEG_Z)
-        );
-        assert_eq!(
-            (FACES[face::NY].right, -FACES[face::NY].down),
-            (Vec3::X, Vec3::NEG_Z)
-        );
+        assert_eq!((FACES[face::PY].right, FACES[face::PY].down), (Vec3::X, Vec3::NEG_Z));
+        assert_eq!((FACES[face::NY].right, -FACES[face::NY].down), (Vec3::X, Vec3::NEG_Z));
         assert_eq!(FACES[face::NZ].right, Vec3::X);
         assert_eq!(FACES[face::PX].right, Vec3::Z);
         assert_eq!(FACES[face::PZ].right, Vec3::NEG_X);

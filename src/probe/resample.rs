@@ -41,9 +41,7 @@ fn integrate(k: usize, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 
         };
         for j in 0..k {
             for i in 0..k {
-                if let Some((l, w)) =
-                    point((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32)
-                {
+                if let Some((l, w)) = point((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32) {
                     acc += w * l;
                     wsum += w;
                     see(l);
@@ -57,10 +55,7 @@ fn integrate(k: usize, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 
                 }
             }
         }
-        (
-            if wsum > 0.0 { acc / wsum } else { Vec3::ZERO },
-            hi > 1.25 * lo + 1e-6,
-        )
+        (if wsum > 0.0 { acc / wsum } else { Vec3::ZERO }, hi > 1.25 * lo + 1e-6)
     };
     let (v, contrast) = run(k, true);
     if contrast && k < 64 {
@@ -90,13 +85,8 @@ pub fn to_cube(src: &Source, n: usize, rotate_y_deg: f32) -> CubeMap {
 /// mirror-ball image; `None` outside the map.
 fn uv_to_dir(m: Mapping, uv: Vec2) -> Option<(Vec3, f32)> {
     match m {
-        Mapping::Latlong => Some((
-            mapping::latlong_uv_to_dir(uv),
-            mapping::latlong_jacobian(uv),
-        )),
-        Mapping::Angular => {
-            mapping::angular_uv_to_dir(uv).map(|d| (d, mapping::angular_jacobian(uv)))
-        }
+        Mapping::Latlong => Some((mapping::latlong_uv_to_dir(uv), mapping::latlong_jacobian(uv))),
+        Mapping::Angular => mapping::angular_uv_to_dir(uv).map(|d| (d, mapping::angular_jacobian(uv))),
         Mapping::Sphere => mapping::sphere_uv_to_dir(uv).map(|d| (d, mapping::sphere_jacobian(uv))),
         _ => None,
     }
@@ -114,20 +104,17 @@ pub fn cube_to_image(cube: &CubeMap, m: Mapping, w: usize, h: usize, rotate_y_de
     let k = supersampling(dst_angle, 2.0 / cube.size() as f32, w * h);
     let inv = -rotate_y_deg;
     let mut img = Image::new(w, h);
-    img.pixels
-        .par_chunks_mut(w)
-        .enumerate()
-        .for_each(|(y, row)| {
-            for (x, out) in row.iter_mut().enumerate() {
-                *out = integrate(k, |fx, fy| {
-                    let uv = Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32);
-                    uv_to_dir(m, uv).map(|(d, jac)| {
-                        let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
-                        (cube.lookup(d), jac)
-                    })
-                });
-            }
-        });
+    img.pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate() {
+            *out = integrate(k, |fx, fy| {
+                let uv = Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32);
+                uv_to_dir(m, uv).map(|(d, jac)| {
+                    let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
+                    (cube.lookup(d), jac)
+                })
+            });
+        }
+    });
     img
 }
 
@@ -140,28 +127,20 @@ pub fn cube_to_strip(cube: &CubeMap, sof: usize, rotate_y_deg: f32) -> Image {
     let inv = -rotate_y_deg;
     let top = (sof as f32 - 1.0).max(0.0);
     let mut img = Image::new(sof, 6 * sof);
-    img.pixels
-        .par_chunks_mut(sof)
-        .enumerate()
-        .for_each(|(y, row)| {
-            let face = (y / sof).min(5);
-            let ly = (y - face * sof) as f32;
-            let (y0, y1) = ((ly - 0.5).max(0.0), (ly + 0.5).min(top));
-            for (x, out) in row.iter_mut().enumerate() {
-                let lx = x as f32;
-                let (x0, x1) = ((lx - 0.5).max(0.0), (lx + 0.5).min(top));
-                *out = integrate(k, |fx, fy| {
-                    let (d, jac) = exr_strip::face_point_to_dir(
-                        face,
-                        x0 + fx * (x1 - x0),
-                        y0 + fy * (y1 - y0),
-                        sof,
-                    );
-                    let d = d.normalize();
-                    let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
-                    Some((cube.lookup(d), jac))
-                });
-            }
-        });
+    img.pixels.par_chunks_mut(sof).enumerate().for_each(|(y, row)| {
+        let face = (y / sof).min(5);
+        let ly = (y - face * sof) as f32;
+        let (y0, y1) = ((ly - 0.5).max(0.0), (ly + 0.5).min(top));
+        for (x, out) in row.iter_mut().enumerate() {
+            let lx = x as f32;
+            let (x0, x1) = ((lx - 0.5).max(0.0), (lx + 0.5).min(top));
+            *out = integrate(k, |fx, fy| {
+                let (d, jac) = exr_strip::face_point_to_dir(face, x0 + fx * (x1 - x0), y0 + fy * (y1 - y0), sof);
+                let d = d.normalize();
+                let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
+                Some((cube.lookup(d), jac))
+            });
+        }
+    });
     img
 }

@@ -50,12 +50,9 @@ fn bilinear_disk(img: &Image, p: Vec2) -> Vec3 {
     let (x0, y0) = (x0 as i64, y0 as i64);
     let mut acc = Vec3::ZERO;
     let mut wsum = 0.0;
-    for (dx, dy, wt) in [
-        (0, 0, (1.0 - fx) * (1.0 - fy)),
-        (1, 0, fx * (1.0 - fy)),
-        (0, 1, (1.0 - fx) * fy),
-        (1, 1, fx * fy),
-    ] {
+    for (dx, dy, wt) in
+        [(0, 0, (1.0 - fx) * (1.0 - fy)), (1, 0, fx * (1.0 - fy)), (0, 1, (1.0 - fx) * fy), (1, 1, fx * fy)]
+    {
         let (xi, yi) = (x0 + dx, y0 + dy);
         if xi < 0 || yi < 0 || xi >= w || yi >= h || wt <= 0.0 {
             continue;
@@ -81,11 +78,7 @@ impl Source<'_> {
         match *self {
             Source::LatLong(img) => {
                 let uv = mapping::latlong_dir_to_uv(d);
-                bilinear(
-                    img,
-                    uv * Vec2::new(img.width as f32, img.height as f32),
-                    true,
-                )
+                bilinear(img, uv * Vec2::new(img.width as f32, img.height as f32), true)
             }
             Source::Angular(img) => {
                 let uv = mapping::angular_dir_to_uv(d);
@@ -101,11 +94,7 @@ impl Source<'_> {
                 // Clamp to the face's own block so faces do not bleed into each other.
                 let face = ((p.y / sof as f32) as usize).min(5);
                 let local = Vec2::new(p.x, p.y - (face * sof) as f32);
-                let block = FaceBlock {
-                    img,
-                    y0: face * sof,
-                    n: sof,
-                };
+                let block = FaceBlock { img, y0: face * sof, n: sof };
                 block.bilinear(local)
             }
             Source::Cube(c) => c.lookup(d),

@@ -23,11 +23,7 @@ impl TexelSet {
     /// The texels of a cube map (exact solid angles).
     pub fn of_cube(c: &CubeMap) -> TexelSet {
         let n = c.size();
-        let mut t = TexelSet {
-            radiance: c.texels().to_vec(),
-            dir: Vec::new(),
-            solid_angle: Vec::new(),
-        };
+        let mut t = TexelSet { radiance: c.texels().to_vec(), dir: Vec::new(), solid_angle: Vec::new() };
         for f in 0..6 {
             for y in 0..n {
                 for x in 0..n {
@@ -59,8 +55,7 @@ impl TexelSet {
                     let (t0, t1) = (PI * y as f64 / h as f64, PI * (y + 1) as f64 / h as f64);
                     let dw = 2.0 * PI / w as f64 * (t0.cos() - t1.cos());
                     for x in 0..w {
-                        let uv =
-                            Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+                        let uv = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
                         t.dir.push(mapping::latlong_uv_to_dir(uv));
                         t.solid_angle.push(dw);
                     }
@@ -69,11 +64,7 @@ impl TexelSet {
             }
             Mapping::Angular | Mapping::Sphere => {
                 let ang = src.mapping == Mapping::Angular;
-                let mut t = TexelSet {
-                    radiance: Vec::new(),
-                    dir: Vec::new(),
-                    solid_angle: Vec::new(),
-                };
+                let mut t = TexelSet { radiance: Vec::new(), dir: Vec::new(), solid_angle: Vec::new() };
                 let k = 4;
                 for y in 0..h {
                     for x in 0..w {
@@ -86,10 +77,7 @@ impl TexelSet {
                                     (y as f32 + (j as f32 + 0.5) / k as f32) / h as f32,
                                 );
                                 let (d, jv) = if ang {
-                                    (
-                                        mapping::angular_uv_to_dir(uv),
-                                        mapping::angular_jacobian(uv),
-                                    )
+                                    (mapping::angular_uv_to_dir(uv), mapping::angular_jacobian(uv))
                                 } else {
                                     (mapping::sphere_uv_to_dir(uv), mapping::sphere_jacobian(uv))
                                 };
@@ -207,10 +195,7 @@ pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
         acc_p += y as f64 * take;
     }
     let d = best.1;
-    let az = (d.x as f64)
-        .atan2(-d.z as f64)
-        .to_degrees()
-        .rem_euclid(360.0);
+    let az = (d.x as f64).atan2(-d.z as f64).to_degrees().rem_euclid(360.0);
     let el = (d.y as f64).clamp(-1.0, 1.0).asin().to_degrees();
     ProbeInfo {
         file: src.path.display().to_string(),
@@ -226,11 +211,7 @@ pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
         nan_count: src.raw.bad.nan,
         inf_count: src.raw.bad.inf,
         negative_count: src.raw.bad.negative,
-        dynamic_range_stops: if lmax > 0.0 {
-            (lmax / lmin).log2()
-        } else {
-            0.0
-        },
+        dynamic_range_stops: if lmax > 0.0 { (lmax / lmin).log2() } else { 0.0 },
         power,
         irradiance_up: irr,
         brightest_direction: d.to_array(),

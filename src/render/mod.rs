@@ -17,33 +17,15 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// Builds the world: BVH, area lights, light-selection probability.
-pub fn build_world(
-    scene: Scene,
-    env: EnvLight,
-    select: LightSelect,
-    background: Background,
-) -> World {
+pub fn build_world(scene: Scene, env: EnvLight, select: LightSelect, background: Background) -> World {
     let accel = Accel::build(&scene.positions);
     let area = AreaLights::new(&scene);
     let (radius, size) = match scene.bounds() {
         Some((lo, hi)) => (0.5 * (hi - lo).length(), (hi - lo).abs().max_element()),
         None => (1.0, 1.0),
     };
-    let p_env = env_probability(
-        select,
-        crate::image::luminance(env.power()) as f64,
-        area.power,
-        radius,
-    );
-    World {
-        scene,
-        accel,
-        env,
-        area,
-        p_env,
-        background,
-        eps: 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6,
-    }
+    let p_env = env_probability(select, crate::image::luminance(env.power()) as f64, area.power, radius);
+    World { scene, accel, env, area, p_env, background, eps: 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6 }
 }
 
 /// Render settings.
@@ -96,12 +78,7 @@ pub struct Film {
 impl Film {
     /// An empty film.
     pub fn new(width: usize, height: usize) -> Film {
-        Film {
-            width,
-            height,
-            sum: vec![DVec3::ZERO; width * height],
-            spp: 0,
-        }
+        Film { width, height, sum: vec![DVec3::ZERO; width * height], spp: 0 }
     }
 
     /// The mean image.
@@ -176,11 +153,7 @@ pub fn render(world: &World, cam: &Camera, opts: &RenderOptions) -> RenderResult
         dropped += d;
         if let Some(b) = &bar {
             let secs = start.elapsed().as_secs_f64().max(1e-9);
-            b.set_message(format!(
-                "{} spp, {:.2} Mrays/s",
-                film.spp,
-                rays as f64 / secs / 1e6
-            ));
+            b.set_message(format!("{} spp, {:.2} Mrays/s", film.spp, rays as f64 / secs / 1e6));
         }
         if opts.time_limit.is_some_and(|t| start.elapsed() >= t) {
             break;
@@ -189,11 +162,5 @@ pub fn render(world: &World, cam: &Camera, opts: &RenderOptions) -> RenderResult
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    RenderResult {
-        image: film.image(),
-        spp: film.spp,
-        rays,
-        dropped,
-        time: start.elapsed(),
-    }
+    RenderResult { image: film.image(), spp: film.spp, rays, dropped, time: start.elapsed() }
 }

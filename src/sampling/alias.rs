@@ -26,25 +26,12 @@ impl AliasTable {
     pub fn new(weights: &[f32]) -> Self {
         let n = weights.len();
         assert!(n > 0, "AliasTable needs at least one weight");
-        let w: Vec<f64> = weights
-            .iter()
-            .map(|&x| {
-                if x.is_finite() && x > 0.0 {
-                    x as f64
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let w: Vec<f64> = weights.iter().map(|&x| if x.is_finite() && x > 0.0 { x as f64 } else { 0.0 }).collect();
         let sum: f64 = w.iter().sum();
         let mut bins = vec![Bin::default(); n];
         if sum <= 0.0 {
             for (i, b) in bins.iter_mut().enumerate() {
-                *b = Bin {
-                    q: 1.0,
-                    alias: i as u32,
-                    pmf: 0.0,
-                };
+                *b = Bin { q: 1.0, alias: i as u32, pmf: 0.0 };
             }
             return AliasTable { bins, sum };
         }
@@ -113,11 +100,7 @@ impl AliasTable {
             (i, b.pmf, (f / b.q).min(ONE_MINUS_EPSILON))
         } else {
             let a = b.alias as usize;
-            (
-                a,
-                self.bins[a].pmf,
-                ((f - b.q) / (1.0 - b.q)).clamp(0.0, ONE_MINUS_EPSILON),
-            )
+            (a, self.bins[a].pmf, ((f - b.q) / (1.0 - b.q)).clamp(0.0, ONE_MINUS_EPSILON))
         }
     }
 }
@@ -133,17 +116,10 @@ pub struct AliasTable2D {
 impl AliasTable2D {
     /// Builds from `weights[row * nu + col]`.
     pub fn new(weights: &[f32], nu: usize, nv: usize) -> Self {
-        assert!(
-            nu > 0 && nv > 0 && weights.len() == nu * nv,
-            "AliasTable2D: bad shape"
-        );
+        assert!(nu > 0 && nv > 0 && weights.len() == nu * nv, "AliasTable2D: bad shape");
         let rows: Vec<AliasTable> = weights.chunks_exact(nu).map(AliasTable::new).collect();
         let sums: Vec<f32> = rows.iter().map(|r| r.sum() as f32).collect();
-        AliasTable2D {
-            nu,
-            marginal: AliasTable::new(&sums),
-            rows,
-        }
+        AliasTable2D { nu, marginal: AliasTable::new(&sums), rows }
     }
 
     /// True when every weight is 0.
@@ -182,16 +158,7 @@ mod tests {
         let w = [0.0, 1.0, 3.0, 0.0, 6.0, 0.25, 0.0, 2.0, f32::INFINITY];
         let t = AliasTable::new(&w);
         let total: f32 = w.iter().filter(|x| x.is_finite()).sum();
-        let probs: Vec<f64> = w
-            .iter()
-            .map(|&x| {
-                if x.is_finite() {
-                    (x / total) as f64
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let probs: Vec<f64> = w.iter().map(|&x| if x.is_finite() { (x / total) as f64 } else { 0.0 }).collect();
         let mut counts = vec![0u64; w.len()];
         let mut rem = vec![0u64; 8];
         let mut rng = Rng::new(9);
@@ -202,10 +169,7 @@ mod tests {
             rem[(r * 8.0) as usize] += 1;
         }
         assert!(chi2_discrete(&counts, &probs).p_value > 0.01);
-        assert!(
-            chi2_discrete(&rem, &[0.125; 8]).p_value > 0.01,
-            "remapped u not uniform"
-        );
+        assert!(chi2_discrete(&rem, &[0.125; 8]).p_value > 0.01, "remapped u not uniform");
     }
 
     #[test]

@@ -133,28 +133,15 @@ fn chi2_counts(observed: &[u64], expected: &[f64]) -> Chi2Result {
         dof += 1;
     }
     let dof = dof.saturating_sub(1).max(1);
-    let p_value = if impossible > 0 {
-        0.0
-    } else {
-        gamma_q(dof as f64 / 2.0, chi2 / 2.0)
-    };
-    Chi2Result {
-        chi2,
-        dof,
-        p_value,
-        impossible,
-    }
+    let p_value = if impossible > 0 { 0.0 } else { gamma_q(dof as f64 / 2.0, chi2 / 2.0) };
+    Chi2Result { chi2, dof, p_value, impossible }
 }
 
 /// The partition of the sphere a [`Chi2Test`] histograms on.
 #[derive(Clone, Debug)]
 enum Grid {
     /// `theta` bins uniform in θ = acos(z') times `phi` bins in φ = atan2(y', x'), in `frame`.
-    Spherical {
-        theta: usize,
-        phi: usize,
-        frame: glam::Mat3,
-    },
+    Spherical { theta: usize, phi: usize, frame: glam::Mat3 },
     /// `res × res` cells uniform in the face coordinates of each of the six cube faces
     /// (`probe::mapping`'s frames). Cells that subdivide a cube map's texels put every texel
     /// edge on a cell edge, so a pdf that jumps from texel to texel is integrated accurately.
@@ -175,22 +162,12 @@ pub struct Chi2Test {
 impl Chi2Test {
     /// A θ/φ grid with its pole along +Z and 8×8 quadrature per cell.
     pub fn new(theta_bins: usize, phi_bins: usize) -> Self {
-        Chi2Test {
-            grid: Grid::Spherical {
-                theta: theta_bins,
-                phi: phi_bins,
-                frame: glam::Mat3::IDENTITY,
-            },
-            quad: 8,
-        }
+        Chi2Test { grid: Grid::Spherical { theta: theta_bins, phi: phi_bins, frame: glam::Mat3::IDENTITY }, quad: 8 }
     }
 
     /// A cube-face grid of `6 · res²` cells with 8×8 quadrature per cell.
     pub fn cube(res: usize) -> Self {
-        Chi2Test {
-            grid: Grid::Cube { res },
-            quad: 8,
-        }
+        Chi2Test { grid: Grid::Cube { res }, quad: 8 }
     }
 
     /// Sets the quadrature resolution per cell.
@@ -256,8 +233,7 @@ impl Chi2Test {
                         let r = (1.0 - z * z).max(0.0).sqrt();
                         for j in 0..q {
                             let ph = p0 + dp * (j as f64 + 0.5) / q as f64;
-                            let l =
-                                Vec3::new((r * ph.cos()) as f32, (r * ph.sin()) as f32, z as f32);
+                            let l = Vec3::new((r * ph.cos()) as f32, (r * ph.sin()) as f32, z as f32);
                             acc += pdf(frame * l) as f64;
                         }
                     }
@@ -272,8 +248,7 @@ impl Chi2Test {
                         for i in 0..q {
                             let a = -1.0 + ((ci * q + i) as f64 + 0.5) * h;
                             let b = -1.0 + ((cj * q + j) as f64 + 0.5) * h;
-                            let d = crate::probe::mapping::cube_face_to_dir(f, a as f32, b as f32)
-                                .normalize();
+                            let d = crate::probe::mapping::cube_face_to_dir(f, a as f32, b as f32).normalize();
                             let jac = 1.0 / (1.0 + a * a + b * b).powf(1.5);
                             acc += pdf(d) as f64 * jac;
                         }

@@ -16,24 +16,26 @@ fn clean(w: f32) -> f32 {
     }
 }
 
-/// Builds the normalised CDF of `func` (which it sanitises in place) into `cdf`
-/// (`func.len() + 1` entries, `cdf[0] = 0`, `cdf[n] = 1`) and returns the sum of the weights.
-/// Sums are in f64 so that a million texels add up exactly enough. A zero function gets the
-/// CDF of the uniform distribution, but its sum (0) tells the caller it is empty.
+/// Builds the normalised CDF of `func` (which it sanitises in place, then normalises to a pmf)
+/// into `cdf` (`func.len() + 1` entries, `cdf[0] = 0`, `cdf[n] = 1`) and returns the sum of
+/// the weights. The running sum is kept in f64 so that a million texels add up exactly enough.
+/// A zero function gets the CDF of the uniform distribution and a zero pmf; its sum (0) tells
+/// the caller it is empty.
 fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
     let n = func.len();
     let mut acc = 0.0f64;
     cdf[0] = 0.0;
     for i in 0..n {
-        func[i] = clean(func[i]);
-        acc += func[i] as f64;
-        cdf[i + 1] = acc as f32; // unnormalised for now
+        let w = clean(func[i]);
+        func[i] = w;
+        acc += w as f64;
+        cdf[i + 1] = acc as f32;
     }
     if acc > 0.0 {
-        let mut run = 0.0f64;
+        let inv = (1.0 / acc) as f32;
         for i in 0..n {
-            run += func[i] as f64;
-            cdf[i + 1] = (run / acc) as f32;
+            cdf[i + 1] *= inv;
+            func[i] *= inv;
         }
     } else {
         for i in 0..=n {
@@ -49,22 +51,16 @@ fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
 #[inline]
 fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
     let n = cdf.len() - 1;
-    let i = cdf
-        .partition_point(|&c| c <= u)
-        .saturating_sub(1)
-        .min(n - 1);
+    let i = cdf.partition_point(|&c| c <= u).saturating_sub(1).min(n - 1);
     let w = cdf[i + 1] - cdf[i];
-    let r = if w > 0.0 {
-        ((u - cdf[i]) / w).clamp(0.0, ONE_MINUS_EPSILON)
-    } else {
-        0.0
-    };
+    let r = if w > 0.0 { ((u - cdf[i]) / w).clamp(0.0, ONE_MINUS_EPSILON) } else { 0.0 };
     (i, r)
 }
 
 /// A piecewise-constant 1D distribution over `n` equal intervals of [0, 1).
 #[derive(Clone, Debug)]
 pub struct Distribution1D {
+    /// Normalised pmf.
     func: Vec<f32>,
     cdf: Vec<f32>,
     sum: f64,
@@ -73,10 +69,7 @@ pub struct Distribution1D {
 impl Distribution1D {
     /// Builds the distribution of `weights` (at least one entry).
     pub fn new(weights: &[f32]) -> Self {
-        assert!(
-            !weights.is_empty(),
-            "Distribution1D needs at least one weight"
-        );
+        assert!(!weights.is_empty(), "Distribution1D needs at least one weight");
         let mut func = weights.to_vec();
         let mut cdf = vec![0.0; func.len() + 1];
         let sum = build_cdf(&mut func, &mut cdf);
@@ -106,11 +99,7 @@ impl Distribution1D {
     /// Probability of choosing interval `i`: `w_i / Σ w`.
     #[inline]
     pub fn pmf(&self, i: usize) -> f32 {
-        if self.sum > 0.0 {
-            (self.func[i] as f64 / self.sum) as f32
-        } else {
-            0.0
-        }
+        self.func[i]
     }
 
     /// Chooses an interval with probability `pmf(i)`: returns `(i, pmf, u_remapped)`.
@@ -125,11 +114,7 @@ impl Distribution1D {
     pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
         let (i, r) = sample_cdf(&self.cdf, u);
         let n = self.len() as f32;
-        (
-            ((i as f32 + r) / n).min(ONE_MINUS_EPSILON),
-            self.pmf(i) * n,
-            i,
-        )
+        (((i as f32 + r) / n).min(ONE_MINUS_EPSILON), self.pmf(i) * n, i)
     }
 
     /// Density of [`Self::sample_continuous`] at `x`.
@@ -147,7 +132,8 @@ impl Distribution1D {
 pub struct Distribution2D {
     nu: usize,
     nv: usize,
-    func: Vec<f32>,
+    /// Normalised joint pmf of every cell.
+    pmf: Vec<f32>,
     cond_cdf: Vec<f32>,
     row_sums: Vec<f32>,
     marginal: Distribution1D,
@@ -156,29 +142,29 @@ pub struct Distribution2D {
 impl Distribution2D {
     /// Builds from `weights[row * nu + col]`.
     pub fn new(weights: &[f32], nu: usize, nv: usize) -> Self {
-        assert!(
-            nu > 0 && nv > 0 && weights.len() == nu * nv,
-            "Distribution2D: bad shape"
-        );
-        let mut func = weights.to_vec();
+        Self::from_weights(weights.to_vec(), nu, nv)
+    }
+
+    /// Builds from owned `weights[row * nu + col]`, reusing the buffer for the pmf. Rows are
+    /// built in parallel.
+    pub fn from_weights(mut pmf: Vec<f32>, nu: usize, nv: usize) -> Self {
+        use rayon::prelude::*;
+        assert!(nu > 0 && nv > 0 && pmf.len() == nu * nv, "Distribution2D: bad shape");
         let mut cond_cdf = vec![0.0; nv * (nu + 1)];
-        let mut row_sums = vec![0.0f32; nv];
-        for v in 0..nv {
-            let s = build_cdf(
-                &mut func[v * nu..(v + 1) * nu],
-                &mut cond_cdf[v * (nu + 1)..(v + 1) * (nu + 1)],
-            );
-            row_sums[v] = s as f32;
-        }
+        let row_sums: Vec<f32> = pmf
+            .par_chunks_mut(nu)
+            .zip(cond_cdf.par_chunks_mut(nu + 1))
+            .map(|(row, cdf)| build_cdf(row, cdf) as f32)
+            .collect();
         let marginal = Distribution1D::new(&row_sums);
-        Distribution2D {
-            nu,
-            nv,
-            func,
-            cond_cdf,
-            row_sums,
-            marginal,
-        }
+        // Joint pmf = marginal(row) · conditional(col | row).
+        pmf.par_chunks_mut(nu).enumerate().for_each(|(v, row)| {
+            let m = marginal.pmf(v);
+            for p in row {
+                *p *= m;
+            }
+        });
+        Distribution2D { nu, nv, pmf, cond_cdf, row_sums, marginal }
     }
 
     /// Grid width (columns).
@@ -204,12 +190,7 @@ impl Distribution2D {
     /// Probability of cell `(col, row)`: `w / Σ w`.
     #[inline]
     pub fn pmf(&self, col: usize, row: usize) -> f32 {
-        let s = self.marginal.sum();
-        if s > 0.0 {
-            (self.func[row * self.nu + col] as f64 / s) as f32
-        } else {
-            0.0
-        }
+        self.pmf[row * self.nu + col]
     }
 
     /// Chooses a cell: returns `(col, row, pmf, u_remapped)`.
@@ -217,11 +198,7 @@ impl Distribution2D {
     pub fn sample_discrete(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
         let (row, _, ry) = self.marginal.sample_discrete(u.y);
         let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
-        let (col, rx) = if self.row_sums[row] > 0.0 {
-            sample_cdf(cdf, u.x)
-        } else {
-            (0, u.x)
-        };
+        let (col, rx) = if self.row_sums[row] > 0.0 { sample_cdf(cdf, u.x) } else { (0, u.x) };
         (col, row, self.pmf(col, row), Vec2::new(rx, ry))
     }
 
@@ -229,14 +206,8 @@ impl Distribution2D {
     #[inline]
     pub fn sample_continuous(&self, u: Vec2) -> (Vec2, f32) {
         let (c, r, pmf, rem) = self.sample_discrete(u);
-        let uv = Vec2::new(
-            (c as f32 + rem.x) / self.nu as f32,
-            (r as f32 + rem.y) / self.nv as f32,
-        );
-        (
-            uv.min(Vec2::splat(ONE_MINUS_EPSILON)),
-            pmf * (self.nu * self.nv) as f32,
-        )
+        let uv = Vec2::new((c as f32 + rem.x) / self.nu as f32, (r as f32 + rem.y) / self.nv as f32);
+        (uv.min(Vec2::splat(ONE_MINUS_EPSILON)), pmf * (self.nu * self.nv) as f32)
     }
 
     /// Density of [`Self::sample_continuous`] at `uv`.

@@ -21,16 +21,12 @@ pub struct Rng {
 impl Rng {
     /// A generator seeded with `seed`.
     pub fn new(seed: u64) -> Self {
-        Rng {
-            state: mix64(seed ^ 0x9e37_79b9_7f4a_7c15),
-        }
+        Rng { state: mix64(seed ^ 0x9e37_79b9_7f4a_7c15) }
     }
 
     /// The stream of sample `sample` of pixel `pixel` under `seed`.
     pub fn for_sample(seed: u64, pixel: u64, sample: u64) -> Self {
-        Rng {
-            state: mix64(mix64(seed ^ mix64(pixel)) ^ sample.wrapping_mul(0x2545_f491_4f6c_dd1d)),
-        }
+        Rng { state: mix64(mix64(seed ^ mix64(pixel)) ^ sample.wrapping_mul(0x2545_f491_4f6c_dd1d)) }
     }
 
     /// The next 64 random bits.
@@ -80,17 +76,9 @@ mod tests {
         // Mean 1/2 with standard error sqrt(1/12 / n) = 6.5e-4; 5 sigma = 3.2e-3.
         assert!((s / n as f64 - 0.5).abs() < 3.2e-3);
         assert!((s2 / n as f64 - 1.0 / 3.0).abs() < 3.2e-3);
-        let a: Vec<u64> = (0..4)
-            .map(|_| Rng::for_sample(1, 2, 3).next_u64())
-            .collect();
+        let a: Vec<u64> = (0..4).map(|_| Rng::for_sample(1, 2, 3).next_u64()).collect();
         assert!(a.windows(2).all(|w| w[0] == w[1]));
-        assert_ne!(
-            Rng::for_sample(1, 2, 3).next_u64(),
-            Rng::for_sample(1, 2, 4).next_u64()
-        );
-        assert_ne!(
-            Rng::for_sample(1, 2, 3).next_u64(),
-            Rng::for_sample(1, 3, 3).next_u64()
-        );
+        assert_ne!(Rng::for_sample(1, 2, 3).next_u64(), Rng::for_sample(1, 2, 4).next_u64());
+        assert_ne!(Rng::for_sample(1, 2, 3).next_u64(), Rng::for_sample(1, 3, 3).next_u64());
     }
 }

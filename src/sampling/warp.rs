@@ -74,10 +74,7 @@ pub fn orthonormal_basis(n: Vec3) -> (Vec3, Vec3) {
     let sign = 1.0f32.copysign(n.z);
     let a = -1.0 / (sign + n.z);
     let b = n.x * n.y * a;
-    (
-        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-        Vec3::new(b, sign + n.y * n.y * a, -n.y),
-    )
+    (Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x), Vec3::new(b, sign + n.y * n.y * a, -n.y))
 }
 
 #[cfg(test)]
@@ -87,12 +84,7 @@ mod tests {
 
     #[test]
     fn chi2_uniform_sphere() {
-        let r = Chi2Test::new(32, 64).run(
-            1_000_000,
-            11,
-            |u| Some(uniform_sphere(u)),
-            |_| UNIFORM_SPHERE_PDF,
-        );
+        let r = Chi2Test::new(32, 64).run(1_000_000, 11, |u| Some(uniform_sphere(u)), |_| UNIFORM_SPHERE_PDF);
         assert!(r.p_value > SIGNIFICANCE, "{r:?}");
     }
 
@@ -111,12 +103,7 @@ mod tests {
 
     #[test]
     fn chi2_cosine_hemisphere() {
-        let r = Chi2Test::new(32, 64).run(
-            1_000_000,
-            13,
-            |u| Some(cosine_hemisphere(u)),
-            cosine_hemisphere_pdf,
-        );
+        let r = Chi2Test::new(32, 64).run(1_000_000, 13, |u| Some(cosine_hemisphere(u)), cosine_hemisphere_pdf);
         assert!(r.p_value > SIGNIFICANCE, "{r:?}");
     }
 

@@ -23,21 +23,10 @@ impl Camera {
     /// A camera at `eye` looking at `target`, with +Y as the up hint.
     pub fn look_at(name: &str, eye: Vec3, target: Vec3, yfov: f32) -> Camera {
         let forward = (target - eye).normalize_or(Vec3::NEG_Z);
-        let hint = if forward.cross(Vec3::Y).length_squared() < 1e-8 {
-            Vec3::Z
-        } else {
-            Vec3::Y
-        };
+        let hint = if forward.cross(Vec3::Y).length_squared() < 1e-8 { Vec3::Z } else { Vec3::Y };
         let right = forward.cross(hint).normalize();
         let up = right.cross(forward);
-        Camera {
-            name: name.into(),
-            eye,
-            forward,
-            up,
-            right,
-            yfov,
-        }
+        Camera { name: name.into(), eye, forward, up, right, yfov }
     }
 
     /// A camera that frames a bounding sphere from a 3/4 view looking slightly down.

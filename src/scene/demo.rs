@@ -25,12 +25,7 @@ pub struct MeshData {
 
 /// A UV sphere.
 pub fn sphere(center: Vec3, r: f32, seg: u32, rings: u32) -> MeshData {
-    let mut m = MeshData {
-        pos: vec![],
-        nrm: vec![],
-        uv: vec![],
-        idx: vec![],
-    };
+    let mut m = MeshData { pos: vec![], nrm: vec![], uv: vec![], idx: vec![] };
     for j in 0..=rings {
         let v = j as f32 / rings as f32;
         let th = v * std::f32::consts::PI;
@@ -59,54 +54,20 @@ pub fn quad(o: Vec3, u: Vec3, v: Vec3, tile: f32) -> MeshData {
     MeshData {
         pos: vec![o, o + u, o + u + v, o + v],
         nrm: vec![n; 4],
-        uv: vec![
-            Vec2::new(0.0, 0.0),
-            Vec2::new(tile, 0.0),
-            Vec2::new(tile, tile),
-            Vec2::new(0.0, tile),
-        ],
+        uv: vec![Vec2::new(0.0, 0.0), Vec2::new(tile, 0.0), Vec2::new(tile, tile), Vec2::new(0.0, tile)],
         idx: vec![0, 1, 2, 0, 2, 3],
     }
 }
 
 fn cuboid(c: Vec3, h: Vec3) -> MeshData {
-    let mut m = MeshData {
-        pos: vec![],
-        nrm: vec![],
-        uv: vec![],
-        idx: vec![],
-    };
+    let mut m = MeshData { pos: vec![], nrm: vec![], uv: vec![], idx: vec![] };
     let faces = [
-        (
-            Vec3::new(-h.x, -h.y, h.z),
-            Vec3::new(2.0 * h.x, 0.0, 0.0),
-            Vec3::new(0.0, 2.0 * h.y, 0.0),
-        ),
-        (
-            Vec3::new(h.x, -h.y, -h.z),
-            Vec3::new(-2.0 * h.x, 0.0, 0.0),
-            Vec3::new(0.0, 2.0 * h.y, 0.0),
-        ),
-        (
-            Vec3::new(h.x, -h.y, h.z),
-            Vec3::new(0.0, 0.0, -2.0 * h.z),
-            Vec3::new(0.0, 2.0 * h.y, 0.0),
-        ),
-        (
-            Vec3::new(-h.x, -h.y, -h.z),
-            Vec3::new(0.0, 0.0, 2.0 * h.z),
-            Vec3::new(0.0, 2.0 * h.y, 0.0),
-        ),
-        (
-            Vec3::new(-h.x, h.y, h.z),
-            Vec3::new(2.0 * h.x, 0.0, 0.0),
-            Vec3::new(0.0, 0.0, -2.0 * h.z),
-        ),
-        (
-            Vec3::new(-h.x, -h.y, -h.z),
-            Vec3::new(2.0 * h.x, 0.0, 0.0),
-            Vec3::new(0.0, 0.0, 2.0 * h.z),
-        ),
+        (Vec3::new(-h.x, -h.y, h.z), Vec3::new(2.0 * h.x, 0.0, 0.0), Vec3::new(0.0, 2.0 * h.y, 0.0)),
+        (Vec3::new(h.x, -h.y, -h.z), Vec3::new(-2.0 * h.x, 0.0, 0.0), Vec3::new(0.0, 2.0 * h.y, 0.0)),
+        (Vec3::new(h.x, -h.y, h.z), Vec3::new(0.0, 0.0, -2.0 * h.z), Vec3::new(0.0, 2.0 * h.y, 0.0)),
+        (Vec3::new(-h.x, -h.y, -h.z), Vec3::new(0.0, 0.0, 2.0 * h.z), Vec3::new(0.0, 2.0 * h.y, 0.0)),
+        (Vec3::new(-h.x, h.y, h.z), Vec3::new(2.0 * h.x, 0.0, 0.0), Vec3::new(0.0, 0.0, -2.0 * h.z)),
+        (Vec3::new(-h.x, -h.y, -h.z), Vec3::new(2.0 * h.x, 0.0, 0.0), Vec3::new(0.0, 0.0, 2.0 * h.z)),
     ];
     for (o, u, v) in faces {
         let q = quad(c + o, u, v, 1.0);
@@ -124,23 +85,14 @@ fn checker_png() -> Vec<u8> {
     let mut px = Vec::with_capacity((n * n * 3) as usize);
     for y in 0..n {
         for x in 0..n {
-            let c = if ((x / 8) + (y / 8)) % 2 == 0 {
-                [200u8, 200, 196]
-            } else {
-                [70, 72, 80]
-            };
+            let c = if ((x / 8) + (y / 8)) % 2 == 0 { [200u8, 200, 196] } else { [70, 72, 80] };
             px.extend_from_slice(&c);
         }
     }
     let mut out = Vec::new();
     use image::ImageEncoder;
     // Writing to a Vec cannot fail for a valid 8-bit RGB buffer.
-    let _ = image::codecs::png::PngEncoder::new(&mut out).write_image(
-        &px,
-        n,
-        n,
-        image::ExtendedColorType::Rgb8,
-    );
+    let _ = image::codecs::png::PngEncoder::new(&mut out).write_image(&px, n, n, image::ExtendedColorType::Rgb8);
     out
 }
 
@@ -165,35 +117,16 @@ pub fn demo_glb() -> Vec<u8> {
     let mut meshes = vec![];
     let mut nodes = vec![];
     // (mesh, material index)
-    let spheres: Vec<(Vec3, u32)> = (0..5)
-        .map(|i| (Vec3::new(-2.0 + i as f32, 0.4, 0.0), i + 1))
-        .collect();
-    let mut geoms: Vec<(&str, MeshData, u32)> = vec![(
-        "ground",
-        quad(
-            Vec3::new(-4.0, 0.0, 3.0),
-            Vec3::new(8.0, 0.0, 0.0),
-            Vec3::new(0.0, 0.0, -7.0),
-            8.0,
-        ),
-        0,
-    )];
+    let spheres: Vec<(Vec3, u32)> = (0..5).map(|i| (Vec3::new(-2.0 + i as f32, 0.4, 0.0), i + 1)).collect();
+    let mut geoms: Vec<(&str, MeshData, u32)> =
+        vec![("ground", quad(Vec3::new(-4.0, 0.0, 3.0), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -7.0), 8.0), 0)];
     for (c, m) in &spheres {
         geoms.push(("sphere", sphere(*c, 0.4, 48, 24), *m));
     }
-    geoms.push((
-        "box",
-        cuboid(Vec3::new(0.9, 0.3, -1.3), Vec3::new(0.3, 0.3, 0.3)),
-        6,
-    ));
+    geoms.push(("box", cuboid(Vec3::new(0.9, 0.3, -1.3), Vec3::new(0.3, 0.3, 0.3)), 6));
     geoms.push((
         "panel",
-        quad(
-            Vec3::new(-1.5, 2.6, -2.0),
-            Vec3::new(0.0, -1.2, 1.2),
-            Vec3::new(1.0, 0.0, 0.0),
-            1.0,
-        ),
+        quad(Vec3::new(-1.5, 2.6, -2.0), Vec3::new(0.0, -1.2, 1.2), Vec3::new(1.0, 0.0, 0.0), 1.0),
         7,
     ));
     for (name, g, mat) in geoms {
@@ -202,22 +135,16 @@ pub fn demo_glb() -> Vec<u8> {
         let nrm: Vec<f32> = g.nrm.iter().flat_map(|p| p.to_array()).collect();
         let uv: Vec<f32> = g.uv.iter().flat_map(|p| p.to_array()).collect();
         let idx: Vec<u8> = g.idx.iter().flat_map(|i| i.to_le_bytes()).collect();
-        let (lo, hi) = g.pos.iter().fold(
-            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-            |(a, b), p| (a.min(*p), b.max(*p)),
-        );
+        let (lo, hi) =
+            g.pos.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
         let vp = push_view(&mut bin, &f32s(&pos), Some(34962));
         let vn = push_view(&mut bin, &f32s(&nrm), Some(34962));
         let vu = push_view(&mut bin, &f32s(&uv), Some(34962));
         let vi = push_view(&mut bin, &idx, Some(34963));
         let a0 = accessors.len();
         accessors.push(json!({"bufferView": vp, "componentType": 5126, "count": g.pos.len(), "type": "VEC3", "min": lo.to_array(), "max": hi.to_array()}));
-        accessors.push(
-            json!({"bufferView": vn, "componentType": 5126, "count": g.pos.len(), "type": "VEC3"}),
-        );
-        accessors.push(
-            json!({"bufferView": vu, "componentType": 5126, "count": g.pos.len(), "type": "VEC2"}),
-        );
+        accessors.push(json!({"bufferView": vn, "componentType": 5126, "count": g.pos.len(), "type": "VEC3"}));
+        accessors.push(json!({"bufferView": vu, "componentType": 5126, "count": g.pos.len(), "type": "VEC2"}));
         accessors.push(json!({"bufferView": vi, "componentType": 5125, "count": g.idx.len(), "type": "SCALAR"}));
         meshes.push(json!({"name": name, "primitives": [{"attributes": {"POSITION": a0, "NORMAL": a0 + 1, "TEXCOORD_0": a0 + 2}, "indices": a0 + 3, "material": mat}]}));
         nodes.push(json!({"name": name, "mesh": meshes.len() - 1}));

@@ -68,9 +68,7 @@ fn base64_decode(s: &str) -> Option<Vec<u8>> {
 /// network URIs, and paths outside the folder unless allowed.
 fn load_uri(uri: &str, base: &Path, path: &Path, opts: &ImportOptions) -> Result<Vec<u8>> {
     if let Some(rest) = uri.strip_prefix("data:") {
-        let (_, data) = rest
-            .split_once(";base64,")
-            .ok_or_else(|| fmt_err(path, "data: URI is not base64"))?;
+        let (_, data) = rest.split_once(";base64,").ok_or_else(|| fmt_err(path, "data: URI is not base64"))?;
         return base64_decode(data).ok_or_else(|| fmt_err(path, "data: URI has invalid base64"));
     }
     if uri.contains("://") {
@@ -79,12 +77,12 @@ fn load_uri(uri: &str, base: &Path, path: &Path, opts: &ImportOptions) -> Result
     let decoded = percent_decode(uri);
     let rel = Path::new(&decoded);
     if !opts.allow_outside
-        && (rel.is_absolute()
-            || rel
-                .components()
-                .any(|c| matches!(c, std::path::Component::ParentDir)))
+        && (rel.is_absolute() || rel.components().any(|c| matches!(c, std::path::Component::ParentDir)))
     {
-        return Err(fmt_err(path, format!("refusing URI {uri:?} outside the model's folder (pass --allow-outside-files to allow)")));
+        return Err(fmt_err(
+            path,
+            format!("refusing URI {uri:?} outside the model's folder (pass --allow-outside-files to allow)"),
+        ));
     }
     let full = base.join(rel);
     std::fs::read(&full).map_err(|e| Error::io(full, e))
@@ -96,9 +94,7 @@ fn percent_decode(s: &str) -> String {
     let mut i = 0;
     while i < b.len() {
         if b[i] == b'%' && i + 2 < b.len() {
-            if let Ok(v) =
-                u8::from_str_radix(std::str::from_utf8(&b[i + 1..i + 3]).unwrap_or("zz"), 16)
-            {
+            if let Ok(v) = u8::from_str_radix(std::str::from_utf8(&b[i + 1..i + 3]).unwrap_or("zz"), 16) {
                 out.push(v);
                 i += 3;
                 continue;
@@ -115,42 +111,28 @@ fn percent_decode(s: &str) -> String {
 /// (which knows fewer) accepts the file.
 fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<Vec<u8>>)> {
     let (json_bytes, blob): (Vec<u8>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
-        let glb = gltf::binary::Glb::from_slice(bytes)
-            .map_err(|e| fmt_err(path, format!("invalid GLB: {e}")))?;
+        let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| fmt_err(path, format!("invalid GLB: {e}")))?;
         (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
     } else {
         (bytes.to_vec(), None)
     };
-    let mut value: serde_json::Value = serde_json::from_slice(&json_bytes)
-        .map_err(|e| fmt_err(path, format!("invalid glTF JSON: {e}")))?;
-    if let Some(req) = value
-        .get_mut("extensionsRequired")
-        .and_then(|v| v.as_array_mut())
-    {
-        let names: Vec<String> = req
-            .iter()
-            .filter_map(|v| v.as_str().map(String::from))
-            .collect();
-        let unsupported: Vec<&String> = names
-            .iter()
-            .filter(|n| !SUPPORTED_REQUIRED.contains(&n.as_str()))
-            .collect();
+    let mut value: serde_json::Value =
+        serde_json::from_slice(&json_bytes).map_err(|e| fmt_err(path, format!("invalid glTF JSON: {e}")))?;
+    if let Some(req) = value.get_mut("extensionsRequired").and_then(|v| v.as_array_mut()) {
+        let names: Vec<String> = req.iter().filter_map(|v| v.as_str().map(String::from)).collect();
+        let unsupported: Vec<&String> = names.iter().filter(|n| !SUPPORTED_REQUIRED.contains(&n.as_str())).collect();
         if !unsupported.is_empty() {
             let list: Vec<&str> = unsupported.iter().map(|s| s.as_str()).collect();
             return Err(fmt_err(
                 path,
-                format!(
-                    "the file requires glTF extensions that relight does not support: {}",
-                    list.join(", ")
-                ),
+                format!("the file requires glTF extensions that relight does not support: {}", list.join(", ")),
             ));
         }
         req.clear();
     }
     let root: gltf::json::Root =
         serde_json::from_value(value).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
-    let doc =
-        gltf::Document::from_json(root).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
+    let doc = gltf::Document::from_json(root).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
     Ok((doc, blob))
 }
 
@@ -182,15 +164,10 @@ impl Importer<'_> {
                         Some(b) if view.offset() + view.length() <= b.len() => {
                             Ok(b[view.offset()..view.offset() + view.length()].to_vec())
                         }
-                        _ => Err(fmt_err(
-                            self.path,
-                            format!("image {idx}: buffer view out of range"),
-                        )),
+                        _ => Err(fmt_err(self.path, format!("image {idx}: buffer view out of range"))),
                     }
                 }
-                gltf::image::Source::Uri { uri, .. } => {
-                    load_uri(uri, &self.base, self.path, self.opts)
-                }
+                gltf::image::Source::Uri { uri, .. } => load_uri(uri, &self.base, self.path, self.opts),
             };
             let decoded = bytes.and_then(|b| {
                 let mut r = image::ImageReader::new(std::io::Cursor::new(&b))
@@ -199,8 +176,7 @@ impl Importer<'_> {
                 let mut l = image::Limits::default();
                 l.max_alloc = Some(self.limits.max_pixels.saturating_mul(16));
                 r.limits(l);
-                r.decode()
-                    .map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))
+                r.decode().map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))
             });
             let v = match decoded {
                 Ok(d) => Some(d),
@@ -226,10 +202,7 @@ impl Importer<'_> {
             gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
         };
         let (ws, wt) = (wrap(sampler.wrap_s()), wrap(sampler.wrap_t()));
-        let nearest = matches!(
-            sampler.mag_filter(),
-            Some(gltf::texture::MagFilter::Nearest)
-        );
+        let nearest = matches!(sampler.mag_filter(), Some(gltf::texture::MagFilter::Nearest));
         let out = self.image(tex.source()).map(|img| {
             let rgba = img.to_rgba32f();
             let (w, h) = (rgba.width() as usize, rgba.height() as usize);
@@ -237,25 +210,13 @@ impl Importer<'_> {
                 .pixels()
                 .map(|p| {
                     if srgb {
-                        Vec4::new(
-                            srgb_decode(p[0]),
-                            srgb_decode(p[1]),
-                            srgb_decode(p[2]),
-                            p[3],
-                        )
+                        Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
                     } else {
                         Vec4::new(p[0], p[1], p[2], p[3])
                     }
                 })
                 .collect();
-            Texture {
-                width: w,
-                height: h,
-                texels,
-                wrap_s: ws,
-                wrap_t: wt,
-                nearest,
-            }
+            Texture { width: w, height: h, texels, wrap_s: ws, wrap_t: wt, nearest }
         });
         let id = out.map(|t| {
             self.scene.textures.push(t);
@@ -281,11 +242,7 @@ impl Importer<'_> {
             let r = t.rotation();
             // KHR_texture_transform: uv' = T · R · S · uv, with R = [[cos, sin], [-sin, cos]].
             let tm = Mat3::from_cols(Vec3::X, Vec3::Y, Vec3::new(ox, oy, 1.0));
-            let rm = Mat3::from_cols(
-                Vec3::new(r.cos(), -r.sin(), 0.0),
-                Vec3::new(r.sin(), r.cos(), 0.0),
-                Vec3::Z,
-            );
+            let rm = Mat3::from_cols(Vec3::new(r.cos(), -r.sin(), 0.0), Vec3::new(r.sin(), r.cos(), 0.0), Vec3::Z);
             let sm = Mat3::from_diagonal(Vec3::new(sx, sy, 1.0));
             transform = tm * rm * sm;
             if let Some(tc) = t.tex_coord() {
@@ -293,15 +250,9 @@ impl Importer<'_> {
             }
         }
         if texcoord != 0 {
-            self.warn(format!(
-                "a texture uses TEXCOORD_{texcoord}; relight reads TEXCOORD_0 only"
-            ));
+            self.warn(format!("a texture uses TEXCOORD_{texcoord}; relight reads TEXCOORD_0 only"));
         }
-        Some(TexRef {
-            texture: id,
-            texcoord,
-            transform,
-        })
+        Some(TexRef { texture: id, texcoord, transform })
     }
 
     fn material(&mut self, m: gltf::Material) -> Material {
@@ -317,16 +268,13 @@ impl Importer<'_> {
             ..Material::default()
         };
         if let Some(i) = pbr.base_color_texture() {
-            out.base_color_tex =
-                self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
+            out.base_color_tex = self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
         }
         if let Some(i) = pbr.metallic_roughness_texture() {
-            out.metallic_roughness_tex =
-                self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), false);
+            out.metallic_roughness_tex = self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), false);
         }
         if let Some(i) = m.emissive_texture() {
-            out.emissive_tex =
-                self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
+            out.emissive_tex = self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
         }
         if let Some(i) = m.normal_texture() {
             if let Some(r) = self.tex_ref(i.texture(), i.tex_coord(), None, false) {
@@ -342,8 +290,7 @@ impl Importer<'_> {
             out.specular = s.specular_factor();
             out.specular_color = Vec3::from_array(s.specular_color_factor());
         }
-        let sanitize =
-            |x: f32, lo: f32, hi: f32, d: f32| if x.is_finite() { x.clamp(lo, hi) } else { d };
+        let sanitize = |x: f32, lo: f32, hi: f32, d: f32| if x.is_finite() { x.clamp(lo, hi) } else { d };
         out.metallic = sanitize(out.metallic, 0.0, 1.0, 1.0);
         out.roughness = sanitize(out.roughness, 0.0, 1.0, 1.0);
         out.specular = sanitize(out.specular, 0.0, 1.0, 1.0);
@@ -357,13 +304,7 @@ impl Importer<'_> {
         out
     }
 
-    fn node(
-        &mut self,
-        node: gltf::Node,
-        parent: Mat4,
-        mat_ids: &HashMap<Option<usize>, u32>,
-        depth: usize,
-    ) {
+    fn node(&mut self, node: gltf::Node, parent: Mat4, mat_ids: &HashMap<Option<usize>, u32>, depth: usize) {
         if depth > 256 {
             self.warn("node hierarchy deeper than 256 levels: the rest is skipped".into());
             return;
@@ -375,26 +316,13 @@ impl Importer<'_> {
             match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
                     let eye = world.transform_point3(Vec3::ZERO);
-                    let fwd = world
-                        .transform_vector3(Vec3::NEG_Z)
-                        .normalize_or(Vec3::NEG_Z);
+                    let fwd = world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z);
                     let up0 = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
                     let right = fwd.cross(up0).normalize_or(Vec3::X);
                     let up = right.cross(fwd);
-                    let yfov = if p.yfov().is_finite() && p.yfov() > 0.0 {
-                        p.yfov()
-                    } else {
-                        0.8
-                    };
+                    let yfov = if p.yfov().is_finite() && p.yfov() > 0.0 { p.yfov() } else { 0.8 };
                     let name = cam.name().or(node.name()).unwrap_or("camera").to_string();
-                    self.scene.cameras.push(Camera {
-                        name,
-                        eye,
-                        forward: fwd,
-                        up,
-                        right,
-                        yfov,
-                    });
+                    self.scene.cameras.push(Camera { name, eye, forward: fwd, up, right, yfov });
                 }
                 gltf::camera::Projection::Orthographic(_) => {
                     self.warn("orthographic cameras are not supported yet; skipped".into());
@@ -434,25 +362,16 @@ impl Importer<'_> {
         let buffers = &self.buffers;
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
         let Some(pos) = reader.read_positions() else {
-            self.warn(format!(
-                "mesh {mesh_name:?}: a primitive has no positions; skipped"
-            ));
+            self.warn(format!("mesh {mesh_name:?}: a primitive has no positions; skipped"));
             return;
         };
-        let pos: Vec<Vec3> = pos
-            .map(|p| world.transform_point3(Vec3::from_array(p)))
-            .collect();
+        let pos: Vec<Vec3> = pos.map(|p| world.transform_point3(Vec3::from_array(p))).collect();
         let nv = pos.len();
-        let normals: Option<Vec<Vec3>> = reader.read_normals().map(|it| {
-            it.map(|n| (normal_m * Vec3::from_array(n)).normalize_or_zero())
-                .collect()
-        });
-        let uvs: Option<Vec<Vec2>> = reader
-            .read_tex_coords(0)
-            .map(|it| it.into_f32().map(Vec2::from_array).collect());
-        let colors: Option<Vec<Vec4>> = reader
-            .read_colors(0)
-            .map(|it| it.into_rgba_f32().map(Vec4::from_array).collect());
+        let normals: Option<Vec<Vec3>> =
+            reader.read_normals().map(|it| it.map(|n| (normal_m * Vec3::from_array(n)).normalize_or_zero()).collect());
+        let uvs: Option<Vec<Vec2>> = reader.read_tex_coords(0).map(|it| it.into_f32().map(Vec2::from_array).collect());
+        let colors: Option<Vec<Vec4>> =
+            reader.read_colors(0).map(|it| it.into_rgba_f32().map(Vec4::from_array).collect());
         let tangents: Option<Vec<Vec4>> = reader.read_tangents().map(|it| {
             it.map(|t| {
                 let v = Mat3::from_mat4(world) * Vec3::new(t[0], t[1], t[2]);
@@ -470,14 +389,13 @@ impl Importer<'_> {
             || !sized(colors.as_ref().map(Vec::len))
             || !sized(tangents.as_ref().map(Vec::len))
         {
-            self.warn(format!("mesh {mesh_name:?}: attribute counts differ from the position count; primitive skipped"));
+            self.warn(format!(
+                "mesh {mesh_name:?}: attribute counts differ from the position count; primitive skipped"
+            ));
             return;
         }
         if indices.iter().any(|&i| i as usize >= nv) {
-            self.warn(format!(
-                "mesh {mesh_name:?}: index out of range ({} vertices); primitive skipped",
-                nv
-            ));
+            self.warn(format!("mesh {mesh_name:?}: index out of range ({} vertices); primitive skipped", nv));
             return;
         }
         let mut bad = 0usize;
@@ -497,13 +415,7 @@ impl Importer<'_> {
             }
             let ng = ng.normalize();
             let n = match &normals {
-                Some(ns) => ids.map(|i| {
-                    if ns[i].length_squared() > 0.0 {
-                        ns[i]
-                    } else {
-                        ng
-                    }
-                }),
+                Some(ns) => ids.map(|i| if ns[i].length_squared() > 0.0 { ns[i] } else { ng }),
                 None => [ng; 3],
             };
             let uv = match &uvs {
@@ -518,21 +430,10 @@ impl Importer<'_> {
                 Some(tg) => ids.map(|i| tg[i]),
                 None => [Vec4::ZERO; 3],
             };
-            self.scene.push(
-                p,
-                TriShading {
-                    n,
-                    uv,
-                    color,
-                    tangent,
-                    material: mat,
-                },
-            );
+            self.scene.push(p, TriShading { n, uv, color, tangent, material: mat });
         }
         if bad > 0 {
-            self.warn(format!(
-                "mesh {mesh_name:?}: {bad} triangles with NaN or infinite positions skipped"
-            ));
+            self.warn(format!("mesh {mesh_name:?}: {bad} triangles with NaN or infinite positions skipped"));
         }
     }
 }
@@ -551,23 +452,15 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
     let mut blob = blob;
     for b in doc.buffers() {
         let data = match b.source() {
-            gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
-                fmt_err(
-                    path,
-                    "buffer refers to the GLB binary chunk, which is missing",
-                )
-            })?,
+            gltf::buffer::Source::Bin => {
+                blob.take().ok_or_else(|| fmt_err(path, "buffer refers to the GLB binary chunk, which is missing"))?
+            }
             gltf::buffer::Source::Uri(uri) => load_uri(uri, &base, path, opts)?,
         };
         if data.len() < b.length() {
             return Err(fmt_err(
                 path,
-                format!(
-                    "buffer {} holds {} bytes, the file says {}",
-                    b.index(),
-                    data.len(),
-                    b.length()
-                ),
+                format!("buffer {} holds {} bytes, the file says {}", b.index(), data.len(), b.length()),
             ));
         }
         buffers.push(data);

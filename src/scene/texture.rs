@@ -75,8 +75,7 @@ impl Texture {
         let (fx, fy) = (x - x0, y - y0);
         let (x0, y0) = (x0 as i64, y0 as i64);
         let t = |xi: i64, yi: i64| {
-            self.texels[wrap(yi, self.height, self.wrap_t) * self.width
-                + wrap(xi, self.width, self.wrap_s)]
+            self.texels[wrap(yi, self.height, self.wrap_t) * self.width + wrap(xi, self.width, self.wrap_s)]
         };
         let top = t(x0, y0).lerp(t(x0 + 1, y0), fx);
         let bot = t(x0, y0 + 1).lerp(t(x0 + 1, y0 + 1), fx);

@@ -31,19 +31,12 @@ pub fn axis_colour(d: Vec3) -> Vec3 {
 
 /// A smooth, positive function of direction, for seam and round-trip tests.
 pub fn smooth(d: Vec3) -> Vec3 {
-    Vec3::new(
-        1.0 + 0.5 * d.x,
-        1.0 + 0.4 * d.y * d.y + 0.2 * d.z,
-        1.2 - 0.3 * d.z * d.x,
-    )
+    Vec3::new(1.0 + 0.5 * d.x, 1.0 + 0.4 * d.y * d.y + 0.2 * d.z, 1.2 - 0.3 * d.z * d.x)
 }
 
 /// Runs the relight binary; returns (exit code, stdout, stderr).
 pub fn relight(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_relight"))
-        .args(args)
-        .output()
-        .expect("run relight");
+    let out = Command::new(env!("CARGO_BIN_EXE_relight")).args(args).output().expect("run relight");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
@@ -56,11 +49,7 @@ pub fn assert_clean_error(r: &(i32, String, String), needle: &str) {
     assert_ne!(r.0, 0, "expected failure, got success: {}", r.2);
     assert!(!r.2.contains("panicked"), "panic: {}", r.2);
     assert!(r.2.contains("error:"), "no error line: {}", r.2);
-    assert!(
-        r.2.contains(needle),
-        "error does not mention {needle:?}: {}",
-        r.2
-    );
+    assert!(r.2.contains(needle), "error does not mention {needle:?}: {}", r.2);
 }
 
 /// Relative RMSE of two images of the same size: sqrt(Σ|a-b|² / Σ|b|²).
@@ -81,10 +70,6 @@ pub fn data_dir() -> PathBuf {
         panic!("RELIGHT_DATA is not set: the real-data suite needs it, e.g. RELIGHT_DATA=../shared/data cargo test --release -- --ignored")
     });
     let p = PathBuf::from(d);
-    assert!(
-        p.join("MANIFEST.md").is_file(),
-        "RELIGHT_DATA={} has no MANIFEST.md",
-        p.display()
-    );
+    assert!(p.join("MANIFEST.md").is_file(), "RELIGHT_DATA={} has no MANIFEST.md", p.display());
     p
 }
