@@ -267,7 +267,7 @@ fn round_trips_through_the_cube_are_accurate() {
     let back = read_image(&o2, &limits()).unwrap().0;
     let e = rel_rmse(&back, &ll);
     // Two bilinear resamplings of a smooth function at equal density: error O(h²).
-    // Measured 1.3e-4; the bound leaves 4x margin for platform differences.
+    // Measured 1.3e-4 (earlier, at 2 points per source texel); the bound leaves margin.
     assert!(e < 5e-4, "lat-long round trip relative RMSE {e}");
 
     // Angular → cube → angular.

@@ -252,7 +252,7 @@ fn gltf_models_import_with_expected_counts() {
         ("models/CornellBox/CornellBox.glb", 4, 36, 6, 0, 0),
         ("models/ClearCoatTest/ClearCoatTest.gltf", 33, 37116, 20, 9, 0),
         ("models/TextureTransformTest/TextureTransformTest.gltf", 12, 24, 10, 5, 0),
-        ("models/Cameras/Cameras.gltf", 3, 2, 1, 0, 1),
+        ("models/Cameras/Cameras.gltf", 3, 2, 1, 0, 2), // one perspective, one orthographic
         ("models/BoxTextured/BoxTextured.glb", 2, 12, 2, 1, 0),
     ];
     for &(p, nodes, tris, mats, texs, cams) in cases {

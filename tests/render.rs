@@ -310,3 +310,70 @@ fn demo_scene_file_is_what_the_generator_writes() {
     assert!(s.materials.iter().any(|m| m.is_emissive()));
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
 }
+
+#[test]
+fn punctual_lights_match_the_closed_forms_in_every_strategy() {
+    use relight::scene::{PunctualKind, PunctualLight};
+    let rho = 0.5f32;
+    // Point light of intensity 8 at height 2 above the origin: L = ρ/π · I / d².
+    let point = PunctualLight {
+        kind: PunctualKind::Point,
+        position: Vec3::new(0.0, 2.0, 0.0),
+        direction: Vec3::NEG_Y,
+        intensity: Vec3::splat(8.0),
+    };
+    // Directional light of irradiance 3 at 60° from the normal: L = ρ/π · E cos 60°.
+    let sun = PunctualLight {
+        kind: PunctualKind::Directional,
+        position: Vec3::ZERO,
+        direction: Vec3::new(-(60f32.to_radians().sin()), -(60f32.to_radians().cos()), 0.0),
+        intensity: Vec3::splat(3.0),
+    };
+    // Spot (inner 20°, outer 40°) pointing down from (2·tan 30°, 2, 0): the origin is 30° off axis,
+    // so the falloff is t² with t = (cos 30° - cos 40°) / (cos 20° - cos 40°).
+    let (ci, co) = (20f32.to_radians().cos(), 40f32.to_radians().cos());
+    let off = 2.0 * 30f32.to_radians().tan();
+    let spot = PunctualLight {
+        kind: PunctualKind::Spot { cos_inner: ci, cos_outer: co },
+        position: Vec3::new(off, 2.0, 0.0),
+        direction: Vec3::NEG_Y,
+        intensity: Vec3::splat(8.0),
+    };
+    let t = (30f32.to_radians().cos() - co) / (ci - co);
+    let d2 = off * off + 4.0;
+    let cases = [
+        (point, rho / std::f32::consts::PI * 8.0 / 4.0),
+        (sun, rho / std::f32::consts::PI * 3.0 * 0.5),
+        (spot, rho / std::f32::consts::PI * 8.0 / d2 * t * t * (2.0 / d2.sqrt())),
+    ];
+    let cam = Camera::look_at("c", Vec3::new(0.0, 0.6, 3.0), Vec3::ZERO, 0.002);
+    for (light, expected) in cases {
+        for s in ALL {
+            let mut scene = plane_scene(rho);
+            scene.lights.push(light);
+            let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
+            let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+            let m = mean(&render(&world, &cam, &opts(2, 2, 4, 0, s, 2)).image) as f32;
+            // Delta lights are sampled exactly: the only error is the pixel footprint (~1e-3 m).
+            assert!((m - expected).abs() < 2e-3 * expected, "{:?} {}: {m} vs {expected}", light.kind, s.name());
+        }
+    }
+}
+
+#[test]
+fn khr_lights_punctual_are_imported_with_their_node_transforms() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("lights.gltf");
+    std::fs::write(&p, br#"{"asset":{"version":"2.0"},"extensionsUsed":["KHR_lights_punctual"],
+        "extensions":{"KHR_lights_punctual":{"lights":[{"type":"spot","color":[1,0.5,0.25],"intensity":4,"spot":{"innerConeAngle":0.2,"outerConeAngle":0.5}}]}},
+        "scene":0,"scenes":[{"nodes":[0]}],
+        "nodes":[{"translation":[1,2,3],"children":[1]},{"rotation":[-0.7071068,0,0,0.7071068],"extensions":{"KHR_lights_punctual":{"light":0}}}]}"#).unwrap();
+    let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
+    assert_eq!(s.lights.len(), 1);
+    let l = s.lights[0];
+    assert!((l.position - Vec3::new(1.0, 2.0, 3.0)).length() < 1e-6);
+    // Rotating -Z by -90° about X points it down.
+    assert!((l.direction - Vec3::NEG_Y).length() < 1e-5, "{}", l.direction);
+    assert!((l.intensity - Vec3::new(4.0, 2.0, 1.0)).length() < 1e-6);
+    assert!(matches!(l.kind, relight::scene::PunctualKind::Spot { .. }));
+}

@@ -161,18 +161,26 @@ impl World {
         let col: Vec4 = s.color[0] * w.x + s.color[1] * w.y + s.color[2] * w.z;
         let tex = |t: &crate::scene::TexRef| self.scene.textures[t.texture as usize].sample(t.uv(tuv));
         if let Some((t, scale)) = &m.normal_tex {
-            // Tangent frame from the triangle's UV gradients (per-triangle, right-handed).
-            let (e1, e2) = (pos[1] - pos[0], pos[2] - pos[0]);
-            let (d1, d2) = (s.uv[1] - s.uv[0], s.uv[2] - s.uv[0]);
-            let det = d1.x * d2.y - d2.x * d1.y;
-            if det.abs() > 1e-12 {
-                let tg = ((e1 * d2.y - e2 * d1.y) / det).normalize_or_zero();
-                let bt = ((e2 * d1.x - e1 * d2.x) / det).normalize_or_zero();
+            // Tangent frame: the mesh's own tangents when it has them (glTF: B = (N × T) · w),
+            // otherwise the triangle's UV gradients (T = ∂p/∂u, B = -∂p/∂v, since glTF's V grows
+            // downwards while the normal map's +Y points up the texture).
+            let tw: Vec4 = s.tangent[0] * w.x + s.tangent[1] * w.y + s.tangent[2] * w.z;
+            let frame = if tw.truncate().length_squared() > 1e-12 {
+                let tg = (tw.truncate() - n * n.dot(tw.truncate())).normalize_or_zero();
+                Some((tg, n.cross(tg) * if tw.w < 0.0 { -1.0 } else { 1.0 }))
+            } else {
+                let (e1, e2) = (pos[1] - pos[0], pos[2] - pos[0]);
+                let (d1, d2) = (s.uv[1] - s.uv[0], s.uv[2] - s.uv[0]);
+                let det = d1.x * d2.y - d2.x * d1.y;
+                (det.abs() > 1e-12).then(|| {
+                    let tg = ((e1 * d2.y - e2 * d1.y) / det).normalize_or_zero();
+                    let bt = ((e2 * d1.x - e1 * d2.x) / det).normalize_or_zero();
+                    (tg, -bt)
+                })
+            };
+            if let Some((tg, bt)) = frame {
                 let c = tex(t).truncate() * 2.0 - Vec3::ONE;
-                let c = Vec3::new(c.x * scale, c.y * scale, c.z);
-                // glTF: +Y of the normal map is the +V direction; V grows downwards in glTF
-                // UV space, so the bitangent is -∂p/∂v.
-                let nn = (tg * c.x - bt * c.y + n * c.z).normalize_or_zero();
+                let nn = (tg * (c.x * scale) + bt * (c.y * scale) + n * c.z).normalize_or_zero();
                 if nn != Vec3::ZERO {
                     n = nn;
                 }
@@ -280,6 +288,24 @@ impl World {
             let wo_l = to_local(wo);
             if wo_l.z <= 0.0 {
                 break;
+            }
+            // Punctual lights (delta: only explicit sampling reaches them, in every strategy).
+            for pl in &self.scene.lights {
+                let (wi, dist, li) = pl.incident(sf.p);
+                let wi_l = to_local(wi);
+                if li == Vec3::ZERO || wi.dot(sf.ng) <= 0.0 || wi_l.z <= 0.0 {
+                    continue;
+                }
+                let f = sf.bsdf.eval(wo_l, wi_l);
+                if f == Vec3::ZERO {
+                    continue;
+                }
+                *rays += 1;
+                let org = self.offset(sf.p, sf.ng, wi);
+                let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+                if !self.accel.occluded(org, wi, 0.0, tmax, |t, u, v| self.accept(t, u, v)) {
+                    l += beta * f * wi_l.z * li;
+                }
             }
             // Next-event estimation.
             if strategy.nee() {

@@ -18,6 +18,43 @@ pub fn latlong_dir_to_uv(d: Vec3) -> Vec2 {
     Vec2::new(u, v)
 }
 
+/// `atan2(y, x)` to within 1e-5 rad, by an 11th-order odd minimax polynomial for atan on
+/// [0, 1] and the usual octant reductions (about 3× faster than `f32::atan2`).
+#[inline]
+pub fn fast_atan2(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (mn, mx) = (ax.min(ay), ax.max(ay));
+    if mx == 0.0 {
+        return 0.0;
+    }
+    let a = mn / mx;
+    let s = a * a;
+    let mut r = a
+        * (0.999_977_26
+            + s * (-0.332_623_47 + s * (0.193_543_46 + s * (-0.116_432_87 + s * (0.052_653_32 + s * -0.011_721_2)))));
+    if ay > ax {
+        r = std::f32::consts::FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 {
+        -r
+    } else {
+        r
+    }
+}
+
+/// [`latlong_dir_to_uv`] with [`fast_atan2`] for both angles (`acos(y) = atan2(√(1-y²), y)`):
+/// the same mapping to within 2e-5 rad, used for resampling lookups.
+#[inline]
+pub fn latlong_dir_to_uv_fast(d: Vec3) -> Vec2 {
+    let u = 0.5 + fast_atan2(d.z, d.x) / (2.0 * PI);
+    let y = d.y.clamp(-1.0, 1.0);
+    let v = fast_atan2((1.0 - y * y).max(0.0).sqrt(), y) / PI;
+    Vec2::new(u, v)
+}
+
 /// Inverse lat-long: `φ = 2π (u - 0.5)`, `θ = π v`, `d = (sin θ cos φ, cos θ, sin θ sin φ)`.
 #[inline]
 pub fn latlong_uv_to_dir(uv: Vec2) -> Vec3 {
@@ -329,6 +366,24 @@ mod tests {
         assert!(close(latlong_uv_to_dir(Vec2::new(0.3, 1.0)), Vec3::NEG_Y));
         assert!((latlong_dir_to_uv(Vec3::NEG_Z) - Vec2::new(0.25, 0.5)).length() < 1e-6);
         assert!((latlong_dir_to_uv(Vec3::Z) - Vec2::new(0.75, 0.5)).length() < 1e-6);
+    }
+
+    #[test]
+    fn fast_latlong_agrees_with_the_exact_formula() {
+        let mut rng = crate::sampling::rng::Rng::new(8);
+        let mut worst = 0.0f32;
+        for _ in 0..200_000 {
+            let d = crate::sampling::warp::uniform_sphere(rng.next_vec2());
+            let (e, f) = (latlong_dir_to_uv(d), latlong_dir_to_uv_fast(d));
+            let mut du = (e.x - f.x).abs();
+            du = du.min(1.0 - du); // the seam
+            worst = worst.max(du * 2.0 * PI).max((e.y - f.y).abs() * PI);
+        }
+        assert!(worst < 2e-5, "fast lat-long differs by {worst} rad");
+        for d in [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z] {
+            let (e, f) = (latlong_dir_to_uv(d), latlong_dir_to_uv_fast(d));
+            assert!((e - f).abs().max_element() < 1e-5 || (e.x - f.x).abs() > 0.99, "{d}: {e} vs {f}");
+        }
     }
 
     #[test]

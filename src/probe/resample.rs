@@ -13,10 +13,10 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
 
-/// Points per axis inside one output texel: about two per source texel across the output
+/// Points per axis inside one output texel: about 1.5 per source texel across the output
 /// texel, at least 2, at most 32, and at most 2^28 lookups in all.
 pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize {
-    let k = (2.0 * dst_angle / src_angle).ceil().clamp(2.0, 32.0) as usize;
+    let k = (1.5 * dst_angle / src_angle).ceil().clamp(2.0, 32.0) as usize;
     let budget = ((1usize << 28) / dst_texels.max(1)) as f64;
     k.min(budget.sqrt().floor().max(1.0) as usize).max(1)
 }
@@ -24,38 +24,36 @@ pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize
 /// Estimates `∫ L w / ∫ w` over one output texel with a `k × k` grid of points;
 /// `point(fx, fy)` gives the radiance and weight at the offset `(fx, fy)` ∈ [0, 1]² inside the
 /// texel (or `None` outside the map). A texel whose samples or corners disagree strongly (an
-/// edge or a small sun: max luminance above 1.25 times the minimum) is integrated again with
+/// edge or a small sun: max luminance above 1.25 times the minimum plus `floor`, 5% of the
+/// probe's mean luminance, so that faint texture does not trigger it) is integrated again with
 /// `4k × 4k` points (at most 64). The corners matter: the bilinear footprint of even a
 /// one-texel sun is wider than the largest gap between the grid points and the corners, so no
 /// bright feature can hide inside a texel whose points all miss (or all hit) it.
 #[inline]
-fn integrate(k: usize, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 {
+fn integrate(k: usize, corners: [f32; 4], floor: f32, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 {
     let run = |k: usize, detect: bool| {
         let mut acc = Vec3::ZERO;
         let mut wsum = 0.0;
         let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
-        let mut see = |l: Vec3| {
-            let y = crate::image::luminance(l);
-            lo = lo.min(y);
-            hi = hi.max(y);
-        };
         for j in 0..k {
             for i in 0..k {
                 if let Some((l, w)) = point((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32) {
                     acc += w * l;
                     wsum += w;
-                    see(l);
+                    let y = crate::image::luminance(l);
+                    lo = lo.min(y);
+                    hi = hi.max(y);
                 }
             }
         }
         if detect {
-            for (fx, fy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
-                if let Some((l, _)) = point(fx, fy) {
-                    see(l);
-                }
+            // Corners outside the map are NaN and ignored by min/max.
+            for y in corners {
+                lo = lo.min(y);
+                hi = hi.max(y);
             }
         }
-        (if wsum > 0.0 { acc / wsum } else { Vec3::ZERO }, hi > 1.25 * lo + 1e-6)
+        (if wsum > 0.0 { acc / wsum } else { Vec3::ZERO }, hi > 1.25 * lo + floor)
     };
     let (v, contrast) = run(k, true);
     if contrast && k < 64 {
@@ -65,18 +63,41 @@ fn integrate(k: usize, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 
     }
 }
 
+/// Luminance at the `(w + 1) × (h + 1)` texel corners of a grid, computed once and shared by
+/// the four texels that meet there (NaN outside the map).
+fn corner_grid(w: usize, h: usize, at: impl Fn(usize, usize) -> Option<Vec3> + Sync) -> Vec<f32> {
+    (0..(w + 1) * (h + 1))
+        .into_par_iter()
+        .map(|i| at(i % (w + 1), i / (w + 1)).map_or(f32::NAN, crate::image::luminance))
+        .collect()
+}
+
+#[inline]
+fn corners_of(grid: &[f32], w: usize, x: usize, y: usize) -> [f32; 4] {
+    let r = w + 1;
+    [grid[y * r + x], grid[y * r + x + 1], grid[(y + 1) * r + x], grid[(y + 1) * r + x + 1]]
+}
+
 /// Resamples any source to a cube map of face size `n`, rotated by `rotate_y_deg` about +Y
 /// (the environment turns counter-clockwise seen from above).
 pub fn to_cube(src: &Source, n: usize, rotate_y_deg: f32) -> CubeMap {
     let k = supersampling(2.0 / n as f32, src.texel_angle(), 6 * n * n);
+    let floor = 0.05 * src.mean_luminance() + 1e-6;
     let inv = -rotate_y_deg;
+    let look = |f: usize, a: f32, b: f32| {
+        let d = cube_face_to_dir(f, a, b).normalize();
+        src.lookup(if inv != 0.0 { rotate_y(d, inv) } else { d })
+    };
+    let grids: Vec<Vec<f32>> = (0..6)
+        .map(|f| {
+            corner_grid(n, n, |i, j| Some(look(f, 2.0 * i as f32 / n as f32 - 1.0, 2.0 * j as f32 / n as f32 - 1.0)))
+        })
+        .collect();
     CubeMap::from_fn(n, |f, x, y| {
-        integrate(k, |fx, fy| {
+        integrate(k, corners_of(&grids[f], n, x, y), floor, |fx, fy| {
             let a = 2.0 * (x as f32 + fx) / n as f32 - 1.0;
             let b = 2.0 * (y as f32 + fy) / n as f32 - 1.0;
-            let d = cube_face_to_dir(f, a, b).normalize();
-            let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
-            Some((src.lookup(d), cube_jacobian(a, b)))
+            Some((look(f, a, b), cube_jacobian(a, b)))
         })
     })
 }
@@ -102,16 +123,16 @@ pub fn cube_to_image(cube: &CubeMap, m: Mapping, w: usize, h: usize, rotate_y_de
         _ => 4.0 / w as f32,
     };
     let k = supersampling(dst_angle, 2.0 / cube.size() as f32, w * h);
+    let floor = 0.05 * Source::Cube(cube).mean_luminance() + 1e-6;
     let inv = -rotate_y_deg;
+    let look =
+        |uv: Vec2| uv_to_dir(m, uv).map(|(d, jac)| (cube.lookup(if inv != 0.0 { rotate_y(d, inv) } else { d }), jac));
+    let grid = corner_grid(w, h, |i, j| look(Vec2::new(i as f32 / w as f32, j as f32 / h as f32)).map(|v| v.0));
     let mut img = Image::new(w, h);
     img.pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, out) in row.iter_mut().enumerate() {
-            *out = integrate(k, |fx, fy| {
-                let uv = Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32);
-                uv_to_dir(m, uv).map(|(d, jac)| {
-                    let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
-                    (cube.lookup(d), jac)
-                })
+            *out = integrate(k, corners_of(&grid, w, x, y), floor, |fx, fy| {
+                look(Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32))
             });
         }
     });
@@ -124,6 +145,7 @@ pub fn cube_to_image(cube: &CubeMap, m: Mapping, w: usize, h: usize, rotate_y_de
 /// part that a bilinear reader attributes to it), weighted by the gnomonic Jacobian.
 pub fn cube_to_strip(cube: &CubeMap, sof: usize, rotate_y_deg: f32) -> Image {
     let k = supersampling(2.0 / sof as f32, 2.0 / cube.size() as f32, 6 * sof * sof);
+    let floor = 0.05 * Source::Cube(cube).mean_luminance() + 1e-6;
     let inv = -rotate_y_deg;
     let top = (sof as f32 - 1.0).max(0.0);
     let mut img = Image::new(sof, 6 * sof);
@@ -134,12 +156,14 @@ pub fn cube_to_strip(cube: &CubeMap, sof: usize, rotate_y_deg: f32) -> Image {
         for (x, out) in row.iter_mut().enumerate() {
             let lx = x as f32;
             let (x0, x1) = ((lx - 0.5).max(0.0), (lx + 0.5).min(top));
-            *out = integrate(k, |fx, fy| {
+            let point = |fx: f32, fy: f32| {
                 let (d, jac) = exr_strip::face_point_to_dir(face, x0 + fx * (x1 - x0), y0 + fy * (y1 - y0), sof);
                 let d = d.normalize();
-                let d = if inv != 0.0 { rotate_y(d, inv) } else { d };
-                Some((cube.lookup(d), jac))
-            });
+                Some((cube.lookup(if inv != 0.0 { rotate_y(d, inv) } else { d }), jac))
+            };
+            let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                .map(|(fx, fy)| point(fx, fy).map_or(f32::NAN, |(l, _)| crate::image::luminance(l)));
+            *out = integrate(k, corners, floor, point);
         }
     });
     img

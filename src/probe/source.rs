@@ -22,19 +22,38 @@ pub enum Source<'a> {
 }
 
 /// Bilinear lookup at continuous pixel position `p` (centres at `i + 0.5`), wrapping in x if
-/// `wrap_x`, clamping otherwise.
+/// `wrap_x`, clamping otherwise. Written without `floor` and integer remainders: this is the
+/// inner loop of every conversion.
+#[inline(always)]
 fn bilinear(img: &Image, p: Vec2, wrap_x: bool) -> Vec3 {
     let (w, h) = (img.width as i64, img.height as i64);
+    // p ≥ 0, so x, y ≥ -0.5 and truncating x + 1 is the floor.
     let x = p.x - 0.5;
     let y = p.y - 0.5;
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0) = (x0 as i64, y0 as i64);
-    let cx = |x: i64| if wrap_x { x.rem_euclid(w) } else { x.clamp(0, w - 1) } as usize;
-    let cy = |y: i64| y.clamp(0, h - 1) as usize;
-    let t = |x: i64, y: i64| img.get(cx(x), cy(y));
-    let top = t(x0, y0).lerp(t(x0 + 1, y0), fx);
-    let bot = t(x0, y0 + 1).lerp(t(x0 + 1, y0 + 1), fx);
+    let xi = (x + 1.0) as i64 - 1;
+    let yi = (y + 1.0) as i64 - 1;
+    let (fx, fy) = (x - xi as f32, y - yi as f32);
+    let (mut x0, mut x1) = (xi, xi + 1);
+    if wrap_x {
+        if x0 < 0 {
+            x0 += w;
+        }
+        if x0 >= w {
+            x0 -= w;
+        }
+        if x1 >= w {
+            x1 -= w;
+        }
+    } else {
+        x0 = x0.clamp(0, w - 1);
+        x1 = x1.clamp(0, w - 1);
+    }
+    let (y0, y1) = (yi.clamp(0, h - 1) as usize, (yi + 1).clamp(0, h - 1) as usize);
+    let (x0, x1) = (x0.clamp(0, w - 1) as usize, x1.clamp(0, w - 1) as usize);
+    let wi = img.width;
+    let px = &img.pixels;
+    let top = px[y0 * wi + x0].lerp(px[y0 * wi + x1], fx);
+    let bot = px[y1 * wi + x0].lerp(px[y1 * wi + x1], fx);
     top.lerp(bot, fy)
 }
 
@@ -77,7 +96,7 @@ impl Source<'_> {
     pub fn lookup(&self, d: Vec3) -> Vec3 {
         match *self {
             Source::LatLong(img) => {
-                let uv = mapping::latlong_dir_to_uv(d);
+                let uv = mapping::latlong_dir_to_uv_fast(d);
                 bilinear(img, uv * Vec2::new(img.width as f32, img.height as f32), true)
             }
             Source::Angular(img) => {
@@ -110,6 +129,16 @@ impl Source<'_> {
             Source::Strip(img) => 2.0 / img.width as f32,
             Source::Cube(c) => 2.0 / c.size() as f32,
         }
+    }
+
+    /// The mean luminance of the stored texels (unweighted): a scale for "bright" in
+    /// adaptive resampling.
+    pub fn mean_luminance(&self) -> f32 {
+        let px: &[Vec3] = match *self {
+            Source::LatLong(i) | Source::Angular(i) | Source::Sphere(i) | Source::Strip(i) => &i.pixels,
+            Source::Cube(c) => c.texels(),
+        };
+        (px.iter().map(|&p| crate::image::luminance(p) as f64).sum::<f64>() / px.len().max(1) as f64) as f32
     }
 
     /// The mapping of this source.

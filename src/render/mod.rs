@@ -114,8 +114,8 @@ pub fn render_pass(
                 let mut rng = Rng::for_sample(opts.seed, pix, s as u64);
                 let j = rng.next_vec2();
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
-                let d = cam.ray_dir(p, aspect);
-                let l = world.li(cam.eye, d, &mut rng, &opts.settings, &mut r);
+                let (o, d) = cam.ray(p, aspect);
+                let l = world.li(o, d, &mut rng, &opts.settings, &mut r);
                 if l.is_finite() {
                     *acc += l.as_dvec3();
                 } else {

@@ -15,8 +15,11 @@ pub struct Camera {
     pub up: Vec3,
     /// Unit right direction.
     pub right: Vec3,
-    /// Vertical field of view in radians.
+    /// Vertical field of view in radians (perspective cameras).
     pub yfov: f32,
+    /// For an orthographic camera, the half extents `(xmag, ymag)` of the view (glTF); `None`
+    /// for a perspective camera.
+    pub ortho: Option<(f32, f32)>,
 }
 
 impl Camera {
@@ -26,7 +29,7 @@ impl Camera {
         let hint = if forward.cross(Vec3::Y).length_squared() < 1e-8 { Vec3::Z } else { Vec3::Y };
         let right = forward.cross(hint).normalize();
         let up = right.cross(forward);
-        Camera { name: name.into(), eye, forward, up, right, yfov }
+        Camera { name: name.into(), eye, forward, up, right, yfov, ortho: None }
     }
 
     /// A camera that frames a bounding sphere from a 3/4 view looking slightly down.
@@ -36,6 +39,20 @@ impl Camera {
         let dist = radius.max(1e-3) / half.sin() * 1.05;
         let dir = Vec3::new(0.6, 0.35, 1.0).normalize();
         Camera::look_at("auto", center + dir * dist, center, yfov)
+    }
+
+    /// The ray (origin, unit direction) through film point `p` in [0,1]² (x right, y down) for
+    /// aspect w/h. Orthographic cameras keep glTF's `ymag` and widen `xmag` to the image's aspect.
+    #[inline]
+    pub fn ray(&self, p: Vec2, aspect: f32) -> (Vec3, Vec3) {
+        match self.ortho {
+            None => (self.eye, self.ray_dir(p, aspect)),
+            Some((_, ymag)) => {
+                let sx = (2.0 * p.x - 1.0) * ymag * aspect;
+                let sy = (1.0 - 2.0 * p.y) * ymag;
+                (self.eye + sx * self.right + sy * self.up, self.forward)
+            }
+        }
     }
 
     /// The ray direction through film point `p` in [0,1]² (x right, y down) for aspect w/h.

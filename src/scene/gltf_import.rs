@@ -313,20 +313,43 @@ impl Importer<'_> {
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
         let world = parent * local;
         if let Some(cam) = node.camera() {
-            match cam.projection() {
+            let eye = world.transform_point3(Vec3::ZERO);
+            let fwd = world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z);
+            let up0 = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
+            let right = fwd.cross(up0).normalize_or(Vec3::X);
+            let up = right.cross(fwd);
+            let name = cam.name().or(node.name()).unwrap_or("camera").to_string();
+            let (yfov, ortho) = match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
-                    let eye = world.transform_point3(Vec3::ZERO);
-                    let fwd = world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z);
-                    let up0 = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
-                    let right = fwd.cross(up0).normalize_or(Vec3::X);
-                    let up = right.cross(fwd);
-                    let yfov = if p.yfov().is_finite() && p.yfov() > 0.0 { p.yfov() } else { 0.8 };
-                    let name = cam.name().or(node.name()).unwrap_or("camera").to_string();
-                    self.scene.cameras.push(Camera { name, eye, forward: fwd, up, right, yfov });
+                    (if p.yfov().is_finite() && p.yfov() > 0.0 { p.yfov() } else { 0.8 }, None)
                 }
-                gltf::camera::Projection::Orthographic(_) => {
-                    self.warn("orthographic cameras are not supported yet; skipped".into());
+                gltf::camera::Projection::Orthographic(o) => {
+                    let ok = |v: f32| if v.is_finite() && v != 0.0 { v.abs() } else { 1.0 };
+                    (0.8, Some((ok(o.xmag()), ok(o.ymag()))))
                 }
+            };
+            self.scene.cameras.push(Camera { name, eye, forward: fwd, up, right, yfov, ortho });
+        }
+        if let Some(light) = node.light() {
+            use gltf::khr_lights_punctual::Kind;
+            let kind = match light.kind() {
+                Kind::Point => super::PunctualKind::Point,
+                Kind::Directional => super::PunctualKind::Directional,
+                Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+                    super::PunctualKind::Spot { cos_inner: inner_cone_angle.cos(), cos_outer: outer_cone_angle.cos() }
+                }
+            };
+            let intensity = Vec3::from_array(light.color()) * light.intensity();
+            if intensity.is_finite() && intensity.max_element() > 0.0 {
+                if light.range().is_some() {
+                    self.warn("a punctual light's range is ignored (inverse-square falloff everywhere)".into());
+                }
+                self.scene.lights.push(super::PunctualLight {
+                    kind,
+                    position: world.transform_point3(Vec3::ZERO),
+                    direction: world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z),
+                    intensity,
+                });
             }
         }
         if let Some(mesh) = node.mesh() {
