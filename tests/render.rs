@@ -34,6 +34,7 @@ fn opts(w: usize, h: usize, spp: u32, seed: u64, strategy: Strategy, max_depth: 
         time_limit: None,
         seed,
         settings: Settings { strategy, max_depth, ..Settings::default() },
+        sampler: Default::default(),
         progress: false,
     }
 }
@@ -150,16 +151,23 @@ fn lambertian_plane_under_a_square_panel_matches_the_form_factor() {
 
 #[test]
 fn every_strategy_converges_to_the_same_image() {
-    // The demo scene (with its emissive panel) under the soft forest probe, small: per-image
-    // means agree within 4 standard errors with the MIS one. (Under the city probe's 2e4 sun,
-    // the BSDF-only estimators are so heavy-tailed that a standard error from 8 renders means
-    // little; the noise comparison measures that case.)
-    let scene = relight::scene::gltf_import::import_gltf_bytes(
+    // The demo scene's spheres and ground under the soft forest probe: per-image means agree
+    // within 4 standard errors with the MIS one. The emissive panel is left out here: found
+    // only by chance, it makes the cosine, uniform and BSDF estimators so heavy-tailed that a
+    // standard error from a dozen renders is unreliable (measured: cosine 5 "SE" off with
+    // plain random numbers). Likewise roughness is kept ≥ 0.3: the polished copper sphere
+    // (α = 0.0025) is a near-delta lobe that uniform directions almost never hit.
+    // Area lights are tested per strategy by the form-factor test.
+    let mut scene = relight::scene::gltf_import::import_gltf_bytes(
         relight::scene::demo::DEMO_GLB,
         std::path::Path::new("demo"),
         &Default::default(),
     )
     .unwrap();
+    for m in &mut scene.materials {
+        m.emissive = Vec3::ZERO;
+        m.roughness = m.roughness.max(0.3);
+    }
     let probe = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes/forest_256.hdr");
     let cube = relight::probe::read_probe_source(
         &probe,
@@ -175,7 +183,7 @@ fn every_strategy_converges_to_the_same_image() {
             EnvLight::new(&cube, EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() });
         let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
         let spp = if matches!(s, Strategy::Mis | Strategy::MisComp | Strategy::Env) { 4 } else { 16 };
-        results.push((s, mean_se(8, |seed| render(&world, &cam, &opts(24, 14, spp, seed, s, 4)).image)));
+        results.push((s, mean_se(12, |seed| render(&world, &cam, &opts(24, 14, spp, seed, s, 4)).image)));
     }
     let (m0, se0) = results[0].1;
     for (s, (m, se)) in &results[1..] {
@@ -376,4 +384,65 @@ fn khr_lights_punctual_are_imported_with_their_node_transforms() {
     assert!((l.direction - Vec3::NEG_Y).length() < 1e-5, "{}", l.direction);
     assert!((l.intensity - Vec3::new(4.0, 2.0, 1.0)).length() < 1e-6);
     assert!(matches!(l.kind, relight::scene::PunctualKind::Spot { .. }));
+}
+
+#[test]
+fn sobol_samples_beat_random_at_equal_spp() {
+    use relight::sampling::sobol::SamplerKind;
+    // Error against a 1024-spp reference at 16 spp, averaged over 4 seeds, for Owen-scrambled
+    // Sobol and independent random numbers: the demo spheres under the forest probe (MIS, 4
+    // bounces) and a Lambertian plane under a sky with a sun-like hot region (direct light).
+    let mut demo = relight::scene::gltf_import::import_gltf_bytes(
+        relight::scene::demo::DEMO_GLB,
+        std::path::Path::new("demo"),
+        &Default::default(),
+    )
+    .unwrap();
+    for m in &mut demo.materials {
+        m.emissive = Vec3::ZERO;
+    }
+    let probe = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes/forest_256.hdr");
+    let forest = relight::probe::read_probe_source(
+        &probe,
+        relight::probe::InputMapping::Auto,
+        &relight::image::Limits::from_env(),
+    )
+    .unwrap()
+    .to_cube(Some(32), 0.0);
+    let cam_demo = demo.cameras[0].clone();
+    let cases = [
+        ("demo/forest", demo, forest.clone(), cam_demo, 4u32, 24usize, 14usize, 0.95f64),
+        (
+            "plane/forest",
+            plane_scene(0.7),
+            forest,
+            Camera::look_at("c", Vec3::new(0.0, 3.0, 3.0), Vec3::ZERO, 0.8),
+            2,
+            16,
+            16,
+            0.8,
+        ),
+    ];
+    for (name, scene, cube, cam, depth, w, h, bound) in cases {
+        let env = EnvLight::new(&cube, EnvLightOptions::new());
+        let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let run = |spp: u32, seed: u64, sampler: SamplerKind| {
+            let mut o = opts(w, h, spp, seed, Strategy::Mis, depth);
+            o.sampler = sampler;
+            render(&world, &cam, &o).image
+        };
+        let reference = run(1024, 99, SamplerKind::Sobol);
+        let rmse = |img: &Image| {
+            (img.pixels.iter().zip(&reference.pixels).map(|(a, b)| (*a - *b).length_squared() as f64).sum::<f64>()
+                / img.pixels.len() as f64)
+                .sqrt()
+        };
+        let err = |k: SamplerKind| (0..4).map(|s| rmse(&run(16, s, k))).sum::<f64>() / 4.0;
+        let (e_sobol, e_random) = (err(SamplerKind::Sobol), err(SamplerKind::Random));
+        eprintln!(
+            "{name}: RMSE at 16 spp, Sobol {e_sobol:.5} vs random {e_random:.5} (ratio {:.3})",
+            e_sobol / e_random
+        );
+        assert!(e_sobol < bound * e_random, "{name}: Sobol {e_sobol} vs random {e_random}");
+    }
 }

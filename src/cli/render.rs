@@ -78,6 +78,9 @@ pub struct RenderArgs {
     /// How light sampling chooses between the environment and the area lights.
     #[arg(long, value_enum, default_value_t = LightSelect::Power)]
     pub light_select: LightSelect,
+    /// Random numbers: Owen-scrambled Sobol for the 2D dimensions, or independent random.
+    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Sobol)]
+    pub sampler: crate::sampling::sobol::SamplerKind,
     /// Worker threads [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
@@ -211,6 +214,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         time_limit: a.time_limit.map(std::time::Duration::from_secs_f64),
         seed: a.seed,
         settings: Settings { strategy: a.strategy, max_depth: a.max_depth, ..Settings::default() },
+        sampler: a.sampler,
         progress: !a.quiet,
     };
     crate::image::atomic::check_parent(&a.output)?;

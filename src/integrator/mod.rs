@@ -16,7 +16,7 @@ use crate::bsdf::Bsdf;
 use crate::light::area::AreaLights;
 use crate::light::EnvLight;
 use crate::sampling::power_heuristic;
-use crate::sampling::rng::Rng;
+use crate::sampling::sobol::Sampler;
 use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF};
 use crate::scene::{AlphaMode, Material, Scene};
 use glam::{Vec2, Vec3, Vec4};
@@ -235,7 +235,7 @@ impl World {
     }
 
     /// Radiance along a camera ray; `rays` counts rays traced.
-    pub fn li(&self, mut o: Vec3, mut d: Vec3, rng: &mut Rng, st: &Settings, rays: &mut u64) -> Vec3 {
+    pub fn li(&self, mut o: Vec3, mut d: Vec3, rng: &mut Sampler, st: &Settings, rays: &mut u64) -> Vec3 {
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
         let mut prev_pdf = 0.0f32; // BSDF/direction pdf of the last bounce (for MIS)
@@ -309,8 +309,8 @@ impl World {
             }
             // Next-event estimation.
             if strategy.nee() {
-                let u_sel = rng.next_f32();
-                let u = rng.next_vec2();
+                let u_sel = rng.next_1d();
+                let u = rng.next_2d();
                 let mis = strategy != Strategy::Env;
                 if u_sel < self.p_env {
                     if let Some(s) = self.env.sample(u) {
@@ -361,8 +361,8 @@ impl World {
                 }
             }
             // Continue the path.
-            let u_lobe = rng.next_f32();
-            let u = rng.next_vec2();
+            let u_lobe = rng.next_1d();
+            let u = rng.next_2d();
             let (wi_l, f, pdf) = match strategy {
                 Strategy::Cosine => {
                     let wi = cosine_hemisphere(u);
@@ -390,7 +390,7 @@ impl World {
             }
             if depth + 1 >= st.rr_depth {
                 let q = beta.max_element().min(0.95);
-                if rng.next_f32() >= q {
+                if rng.next_1d() >= q {
                     break;
                 }
                 beta /= q;

@@ -9,7 +9,7 @@ use crate::image::Image;
 use crate::integrator::{Background, Settings, World};
 use crate::light::area::AreaLights;
 use crate::light::{env_probability, EnvLight, LightSelect};
-use crate::sampling::rng::Rng;
+use crate::sampling::sobol::{Sampler, SamplerKind};
 use crate::scene::{Camera, Scene};
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
@@ -45,6 +45,8 @@ pub struct RenderOptions {
     pub seed: u64,
     /// Integrator settings.
     pub settings: Settings,
+    /// Random or Owen-scrambled Sobol numbers.
+    pub sampler: SamplerKind,
     /// Show a progress bar on stderr.
     pub progress: bool,
 }
@@ -111,8 +113,8 @@ pub fn render_pass(
         for (x, acc) in row.iter_mut().enumerate() {
             let pix = (y * w + x) as u64;
             for s in first..first + n {
-                let mut rng = Rng::for_sample(opts.seed, pix, s as u64);
-                let j = rng.next_vec2();
+                let mut rng = Sampler::new(opts.sampler, opts.seed, pix, s);
+                let j = rng.next_2d();
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
                 let (o, d) = cam.ray(p, aspect);
                 let l = world.li(o, d, &mut rng, &opts.settings, &mut r);

@@ -6,6 +6,7 @@ pub mod alias;
 pub mod chi2;
 pub mod distrib;
 pub mod rng;
+pub mod sobol;
 pub mod warp;
 
 /// The power heuristic with β = 2 (Veach 1997, §9.2.4): `w = f² / (f² + g²)`, for pdfs `f`, `g`

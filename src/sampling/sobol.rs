@@ -1,0 +1,141 @@
+//! Owen-scrambled Sobol points for the 2D dimensions of a path (Burley 2020, "Practical
+//! Hash-based Owen Scrambling", JCGT 9(4)): the first two Sobol dimensions (van der Corput
+//! and the Pascal-matrix dimension), each pair shuffled (a nested uniform scramble of the
+//! sample index) and Owen-scrambled with its own hash seed per pixel and dimension pair.
+//! Any sample of any pixel is a pure function of (seed, pixel, pair, index).
+
+use super::rng::{mix64, Rng};
+use glam::Vec2;
+
+/// Laine–Karras-style hash permutation that only carries bits upwards (Burley 2020, Listing 1).
+#[inline]
+fn laine_karras(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Nested uniform (Owen) scramble of the bits of `x`, most significant bit first.
+#[inline]
+pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// Sobol dimension 1 (generator: the Pascal matrix mod 2), as 32 fraction bits.
+#[inline]
+fn sobol_dim1(mut i: u32) -> u32 {
+    let mut v = 1u32 << 31;
+    let mut r = 0u32;
+    while i != 0 {
+        if i & 1 != 0 {
+            r ^= v;
+        }
+        i >>= 1;
+        v ^= v >> 1;
+    }
+    r
+}
+
+#[inline]
+fn to_unit(bits: u32) -> f32 {
+    // 24 bits, so the result is strictly below 1.
+    (bits >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+}
+
+/// The `index`-th point of the shuffled, Owen-scrambled 2D Sobol sequence for `seed`.
+#[inline]
+pub fn sobol_owen_2d(index: u32, seed: u32) -> Vec2 {
+    // Independent hashed seeds for the shuffle and for each dimension's scramble.
+    let h = |k: u64| (mix64((seed as u64) << 8 | k) >> 32) as u32;
+    let i = nested_uniform_scramble(index, h(1));
+    let x = nested_uniform_scramble(i.reverse_bits(), h(2));
+    let y = nested_uniform_scramble(sobol_dim1(i), h(3));
+    Vec2::new(to_unit(x), to_unit(y))
+}
+
+/// Where a path's random numbers come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SamplerKind {
+    /// Independent uniform numbers for every dimension.
+    Random,
+    /// Owen-scrambled Sobol for the 2D dimensions (pixel, light and BSDF samples per bounce),
+    /// independent numbers for 1D choices.
+    #[default]
+    Sobol,
+}
+
+/// The random numbers of one pixel sample.
+#[derive(Clone, Debug)]
+pub struct Sampler {
+    rng: Rng,
+    kind: SamplerKind,
+    pixel_seed: u64,
+    index: u32,
+    pair: u32,
+}
+
+impl Sampler {
+    /// The stream of sample `index` of pixel `pixel` under `seed`.
+    #[inline]
+    pub fn new(kind: SamplerKind, seed: u64, pixel: u64, index: u32) -> Sampler {
+        Sampler {
+            rng: Rng::for_sample(seed, pixel, index as u64),
+            kind,
+            pixel_seed: mix64(seed ^ mix64(pixel ^ 0x5bd1_e995)),
+            index,
+            pair: 0,
+        }
+    }
+
+    /// A uniform number in [0, 1) for a 1D choice.
+    #[inline]
+    pub fn next_1d(&mut self) -> f32 {
+        self.rng.next_f32()
+    }
+
+    /// A uniform point of [0, 1)² for the next 2D dimension pair.
+    #[inline]
+    pub fn next_2d(&mut self) -> Vec2 {
+        match self.kind {
+            SamplerKind::Random => self.rng.next_vec2(),
+            SamplerKind::Sobol => {
+                let seed = mix64(self.pixel_seed ^ (self.pair as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
+                self.pair += 1;
+                sobol_owen_2d(self.index, seed)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::chi2::chi2_discrete;
+
+    #[test]
+    fn sobol_points_are_uniform_and_stratified() {
+        // Uniformity over many seeds (chi-square on a 16×16 grid).
+        let mut counts = vec![0u64; 256];
+        for s in 0..2000u32 {
+            for i in 0..64 {
+                let p = sobol_owen_2d(i, s.wrapping_mul(2654435761));
+                counts[(p.y * 16.0) as usize * 16 + (p.x * 16.0) as usize] += 1;
+            }
+        }
+        assert!(chi2_discrete(&counts, &[1.0 / 256.0; 256]).p_value > 0.01);
+        // Stratification: the first 16 points of any seed put exactly one point in each cell
+        // of a 4×4 grid (a (0,2)-sequence property, kept by Owen scrambling).
+        for s in [1u32, 77, 123456] {
+            let mut cells = [0u32; 16];
+            for i in 0..16 {
+                let p = sobol_owen_2d(i, s);
+                cells[(p.y * 4.0) as usize * 4 + (p.x * 4.0) as usize] += 1;
+            }
+            assert!(cells.iter().all(|&c| c == 1), "seed {s}: {cells:?}");
+        }
+    }
+}
