@@ -446,3 +446,134 @@ fn sobol_samples_beat_random_at_equal_spp() {
         assert!(e_sobol < bound * e_random, "{name}: Sobol {e_sobol} vs random {e_random}");
     }
 }
+
+/// A glTF with one mesh (a unit quad made of two triangles) in a data: URI, whose positions
+/// are `pos`, and the given node list (JSON).
+fn quad_gltf(pos: &[Vec3], nodes: &str, roots: &str) -> String {
+    let mut bin: Vec<u8> = pos.iter().flat_map(|p| p.to_array()).flat_map(|f| f.to_le_bytes()).collect();
+    let idx: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    bin.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
+    let (lo, hi) = pos.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":{roots}}}],"nodes":{nodes},
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorFactor":[0.8,0.8,0.8,1],"metallicFactor":0,"roughnessFactor":1}},"doubleSided":true}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1,"material":0}}]}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":{:?},"max":{:?}}},{{"bufferView":1,"componentType":5123,"count":6,"type":"SCALAR"}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":12}}],
+        "buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{}"}}]}}"#,
+        lo.to_array(),
+        hi.to_array(),
+        bin.len(),
+        base64(&bin)
+    )
+}
+
+#[test]
+fn node_hierarchy_renders_like_the_same_model_with_transforms_baked_in() {
+    use glam::{Mat4, Quat};
+    let dir = tempfile::tempdir().unwrap();
+    let quad =
+        [Vec3::new(-0.5, 0.0, -0.5), Vec3::new(0.5, 0.0, -0.5), Vec3::new(0.5, 0.0, 0.5), Vec3::new(-0.5, 0.0, 0.5)];
+    // Parent: translation, rotation, scale (with a mirroring axis, which flips winding);
+    // child: a translation and a matrix-free rotation; the mesh used by two nodes (instancing).
+    let parent = Mat4::from_scale_rotation_translation(
+        Vec3::new(1.5, 1.0, -1.0),
+        Quat::from_rotation_y(0.6),
+        Vec3::new(0.2, 0.1, -0.3),
+    );
+    let child = Mat4::from_rotation_translation(Quat::from_rotation_x(-0.3), Vec3::new(0.0, 0.2, 0.0));
+    let other = Mat4::from_translation(Vec3::new(-1.2, 0.0, 0.0));
+    let q = Quat::from_rotation_y(0.6);
+    let cq = Quat::from_rotation_x(-0.3);
+    let nodes = format!(
+        r#"[{{"translation":[0.2,0.1,-0.3],"rotation":[{},{},{},{}],"scale":[1.5,1,-1],"children":[1]}},{{"translation":[0,0.2,0],"rotation":[{},{},{},{}],"mesh":0}},{{"translation":[-1.2,0,0],"mesh":0}}]"#,
+        q.x, q.y, q.z, q.w, cq.x, cq.y, cq.z, cq.w
+    );
+    let a = dir.path().join("tree.gltf");
+    std::fs::write(&a, quad_gltf(&quad, &nodes, "[0,2]")).unwrap();
+    // The same two quads with their world transforms applied to the positions.
+    let (m1, m2) = (parent * child, other);
+    let b1 = dir.path().join("baked1.gltf");
+    let baked: Vec<Vec3> = quad.iter().map(|p| m1.transform_point3(*p)).collect();
+    std::fs::write(&b1, quad_gltf(&baked, r#"[{"mesh":0}]"#, "[0]")).unwrap();
+    let b2 = dir.path().join("baked2.gltf");
+    let baked2: Vec<Vec3> = quad.iter().map(|p| m2.transform_point3(*p)).collect();
+    std::fs::write(&b2, quad_gltf(&baked2, r#"[{"mesh":0}]"#, "[0]")).unwrap();
+    let imp = |p: &std::path::Path| relight::scene::gltf_import::import_gltf(p, &Default::default()).unwrap();
+    let tree = imp(&a);
+    let mut flat = imp(&b1);
+    let f2 = imp(&b2);
+    flat.positions.extend(f2.positions);
+    flat.shading.extend(f2.shading);
+    assert_eq!(tree.positions.len(), 4, "two instances of a two-triangle mesh");
+    assert_eq!(tree.node_count, 3);
+    // Same triangles as sets of vertices (the mirrored instance has its winding flipped, so
+    // compare sorted vertex lists).
+    let key = |t: &[Vec3; 3]| {
+        let mut v: Vec<[f32; 3]> = t.iter().map(|p| p.to_array()).collect();
+        v.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        v
+    };
+    for (t, f) in tree.positions.iter().zip(&flat.positions) {
+        for (p, q) in key(t).iter().zip(key(f).iter()) {
+            assert!((Vec3::from_array(*p) - Vec3::from_array(*q)).length() < 1e-5, "{p:?} vs {q:?}");
+        }
+    }
+    // And the renders agree.
+    let cam = Camera::look_at("c", Vec3::new(0.5, 2.5, 3.0), Vec3::ZERO, 0.9);
+    let env = EnvLight::new(&CubeMap::constant(4, Vec3::ONE), EnvLightOptions::new());
+    let w1 = build_world(tree, env.clone(), LightSelect::Power, Background::Color(Vec3::ZERO));
+    let w2 = build_world(flat, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let i1 = render(&w1, &cam, &opts(32, 32, 8, 0, Strategy::Mis, 4)).image;
+    let i2 = render(&w2, &cam, &opts(32, 32, 8, 0, Strategy::Mis, 4)).image;
+    let worst = i1.pixels.iter().zip(&i2.pixels).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0f32, f32::max);
+    // Same samples, same geometry up to float rounding of the transforms: identical except on
+    // pixels where rounding moves an edge across a sample (none measured).
+    let differing = i1.pixels.iter().zip(&i2.pixels).filter(|(a, b)| (**a - **b).abs().max_element() > 1e-4).count();
+    assert!(differing <= 2, "{differing} pixels differ (worst {worst})");
+    assert!(i1.pixels.iter().any(|p| p.x > 0.1), "the quads are not in view");
+}
+
+#[test]
+fn nan_positions_and_undecodable_textures_are_skipped_with_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    // A quad whose first vertex is NaN: the triangle that uses it is skipped, the other stays.
+    let quad =
+        [Vec3::new(f32::NAN, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, 1.0)];
+    let p = dir.path().join("nan.gltf");
+    let json = quad_gltf(&quad, r#"[{"mesh":0}]"#, "[0]").replace("NaN", "0");
+    std::fs::write(&p, json).unwrap();
+    let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
+    assert_eq!(s.positions.len(), 0, "both triangles share vertex 0");
+    assert!(s.warnings.iter().any(|w| w.contains("NaN")), "{:?}", s.warnings);
+    // A material whose base-colour texture is not an image the decoder knows: a warning, the
+    // factor alone is used, and the render still works.
+    let quad =
+        [Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 0.0, -1.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(-1.0, 0.0, 1.0)];
+    let json = quad_gltf(&quad, r#"[{"mesh":0}]"#, "[0]")
+        .replace(r#""pbrMetallicRoughness":{"#, r#""pbrMetallicRoughness":{"baseColorTexture":{"index":0},"#)
+        .replace(
+            r#""meshes""#,
+            r#""textures":[{"source":0}],"images":[{"uri":"data:image/webp;base64,UklGRgAAAABXRUJQ"}],"meshes""#,
+        );
+    let p = dir.path().join("tex.gltf");
+    std::fs::write(&p, json).unwrap();
+    let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
+    assert_eq!(s.positions.len(), 2);
+    assert!(s.materials.iter().all(|m| m.base_color_tex.is_none()));
+    assert!(s.warnings.iter().any(|w| w.contains("texture is ignored")), "{:?}", s.warnings);
+    let out = dir.path().join("o.png");
+    let r = relight(&[
+        "render",
+        p.to_str().unwrap(),
+        "--size",
+        "16x16",
+        "--spp",
+        "1",
+        "--quiet",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    assert!(r.2.contains("warning:"), "{}", r.2);
+}
