@@ -325,3 +325,27 @@ fn rotation_and_intensity_apply_without_rebuilding() {
     assert!((light.power() - 2.0 * EnvLight::new(&cube, opts(false, false)).power()).length() < 1e-3);
     let _ = cube_fn(2, |d| d);
 }
+
+#[test]
+fn distribution_is_positive_wherever_radiance_is() {
+    // The light looks up the radiance it samples (piecewise-constant texels), so every
+    // direction with positive radiance has a positive pdf: checked on a real probe with a wide
+    // dynamic range and on a probe of mostly black texels with a few dim ones.
+    let mut t = vec![Vec3::ZERO; 6 * 16 * 16];
+    for i in (0..t.len()).step_by(37) {
+        t[i] = Vec3::new(1e-6, 0.0, 0.0);
+    }
+    t[100] = Vec3::splat(1e4);
+    for cube in [shipped("city_512.hdr", 64), CubeMap::new(16, t)] {
+        for alias in [false, true] {
+            let light = EnvLight::new(&cube, opts(alias, false));
+            let mut rng = Rng::new(3);
+            for _ in 0..200_000 {
+                let d = uniform_sphere(rng.next_vec2());
+                if light.radiance(d).max_element() > 0.0 {
+                    assert!(light.pdf(d) > 0.0, "radiance {} but pdf 0 at {d}", light.radiance(d));
+                }
+            }
+        }
+    }
+}

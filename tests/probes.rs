@@ -603,3 +603,47 @@ fn one_by_one_images() {
     let r = relight(&["convert", p.to_str().unwrap(), "--from", "latlong", "--to", "cross", "-o", o.to_str().unwrap()]);
     assert_eq!(r.0, 0, "{}", r.2);
 }
+
+#[test]
+fn htj2k_exr_is_refused_with_the_reason() {
+    // Patch a valid EXR's compression attribute to HTJ2K (OpenEXR code 10, HTJ2K256), which the
+    // exr crate cannot decode: a clear error naming it, not a panic or garbage.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("ok.exr");
+    write_image(&p, &Image::from_fn(8, 4, |_, _| Vec3::ONE), &WriteOptions::default()).unwrap();
+    let mut bytes = std::fs::read(&p).unwrap();
+    let key = b"compression\0compression\0\x01\0\0\0";
+    let at = bytes.windows(key.len()).position(|w| w == key).expect("compression attribute") + key.len();
+    bytes[at] = 10;
+    let bad = dir.path().join("htj2k.exr");
+    std::fs::write(&bad, &bytes).unwrap();
+    let r = relight(&["info", bad.to_str().unwrap()]);
+    assert_clean_error(&r, "htj2k.exr");
+    assert!(r.2.to_lowercase().contains("htj2k") || r.2.contains("not supported"), "{}", r.2);
+}
+
+#[test]
+fn shipped_probes_keep_their_power_through_every_conversion() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["city_512.hdr", "forest_256.hdr"] {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes").join(name);
+        let p0 = power_of(&p, InputMapping::Auto);
+        for (to, from) in [
+            ("cross", InputMapping::Auto),
+            ("vcross", InputMapping::Auto),
+            ("strip", InputMapping::Auto),
+            ("latlong", InputMapping::Auto),
+            ("angular", InputMapping::Angular),
+            ("sphere", InputMapping::Sphere),
+        ] {
+            let out = dir.path().join(format!("o_{to}.exr"));
+            let r = relight(&["convert", p.to_str().unwrap(), "--to", to, "-o", out.to_str().unwrap()]);
+            assert_eq!(r.0, 0, "{}", r.2);
+            let p1 = power_of(&out, from);
+            for c in 0..3 {
+                let rel = (p1[c] - p0[c]).abs() / p0[c];
+                assert!(rel < 0.005, "{name} → {to}: channel {c} {} vs {} ({:.3}%)", p1[c], p0[c], 100.0 * rel);
+            }
+        }
+    }
+}
