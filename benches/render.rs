@@ -39,6 +39,15 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
         EnvLightOptions { alias: true, ..EnvLightOptions::new() },
     );
     let world = build_world(scene, light.clone(), LightSelect::Power, Background::Probe);
+    let scene_bytes = world.scene.positions.len() * std::mem::size_of::<[Vec3; 3]>()
+        + world.scene.shading.len() * std::mem::size_of::<relight::scene::TriShading>();
+    let accel_bytes = world.accel.memory_bytes();
+    println!(
+        "{name}: memory per triangle: BVH + intersection data {:.0} B, shading data {:.0} B, {:.0} B in all (flattened instances)",
+        accel_bytes as f64 / ntris as f64,
+        scene_bytes as f64 / ntris as f64,
+        (accel_bytes + scene_bytes) as f64 / ntris as f64
+    );
     let (w, h) = (256usize, 256usize);
     let aspect = 1.0;
     let prim: Vec<(Vec3, Vec3)> = (0..w * h)

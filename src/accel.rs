@@ -88,6 +88,14 @@ impl Accel {
         Accel { bvh, tris: geoms, order }
     }
 
+    /// Bytes held by the BVH nodes, its primitive indices and the intersection triangles.
+    pub fn memory_bytes(&self) -> usize {
+        self.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.bvh.primitive_indices.len() * 4
+            + self.tris.len() * std::mem::size_of::<TriGeom>()
+            + self.order.len() * 4
+    }
+
     /// Number of triangles.
     pub fn len(&self) -> usize {
         self.tris.len()

@@ -126,7 +126,8 @@ impl World {
         let w = Vec3::new(1.0 - u - v, u, v);
         let mut a = m.base_color.w * (s.color[0].w * w.x + s.color[1].w * w.y + s.color[2].w * w.z);
         if let Some(t) = m.base_color_tex {
-            let uv = s.uv[0] * w.x + s.uv[1] * w.y + s.uv[2] * w.z;
+            let set = if t.texcoord == 1 { &s.uv1 } else { &s.uv };
+            let uv = set[0] * w.x + set[1] * w.y + set[2] * w.z;
             a *= self.scene.textures[t.texture as usize].sample(t.uv(uv)).w;
         }
         a
@@ -158,8 +159,11 @@ impl World {
         let front = ng.dot(wo) >= 0.0;
         let mut n = (s.n[0] * w.x + s.n[1] * w.y + s.n[2] * w.z).normalize_or(ng);
         let tuv = s.uv[0] * w.x + s.uv[1] * w.y + s.uv[2] * w.z;
+        let tuv1 = s.uv1[0] * w.x + s.uv1[1] * w.y + s.uv1[2] * w.z;
         let col: Vec4 = s.color[0] * w.x + s.color[1] * w.y + s.color[2] * w.z;
-        let tex = |t: &crate::scene::TexRef| self.scene.textures[t.texture as usize].sample(t.uv(tuv));
+        let tex = |t: &crate::scene::TexRef| {
+            self.scene.textures[t.texture as usize].sample(t.uv(if t.texcoord == 1 { tuv1 } else { tuv }))
+        };
         if let Some((t, scale)) = &m.normal_tex {
             // Tangent frame: the mesh's own tangents when it has them (glTF: B = (N × T) · w),
             // otherwise the triangle's UV gradients (T = ∂p/∂u, B = -∂p/∂v, since glTF's V grows
@@ -342,7 +346,8 @@ impl World {
                         let mut le = m.emissive;
                         if let Some(tx) = &m.emissive_tex {
                             let sh = &self.scene.shading[s.tri as usize];
-                            let uv = sh.uv[0] * (1.0 - s.uv.x - s.uv.y) + sh.uv[1] * s.uv.x + sh.uv[2] * s.uv.y;
+                            let set = if tx.texcoord == 1 { &sh.uv1 } else { &sh.uv };
+                            let uv = set[0] * (1.0 - s.uv.x - s.uv.y) + set[1] * s.uv.x + set[2] * s.uv.y;
                             le *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).truncate();
                         }
                         let f = sf.bsdf.eval(wo_l, wi_l);

@@ -217,6 +217,7 @@ impl MeshData {
                 super::TriShading {
                     n: i.map(|k| self.nrm[k]),
                     uv: i.map(|k| self.uv[k]),
+                    uv1: i.map(|k| self.uv[k]),
                     color: [glam::Vec4::ONE; 3],
                     tangent: [glam::Vec4::ZERO; 3],
                     material,

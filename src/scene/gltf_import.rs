@@ -249,8 +249,9 @@ impl Importer<'_> {
                 texcoord = tc;
             }
         }
-        if texcoord != 0 {
-            self.warn(format!("a texture uses TEXCOORD_{texcoord}; relight reads TEXCOORD_0 only"));
+        if texcoord > 1 {
+            self.warn(format!("a texture uses TEXCOORD_{texcoord}; relight reads TEXCOORD_0 and _1 (using _0)"));
+            texcoord = 0;
         }
         Some(TexRef { texture: id, texcoord, transform })
     }
@@ -393,6 +394,7 @@ impl Importer<'_> {
         let normals: Option<Vec<Vec3>> =
             reader.read_normals().map(|it| it.map(|n| (normal_m * Vec3::from_array(n)).normalize_or_zero()).collect());
         let uvs: Option<Vec<Vec2>> = reader.read_tex_coords(0).map(|it| it.into_f32().map(Vec2::from_array).collect());
+        let uvs1: Option<Vec<Vec2>> = reader.read_tex_coords(1).map(|it| it.into_f32().map(Vec2::from_array).collect());
         let colors: Option<Vec<Vec4>> =
             reader.read_colors(0).map(|it| it.into_rgba_f32().map(Vec4::from_array).collect());
         let tangents: Option<Vec<Vec4>> = reader.read_tangents().map(|it| {
@@ -422,6 +424,7 @@ impl Importer<'_> {
             return;
         }
         let mut bad = 0usize;
+        let start = self.scene.positions.len();
         for t in indices.chunks_exact(3) {
             let mut ids = [t[0] as usize, t[1] as usize, t[2] as usize];
             if flip {
@@ -445,6 +448,10 @@ impl Importer<'_> {
                 Some(u) => ids.map(|i| u[i]),
                 None => [Vec2::ZERO; 3],
             };
+            let uv1 = match &uvs1 {
+                Some(u) => ids.map(|i| u[i]),
+                None => uv,
+            };
             let color = match &colors {
                 Some(c) => ids.map(|i| c[i]),
                 None => [Vec4::ONE; 3],
@@ -453,11 +460,53 @@ impl Importer<'_> {
                 Some(tg) => ids.map(|i| tg[i]),
                 None => [Vec4::ZERO; 3],
             };
-            self.scene.push(p, TriShading { n, uv, color, tangent, material: mat });
+            self.scene.push(p, TriShading { n, uv, uv1, color, tangent, material: mat });
         }
         if bad > 0 {
             self.warn(format!("mesh {mesh_name:?}: {bad} triangles with NaN or infinite positions skipped"));
         }
+        // A normal map without tangents: MikkTSpace tangents, as the glTF spec asks.
+        let normal_set = self.scene.materials.get(mat as usize).and_then(|m| m.normal_tex.map(|(t, _)| t.texcoord));
+        if let (Some(set), None) = (normal_set, &tangents) {
+            let mut g = MikkGeometry { scene: &mut self.scene, start, set };
+            if !mikktspace::generate_tangents(&mut g) {
+                self.warn(format!(
+                    "mesh {mesh_name:?}: MikkTSpace could not build tangents; per-triangle ones are used"
+                ));
+            }
+        }
+    }
+}
+
+/// The triangles of one primitive, seen by MikkTSpace (Mikkelsen 2008) as faces of three
+/// vertices. UVs are given as (u, 1 - v), so that the bitangent points up the image, which is
+/// glTF's +Y for normal textures.
+struct MikkGeometry<'a> {
+    scene: &'a mut Scene,
+    start: usize,
+    set: u32,
+}
+
+impl mikktspace::Geometry for MikkGeometry<'_> {
+    fn num_faces(&self) -> usize {
+        self.scene.positions.len() - self.start
+    }
+    fn num_vertices_of_face(&self, _face: usize) -> usize {
+        3
+    }
+    fn position(&self, face: usize, vert: usize) -> [f32; 3] {
+        self.scene.positions[self.start + face][vert].to_array()
+    }
+    fn normal(&self, face: usize, vert: usize) -> [f32; 3] {
+        self.scene.shading[self.start + face].n[vert].to_array()
+    }
+    fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
+        let s = &self.scene.shading[self.start + face];
+        let uv = if self.set == 1 { s.uv1[vert] } else { s.uv[vert] };
+        [uv.x, 1.0 - uv.y]
+    }
+    fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
+        self.scene.shading[self.start + face].tangent[vert] = Vec4::from_array(tangent);
     }
 }
 
@@ -532,4 +581,39 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
         imp.warn("the scene has no triangles".into());
     }
     Ok(imp.scene)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mikktspace_tangents_follow_the_gltf_convention() {
+        // A quad in the XZ plane facing +Y, U along +X and V along +Z (V grows down the image).
+        // glTF: T = ∂p/∂u = +X and B = (N × T)·w must point up the image, i.e. to -Z.
+        let mut scene = Scene::default();
+        let p =
+            [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, 1.0)];
+        let uv = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
+        for t in [[0usize, 2, 1], [0, 3, 2]] {
+            let sh = TriShading {
+                n: [Vec3::Y; 3],
+                uv: t.map(|i| uv[i]),
+                uv1: t.map(|i| uv[i]),
+                color: [Vec4::ONE; 3],
+                tangent: [Vec4::ZERO; 3],
+                material: 0,
+            };
+            scene.push(t.map(|i| p[i]), sh);
+        }
+        let mut g = MikkGeometry { scene: &mut scene, start: 0, set: 0 };
+        assert!(mikktspace::generate_tangents(&mut g));
+        for s in &scene.shading {
+            for t in s.tangent {
+                assert!((t.truncate() - Vec3::X).length() < 1e-4, "tangent {t}");
+                let b = Vec3::Y.cross(t.truncate()) * t.w;
+                assert!((b - Vec3::NEG_Z).length() < 1e-4, "bitangent {b}");
+            }
+        }
+    }
 }

@@ -91,6 +91,8 @@ pub struct TriShading {
     pub n: [Vec3; 3],
     /// Vertex UVs (TEXCOORD_0).
     pub uv: [Vec2; 3],
+    /// Vertex UVs (TEXCOORD_1; TEXCOORD_0 when absent).
+    pub uv1: [Vec2; 3],
     /// Vertex colours (COLOR_0; 1 when absent).
     pub color: [Vec4; 3],
     /// Tangents (xyz world, w = handedness), when the mesh has them or they were generated.

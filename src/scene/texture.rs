@@ -36,7 +36,7 @@ pub struct Texture {
 pub struct TexRef {
     /// Index into `Scene::textures`.
     pub texture: u32,
-    /// UV set (0 or 1; only TEXCOORD_0 is stored, so 1 falls back to 0 with a warning).
+    /// UV set (0 or 1).
     pub texcoord: u32,
     /// UV transform (KHR_texture_transform: T · R · S), identity when absent.
     pub transform: Mat3,
