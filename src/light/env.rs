@@ -59,15 +59,13 @@ pub struct EnvSample {
 }
 
 /// One texel of the flat alias table: Walker's threshold and alias (a column of the same
-/// row), plus the texel's joint pmf and radiance, so that a sample touches one or two bins and
-/// nothing else.
+/// row), plus the texel's joint pmf, so that the discrete choice touches one or two bins.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 struct EnvBin {
     q: f32,
     alias: u32,
     pmf: f32,
-    rgb: [f32; 3],
 }
 
 /// Alias tables over the `6n × n` texel grid: one over rows, one per row, all rows in one
@@ -82,53 +80,61 @@ struct FlatAlias {
 }
 
 impl FlatAlias {
-    fn new(weights: &[f32], texels: &[Vec3], n: usize) -> FlatAlias {
+    fn new(weights: &[f32], n: usize) -> FlatAlias {
         use rayon::prelude::*;
         let row_sums: Vec<f32> =
             weights.par_chunks(n).map(|r| r.iter().map(|&w| w as f64).sum::<f64>() as f32).collect();
         let rows = AliasTable::new(&row_sums);
         let mut bins = vec![EnvBin::default(); weights.len()];
-        bins.par_chunks_mut(n).zip(weights.par_chunks(n)).zip(texels.par_chunks(n)).enumerate().for_each_init(
-            || (vec![0f64; n], Vec::with_capacity(n), Vec::with_capacity(n)),
-            |(scaled, small, large), (r, ((b, w), t))| {
-                let sum: f64 = w.iter().map(|&x| x as f64).sum();
+        let mut pmf = vec![0f32; weights.len()];
+        // One row per task: Vose's method with two index stacks in one scratch buffer (small
+        // indices from the front, large from the back), scaled weights in f32.
+        bins.par_chunks_mut(n).zip(pmf.par_chunks_mut(n)).zip(weights.par_chunks(n)).enumerate().for_each_init(
+            || (vec![0f32; n], vec![0u32; n]),
+            |(scaled, stack), (r, ((b, pm), w))| {
+                let sum = row_sums[r] as f64;
                 let pr = rows.pmf(r);
-                for i in 0..n {
-                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0, rgb: t[i].to_array() };
-                }
                 if sum <= 0.0 {
+                    for i in 0..n {
+                        b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0 };
+                        pm[i] = 0.0;
+                    }
                     return;
                 }
-                small.clear();
-                large.clear();
+                let k = (n as f64 / sum) as f32;
+                let inv = (1.0 / sum) as f32;
+                let (mut ns, mut nl) = (0usize, n);
                 for i in 0..n {
-                    scaled[i] = w[i] as f64 * n as f64 / sum;
-                    b[i].pmf = pr * (w[i] as f64 / sum) as f32;
+                    scaled[i] = w[i] * k;
+                    let p = pr * (w[i] * inv);
+                    pm[i] = p;
+                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: p };
                     if scaled[i] < 1.0 {
-                        small.push(i as u32)
+                        stack[ns] = i as u32;
+                        ns += 1;
                     } else {
-                        large.push(i as u32)
+                        nl -= 1;
+                        stack[nl] = i as u32;
                     }
                 }
-                while let (Some(&sm), Some(&lg)) = (small.last(), large.last()) {
-                    small.pop();
-                    let (sm, lg) = (sm as usize, lg as usize);
-                    b[sm].q = scaled[sm] as f32;
+                while ns > 0 && nl < n {
+                    ns -= 1;
+                    let sm = stack[ns] as usize;
+                    let lg = stack[nl] as usize;
+                    b[sm].q = scaled[sm];
                     b[sm].alias = lg as u32;
                     scaled[lg] = (scaled[lg] + scaled[sm]) - 1.0;
                     if scaled[lg] < 1.0 {
-                        large.pop();
-                        small.push(lg as u32);
+                        // The large one becomes small: move it from the large stack's top
+                        // to the small stack.
+                        nl += 1;
+                        stack[ns] = lg as u32;
+                        ns += 1;
                     }
                 }
-                // Leftovers (rounding) keep themselves with probability 1.
-                for &i in large.iter().chain(small.iter()) {
-                    b[i as usize].q = 1.0;
-                    b[i as usize].alias = i;
-                }
+                // Leftovers (rounding) keep q = 1 and themselves, as initialised.
             },
         );
-        let pmf = bins.par_iter().map(|b| b.pmf).collect();
         FlatAlias { n, rows, bins, pmf }
     }
 
@@ -220,7 +226,7 @@ impl EnvLight {
             }
         }
         let sampler = if opts.alias {
-            TexelSampler::Alias(FlatAlias::new(&weights, cube.texels(), n))
+            TexelSampler::Alias(FlatAlias::new(&weights, n))
         } else {
             TexelSampler::Cdf(Distribution2D::from_weights(weights, n, 6 * n))
         };
@@ -329,7 +335,7 @@ impl EnvLight {
             }
             TexelSampler::Alias(a) => {
                 let (x, row, b, r) = a.sample(u);
-                (x, row, b.pmf, Some(Vec3::from_array(b.rgb)), r)
+                (x, row, b.pmf, None, r)
             }
         };
         if pmf <= 0.0 {
@@ -345,16 +351,25 @@ impl EnvLight {
         // `pdf` and `radiance` compute them, so that a point within rounding of a texel edge (or
         // moved across one by the rotation) gets the values of the texel it is attributed to:
         // `pdf(s.dir) == s.pdf`. Almost always that is the sampled texel, found by arithmetic.
-        let local = self.to_local(dir);
-        let (f2, a2, b2) = cube_dir_to_face(local);
-        let x2 = (((a2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
-        let y2 = (((b2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
-        let q = 1.0 + a2 * a2 + b2 * b2;
-        let jac = 0.25 * nf * nf * q * q.sqrt();
-        let (pmf, rgb) = if (f2, x2, y2) == (face, x, y) {
-            (pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+        // Fast path: with no rotation, a point at least 1e-3 of a texel inside its texel cannot be
+        // moved across an edge by the rounding of normalize (a few ulp, below 1e-6 texels at
+        // n = 4096), so the direction's texel is the sampled one and (a, b) are exact enough.
+        let inside = |t: f32| (1e-3..=1.0 - 1e-3).contains(&t);
+        let (jac, pmf, rgb) = if self.rot_deg == 0.0 && inside(r.x) && inside(r.y) {
+            let q = 1.0 + a * a + b * b;
+            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
         } else {
-            (self.sampler.pmf(x2, f2 * n + y2), self.cube.texel(f2, x2, y2))
+            let local = self.to_local(dir);
+            let (f2, a2, b2) = cube_dir_to_face(local);
+            let x2 = (((a2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
+            let y2 = (((b2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
+            let q = 1.0 + a2 * a2 + b2 * b2;
+            let jac = 0.25 * nf * nf * q * q.sqrt();
+            if (f2, x2, y2) == (face, x, y) {
+                (jac, pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+            } else {
+                (jac, self.sampler.pmf(x2, f2 * n + y2), self.cube.texel(f2, x2, y2))
+            }
         };
         let pdf = pmf * jac;
         if pdf <= 0.0 {
