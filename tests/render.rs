@@ -577,3 +577,26 @@ fn nan_positions_and_undecodable_textures_are_skipped_with_warnings() {
     assert_eq!(r.0, 0, "{}", r.2);
     assert!(r.2.contains("warning:"), "{}", r.2);
 }
+
+#[test]
+fn time_limit_stops_after_the_pass_that_crosses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let r = relight(&[
+        "render",
+        "--size",
+        "32x18",
+        "--spp",
+        "64",
+        "--pass-spp",
+        "4",
+        "--time-limit",
+        "0",
+        "--quiet",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    assert!(r.2.contains(", 4 spp,"), "a zero time limit stops after the first pass of 4 spp: {}", r.2);
+    assert!(out.exists());
+}
