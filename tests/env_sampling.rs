@@ -35,7 +35,7 @@ fn opts(alias: bool, compensated: bool) -> EnvLightOptions {
 /// Chi-square on a grid aligned with the cube's texels (4×4 texels per cell), where the
 /// expected probability of each cell is the exact sum of its texels' pmf: no quadrature, so
 /// even a one-texel sun is tested exactly.
-fn aligned_chi2(light: &EnvLight, cube: &CubeMap, n_samples: usize, seed: u64) -> f64 {
+fn aligned_chi2(sampled: &EnvLight, claimed: &EnvLight, cube: &CubeMap, n_samples: usize, seed: u64) -> f64 {
     let n = cube.size();
     let g = n / 4;
     let cell = |d: Vec3| {
@@ -51,14 +51,14 @@ fn aligned_chi2(light: &EnvLight, cube: &CubeMap, n_samples: usize, seed: u64) -
                 let (a, b) = cube.texel_center_ab(x, y);
                 let d = cube_face_to_dir(f, a, b).normalize();
                 let area = (2.0 / n as f64).powi(2);
-                probs[(f * g + y / 4) * g + x / 4] += light.pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
+                probs[(f * g + y / 4) * g + x / 4] += claimed.pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
             }
         }
     }
     let mut counts = vec![0u64; probs.len()];
     let mut rng = Rng::new(seed);
     for _ in 0..n_samples {
-        let s = light.sample(rng.next_vec2()).unwrap();
+        let s = sampled.sample(rng.next_vec2()).unwrap();
         counts[cell(s.dir)] += 1;
     }
     chi2_discrete(&counts, &probs).p_value
@@ -82,7 +82,7 @@ fn chi2_env_sampler_on_sunny_probes() {
     for (name, cube) in [("city_512.hdr", shipped("city_512.hdr", 64)), ("tiny sun", tiny_sun(64))] {
         for alias in [false, true] {
             let light = EnvLight::new(&cube, opts(alias, false));
-            let p = aligned_chi2(&light, &cube, 1_000_000, 3);
+            let p = aligned_chi2(&light, &light, &cube, 1_000_000, 3);
             assert!(p > SIGNIFICANCE, "{name} alias={alias}: p = {p}");
         }
     }
@@ -108,25 +108,7 @@ fn chi2_rejects_a_wrong_env_pdf() {
     let cube = tiny_sun(32);
     let plain = EnvLight::new(&cube, opts(false, false));
     let wrong = EnvLight::new(&cube, opts(false, true));
-    let (n, g) = (32, 8);
-    let mut probs = vec![0.0f64; 6 * g * g];
-    for f in 0..6 {
-        for y in 0..n {
-            for x in 0..n {
-                let (a, b) = cube.texel_center_ab(x, y);
-                let d = cube_face_to_dir(f, a, b).normalize();
-                probs[(f * g + y / 4) * g + x / 4] +=
-                    wrong.pdf(d) as f64 * cube_jacobian(a, b) as f64 * (2.0 / n as f64).powi(2);
-            }
-        }
-    }
-    let mut counts = vec![0u64; probs.len()];
-    let mut rng = Rng::new(1);
-    for _ in 0..200_000 {
-        let (f, x, y) = cube.texel_of(plain.sample(rng.next_vec2()).unwrap().dir);
-        counts[(f * g + y / 4) * g + x / 4] += 1;
-    }
-    assert!(chi2_discrete(&counts, &probs).p_value < 1e-6);
+    assert!(aligned_chi2(&plain, &wrong, &cube, 200_000, 1) < 1e-6);
 }
 
 #[test]
