@@ -14,6 +14,7 @@ pub use error::{Error, Result};
 pub mod accel;
 pub mod bsdf;
 pub mod cli;
+pub mod compare;
 pub mod integrator;
 pub mod light;
 pub mod probe;

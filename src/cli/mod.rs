@@ -1,6 +1,7 @@
 //! The command line: clap definitions and reporting. Every subcommand calls the library and
 //! turns its typed errors into a message on stderr and a non-zero exit code.
 
+mod compare;
 mod convert;
 mod info;
 mod render;
@@ -21,6 +22,8 @@ pub struct Cli {
 pub enum Command {
     /// Render a glTF model lit by a light probe (no arguments: the built-in demo).
     Render(render::RenderArgs),
+    /// Compare sampling strategies: noise, error, time and convergence against a reference.
+    Compare(compare::CompareArgs),
     /// Convert a light probe between mappings and file formats.
     Convert(convert::ConvertArgs),
     /// Print facts about a light probe: size, mapping, range, power, brightest direction.
@@ -65,6 +68,7 @@ pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Compare(a) => compare::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Info(a) => info::run(a),
     };

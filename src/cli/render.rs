@@ -113,7 +113,7 @@ fn parse_vec3(s: &str, what: &str) -> Result<Vec3> {
     Ok(Vec3::new(v[0], v[1], v[2]))
 }
 
-fn parse_size(s: &str) -> Result<(usize, usize)> {
+pub(crate) fn parse_size(s: &str) -> Result<(usize, usize)> {
     let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size: expected WxH, got {s:?}"))?;
     let (w, h): (usize, usize) =
         (w.trim().parse().context("--size width")?, h.trim().parse().context("--size height")?);
@@ -121,6 +121,85 @@ fn parse_size(s: &str) -> Result<(usize, usize)> {
         bail!("--size {s}: width and height must be positive and at most 2^28 pixels in all");
     }
     Ok((w, h))
+}
+
+/// Loads the scene (the built-in demo when `None`) and the probe (the built-in city probe
+/// when `None`) as a cube map, printing the import warnings.
+pub(crate) fn load_scene_and_probe(
+    scene: Option<&Path>,
+    probe: Option<&Path>,
+    mapping: InputMapping,
+    allow_outside: bool,
+    limits: &crate::image::Limits,
+) -> Result<(crate::scene::Scene, crate::probe::CubeMap)> {
+    let opts = ImportOptions { allow_outside };
+    let scene = match scene {
+        Some(p) => import_gltf(p, &opts)?,
+        None => import_gltf_bytes(DEMO_GLB, Path::new("<built-in demo scene>"), &opts)?,
+    };
+    for wmsg in &scene.warnings {
+        eprintln!("warning: {wmsg}");
+    }
+    let src = match probe {
+        Some(p) => read_probe_source(p, mapping, limits)?,
+        None => {
+            let name = Path::new("<built-in city probe>");
+            let (img, info) = decode_image(DEMO_PROBE_HDR, name, limits)?;
+            probe_from_image(name, img, info, InputMapping::Latlong)?
+        }
+    };
+    super::warn_sanitized(&src.path, src.raw.bad);
+    Ok((scene, src.to_cube(None, 0.0)))
+}
+
+/// The camera: `--camera` by index or name, else the scene's first, else one that frames the
+/// model; then `--eye/--target` and `--fov` overrides.
+pub(crate) fn choose_camera(
+    scene: &crate::scene::Scene,
+    camera: Option<&str>,
+    eye: Option<&str>,
+    target: Option<&str>,
+    fov: Option<f32>,
+    aspect: f32,
+) -> Result<Camera> {
+    let (center, radius) = match scene.bounds() {
+        Some((lo, hi)) => (0.5 * (lo + hi), 0.5 * (hi - lo).length()),
+        None => (Vec3::ZERO, 1.0),
+    };
+    let mut cam = match camera {
+        Some(c) => {
+            let found = c
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| scene.cameras.get(i))
+                .or_else(|| scene.cameras.iter().find(|k| k.name == c));
+            found.cloned().with_context(|| {
+                format!(
+                    "--camera {c}: the scene has {} camera(s): {}",
+                    scene.cameras.len(),
+                    scene.cameras.iter().map(|k| k.name.as_str()).collect::<Vec<_>>().join(", ")
+                )
+            })?
+        }
+        None => scene.cameras.first().cloned().unwrap_or_else(|| Camera::framing(center, radius, aspect)),
+    };
+    if let Some(e) = eye {
+        let eye = parse_vec3(e, "--eye")?;
+        let target = match target {
+            Some(t) => parse_vec3(t, "--target")?,
+            None => center,
+        };
+        cam = Camera::look_at("cli", eye, target, cam.yfov);
+    } else if target.is_some() {
+        bail!("--target needs --eye");
+    }
+    if let Some(f) = fov {
+        if !(f > 0.0 && f < 180.0) {
+            bail!("--fov must be between 0 and 180 degrees");
+        }
+        cam.yfov = f.to_radians();
+    }
+    Ok(cam)
 }
 
 /// Runs `relight render`.
@@ -138,24 +217,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
         "black" => Background::Color(Vec3::ZERO),
         s => Background::Color(parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?),
     };
-    let opts = ImportOptions { allow_outside: a.allow_outside_files };
-    let scene = match &a.scene {
-        Some(p) => import_gltf(p, &opts)?,
-        None => import_gltf_bytes(DEMO_GLB, Path::new("<built-in demo scene>"), &opts)?,
-    };
-    for wmsg in &scene.warnings {
-        eprintln!("warning: {wmsg}");
-    }
-    let src = match &a.probe {
-        Some(p) => read_probe_source(p, a.probe_mapping, &limits)?,
-        None => {
-            let name = Path::new("<built-in city probe>");
-            let (img, info) = decode_image(DEMO_PROBE_HDR, name, &limits)?;
-            probe_from_image(name, img, info, InputMapping::Latlong)?
-        }
-    };
-    super::warn_sanitized(&src.path, src.raw.bad);
-    let cube = src.to_cube(None, 0.0);
+    let (scene, cube) =
+        load_scene_and_probe(a.scene.as_deref(), a.probe.as_deref(), a.probe_mapping, a.allow_outside_files, &limits)?;
     let env_opts = EnvLightOptions {
         compensated: a.strategy == Strategy::MisComp,
         // Alias tables: about twice as fast to sample as the CDF on large probes (benches/probe.rs).
@@ -164,44 +227,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
         intensity: a.probe_intensity,
     };
     let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
-    let aspect = w as f32 / h as f32;
-    let (center, radius) = match scene.bounds() {
-        Some((lo, hi)) => (0.5 * (lo + hi), 0.5 * (hi - lo).length()),
-        None => (Vec3::ZERO, 1.0),
-    };
-    let mut cam = match &a.camera {
-        Some(c) => {
-            let found = c
-                .parse::<usize>()
-                .ok()
-                .and_then(|i| scene.cameras.get(i))
-                .or_else(|| scene.cameras.iter().find(|k| &k.name == c));
-            found.cloned().with_context(|| {
-                format!(
-                    "--camera {c}: the scene has {} camera(s): {}",
-                    scene.cameras.len(),
-                    scene.cameras.iter().map(|k| k.name.as_str()).collect::<Vec<_>>().join(", ")
-                )
-            })?
-        }
-        None => scene.cameras.first().cloned().unwrap_or_else(|| Camera::framing(center, radius, aspect)),
-    };
-    if let Some(e) = &a.eye {
-        let eye = parse_vec3(e, "--eye")?;
-        let target = match &a.target {
-            Some(t) => parse_vec3(t, "--target")?,
-            None => center,
-        };
-        cam = Camera::look_at("cli", eye, target, cam.yfov);
-    } else if a.target.is_some() {
-        bail!("--target needs --eye");
-    }
-    if let Some(f) = a.fov {
-        if !(f > 0.0 && f < 180.0) {
-            bail!("--fov must be between 0 and 180 degrees");
-        }
-        cam.yfov = f.to_radians();
-    }
+    let cam =
+        choose_camera(&scene, a.camera.as_deref(), a.eye.as_deref(), a.target.as_deref(), a.fov, w as f32 / h as f32)?;
     let ntris = scene.positions.len();
     let t0 = std::time::Instant::now();
     let world = build_world(scene, env, a.light_select, background);

@@ -75,12 +75,20 @@ pub struct Film {
     pub sum: Vec<DVec3>,
     /// Samples taken per pixel.
     pub spp: u32,
+    /// Index of the first sample this film holds (films of disjoint sample ranges are
+    /// independent estimates of the same image).
+    pub first_sample: u32,
 }
 
 impl Film {
     /// An empty film.
     pub fn new(width: usize, height: usize) -> Film {
-        Film { width, height, sum: vec![DVec3::ZERO; width * height], spp: 0 }
+        Film::starting_at(width, height, 0)
+    }
+
+    /// An empty film whose samples start at index `first_sample`.
+    pub fn starting_at(width: usize, height: usize, first_sample: u32) -> Film {
+        Film { width, height, sum: vec![DVec3::ZERO; width * height], spp: 0, first_sample }
     }
 
     /// The mean image.
@@ -105,7 +113,7 @@ pub fn render_pass(
 ) -> (u64, u64) {
     let (w, h) = (film.width, film.height);
     let aspect = w as f32 / h as f32;
-    let first = film.spp;
+    let first = film.first_sample + film.spp;
     let rays = AtomicU64::new(0);
     let dropped = AtomicU64::new(0);
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {

@@ -1,0 +1,272 @@
+//! `relight compare`.
+
+use super::render::{choose_camera, load_scene_and_probe, parse_size};
+use super::LimitArgs;
+use crate::compare::report::{convergence_plots, grid_png, markdown, Report};
+use crate::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
+use crate::image::io::{read_image, write_image, WriteOptions};
+use crate::integrator::{Background, Settings, Strategy};
+use crate::light::{EnvLight, EnvLightOptions, LightSelect};
+use crate::probe::InputMapping;
+use crate::render::{build_world, render, RenderOptions};
+use anyhow::{bail, Context, Result};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Render one scene with each sampling strategy and measure how noisy each one is.
+///
+/// Each strategy (`relight render --strategy` values, all unbiased estimators of the same image)
+/// is rendered with the same budget, then compared with a reference: RMSE, relative MSE, mean
+/// absolute error, the mean image value's bias with its standard error, time, samples per
+/// second, efficiency 1/(relMSE · time), a per-pixel variance estimate from two independent
+/// half-sample images (no reference needed), and the convergence of relMSE with spp (1, 2, 4,
+/// …) with its fitted log-log slope (≈ -1 when unbiased). Writes, in DIR: one EXR per strategy,
+/// reference.exr (reused on a rerun with the same settings), grid.png (every strategy beside
+/// the reference at one exposure, a false-colour relative-error map under each),
+/// convergence.png and .svg, report.json and report.md.
+#[derive(clap::Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct CompareArgs {
+    /// The glTF model [default: the built-in demo scene].
+    pub scene: Option<PathBuf>,
+    /// The light probe [default: the built-in city probe].
+    #[arg(long, value_name = "FILE")]
+    pub probe: Option<PathBuf>,
+    /// The probe's mapping.
+    #[arg(long, value_enum, default_value_t = InputMapping::Auto)]
+    pub probe_mapping: InputMapping,
+    /// Rotate the probe about +Y by DEG degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub rotate_y: f32,
+    /// Multiply the probe's radiance by X.
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub probe_intensity: f32,
+    /// Strategies to compare, comma separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform,cosine,bsdf,env,mis")]
+    pub strategies: Vec<Strategy>,
+    /// Samples per pixel per strategy (equal sample count).
+    #[arg(long, default_value_t = 32)]
+    pub spp: u32,
+    /// Give every strategy this many seconds instead of equal spp.
+    #[arg(long, value_name = "SECONDS")]
+    pub equal_time: Option<f64>,
+    /// A reference image (linear EXR of the same size); default: render one with mis.
+    #[arg(long, value_name = "FILE.exr", conflicts_with = "reference_spp")]
+    pub reference: Option<PathBuf>,
+    /// Samples per pixel of the rendered reference [default: 16 × --spp].
+    #[arg(long, value_name = "M")]
+    pub reference_spp: Option<u32>,
+    /// Image size WxH.
+    #[arg(long, default_value = "256x256")]
+    pub size: String,
+    /// Output folder (created if missing).
+    #[arg(short, long, value_name = "DIR", default_value = "compare")]
+    pub output: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Maximum path depth (Mitsuba's max_depth).
+    #[arg(long, default_value_t = 16)]
+    pub max_depth: u32,
+    /// A glTF camera by index or name.
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Camera position X,Y,Z.
+    #[arg(long, allow_hyphen_values = true)]
+    pub eye: Option<String>,
+    /// Point looked at X,Y,Z.
+    #[arg(long, allow_hyphen_values = true)]
+    pub target: Option<String>,
+    /// Vertical field of view in degrees.
+    #[arg(long)]
+    pub fov: Option<f32>,
+    /// Random numbers. Independent random numbers by default, so that the fitted slopes measure
+    /// each strategy's Monte Carlo rate (-1); Owen-scrambled Sobol converges faster than -1 on
+    /// smooth integrands.
+    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Random)]
+    pub sampler: crate::sampling::sobol::SamplerKind,
+    /// Exposure of the grid images, in stops.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Allow buffer and texture files outside the model's folder.
+    #[arg(long)]
+    pub allow_outside_files: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub limits: LimitArgs,
+}
+
+/// Runs `relight compare`.
+pub fn run(a: CompareArgs) -> Result<()> {
+    let (w, h) = parse_size(&a.size)?;
+    if a.spp < 2 {
+        bail!("--spp must be at least 2 (each strategy is rendered as two halves)");
+    }
+    if a.strategies.is_empty() {
+        bail!("--strategies: give at least one");
+    }
+    if let Some(t) = a.equal_time {
+        if !(t > 0.0 && t.is_finite()) {
+            bail!("--equal-time must be a positive number of seconds");
+        }
+    }
+    let limits = a.limits.limits();
+    let (scene, cube) =
+        load_scene_and_probe(a.scene.as_deref(), a.probe.as_deref(), a.probe_mapping, a.allow_outside_files, &limits)?;
+    let cam =
+        choose_camera(&scene, a.camera.as_deref(), a.eye.as_deref(), a.target.as_deref(), a.fov, w as f32 / h as f32)?;
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
+    // Check a given reference before any rendering.
+    let given_ref = match &a.reference {
+        Some(p) => {
+            let (img, _) = read_image(p, &limits)?;
+            if (img.width, img.height) != (w, h) {
+                bail!(
+                    "{}: the reference is {}×{}, the comparison renders {w}×{h} (--size)",
+                    p.display(),
+                    img.width,
+                    img.height
+                );
+            }
+            if img.pixels.iter().any(|p| !p.is_finite()) {
+                bail!("{}: the reference has NaN or infinite pixels", p.display());
+            }
+            Some(img)
+        }
+        None => None,
+    };
+    let cube = Arc::new(cube);
+    let env_for = |compensated: bool| {
+        EnvLight::from_shared(
+            cube.clone(),
+            EnvLightOptions { compensated, alias: true, rotate_y_deg: a.rotate_y, intensity: a.probe_intensity },
+        )
+    };
+    let world = build_world(scene.clone(), env_for(false), LightSelect::Power, Background::Probe);
+    let world_comp = a
+        .strategies
+        .contains(&Strategy::MisComp)
+        .then(|| build_world(scene, env_for(true), LightSelect::Power, Background::Probe));
+    let base = RenderOptions {
+        width: w,
+        height: h,
+        spp: a.spp,
+        spp_per_pass: a.spp,
+        time_limit: None,
+        seed: a.seed,
+        settings: Settings { strategy: Strategy::Mis, max_depth: a.max_depth.max(1), ..Settings::default() },
+        sampler: a.sampler,
+        progress: false,
+    };
+    let ref_spp = a.reference_spp.unwrap_or(16 * a.spp).max(1);
+    let budget = match a.equal_time {
+        Some(t) => Budget::Time(t),
+        None => Budget::Spp(a.spp),
+    };
+    let total = a.strategies.len() as u64 * a.spp as u64 + if given_ref.is_none() { ref_spp as u64 } else { 0 };
+    let bar = if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(total) };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} spp {msg} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+
+    // The reference: given, cached, or rendered with mis (seed offset so it is independent).
+    let ref_path = a.output.join("reference.exr");
+    let key = serde_json::json!({
+        "scene": a.scene.as_ref().map(|p| p.display().to_string()), "probe": a.probe.as_ref().map(|p| p.display().to_string()),
+        "size": [w, h], "spp": ref_spp, "seed": a.seed, "max_depth": a.max_depth, "rotate_y": a.rotate_y,
+        "intensity": a.probe_intensity, "camera": [&a.camera, &a.eye, &a.target], "fov": a.fov,
+    });
+    let key_path = a.output.join("reference.json");
+    let (reference, ref_source) = match given_ref {
+        Some(img) => {
+            (img, format!("given: {}", a.reference.as_ref().map(|p| p.display().to_string()).unwrap_or_default()))
+        }
+        None => {
+            let cached =
+                std::fs::read(&key_path).ok().and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok());
+            match (cached == Some(key.clone()), ref_path.exists()) {
+                (true, true) => {
+                    bar.inc(ref_spp as u64);
+                    (read_image(&ref_path, &limits)?.0, format!("cached mis render, {ref_spp} spp"))
+                }
+                _ => {
+                    bar.set_message("reference (mis)");
+                    let o = RenderOptions {
+                        spp: ref_spp,
+                        spp_per_pass: ref_spp.min(16),
+                        seed: a.seed ^ 0x005e_ed0f_5eed,
+                        ..base.clone()
+                    };
+                    let r = render(&world, &cam, &o);
+                    bar.inc(ref_spp as u64);
+                    write_image(&ref_path, &r.image, &WriteOptions::default())?;
+                    crate::image::atomic::write_bytes_atomic(
+                        &key_path,
+                        serde_json::to_string_pretty(&key)?.as_bytes(),
+                    )?;
+                    (r.image, format!("mis render, {ref_spp} spp"))
+                }
+            }
+        }
+    };
+    let mut reports = Vec::new();
+    let mut images = Vec::new();
+    for &s in &a.strategies {
+        bar.set_message(s.name().to_string());
+        let wld = if s == Strategy::MisComp { world_comp.as_ref().unwrap_or(&world) } else { &world };
+        let tick = |k: u64| bar.inc(k);
+        let run = run_strategy(wld, &cam, &base, s, budget, &tick);
+        let file = format!("{}.exr", s.name());
+        write_image(&a.output.join(&file), &run.image, &WriteOptions::default())?;
+        let rep = report_strategy(s, &run, &reference, &file);
+        images.push((s.name().to_string(), run.image));
+        reports.push(rep);
+    }
+    bar.finish_and_clear();
+    let refs: Vec<(String, &crate::image::Image, f64)> =
+        images.iter().zip(&reports).map(|((n, i), r)| (n.clone(), i, r.errors.rel_mse)).collect();
+    grid_png(&a.output.join("grid.png"), &reference, &refs, a.exposure)?;
+    convergence_plots(&a.output.join("convergence.png"), &a.output.join("convergence.svg"), &reports)?;
+    let report = Report {
+        scene: a.scene.as_ref().map_or("<built-in demo scene>".into(), |p| p.display().to_string()),
+        probe: a.probe.as_ref().map_or("<built-in city probe>".into(), |p| p.display().to_string()),
+        width: w,
+        height: h,
+        budget: if a.equal_time.is_some() { "time".into() } else { "spp".into() },
+        budget_value: a.equal_time.unwrap_or(a.spp as f64),
+        reference: ref_path.file_name().map(|_| "reference.exr".to_string()).unwrap_or_default(),
+        reference_source: ref_source,
+        rel_mse_eps: REL_MSE_EPS,
+        strategies: reports,
+    };
+    let report = if a.reference.is_some() {
+        Report { reference: a.reference.as_ref().map(|p| p.display().to_string()).unwrap_or_default(), ..report }
+    } else {
+        report
+    };
+    crate::image::atomic::write_bytes_atomic(
+        &a.output.join("report.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    markdown(&a.output.join("report.md"), &report)?;
+    println!(
+        "{:<10} {:>6} {:>8} {:>11} {:>11} {:>12} {:>7}",
+        "strategy", "spp", "time s", "relMSE", "RMSE", "efficiency", "slope"
+    );
+    for r in &report.strategies {
+        println!(
+            "{:<10} {:>6} {:>8.2} {:>11.3e} {:>11.3e} {:>12.3e} {:>7.2}",
+            r.strategy, r.spp, r.time_s, r.errors.rel_mse, r.errors.rmse, r.efficiency, r.slope
+        );
+    }
+    eprintln!(
+        "wrote {} (report.md, report.json, grid.png, convergence.png/.svg, one EXR per strategy)",
+        a.output.display()
+    );
+    Ok(())
+}
