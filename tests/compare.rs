@@ -249,3 +249,34 @@ fn compare_bad_input() {
     );
     assert_clean_error(&relight(&["compare", "--spp", "1", "--quiet", "-o", os]), "--spp");
 }
+
+#[test]
+fn equal_time_gives_every_strategy_the_same_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    let r = relight(&[
+        "compare",
+        "--size",
+        "16x16",
+        "--spp",
+        "2",
+        "--reference-spp",
+        "8",
+        "--equal-time",
+        "0.3",
+        "--strategies",
+        "cosine,mis",
+        "--quiet",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    let rep: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(rep["budget"], "time");
+    for s in rep["strategies"].as_array().unwrap() {
+        let t = s["time_s"].as_f64().unwrap();
+        // Stops after the pass that crosses 0.3 s; passes are sized by the time left.
+        assert!(t >= 0.3 && t < 0.6, "{}: {t} s", s["strategy"]);
+        assert!(s["spp"].as_u64().unwrap() >= 2);
+    }
+}

@@ -159,7 +159,15 @@ pub fn run_strategy(
         if a.spp >= target {
             break;
         }
-        let k = step.min(target - a.spp);
+        let mut k = step.min(target - a.spp);
+        if let Budget::Time(t) = budget {
+            // Equal time: size the pass by the time per spp so far, so no strategy overshoots.
+            if a.spp > 0 {
+                let per = start.elapsed().as_secs_f64() / a.spp as f64;
+                let left = (t - start.elapsed().as_secs_f64()).max(0.0);
+                k = k.min(((left / per.max(1e-9)) as u32).max(1));
+            }
+        }
         render_pass(world, cam, &mut a, k, &opts, None);
         render_pass(world, cam, &mut b, k, &opts, None);
         tick(2 * k as u64);
