@@ -276,7 +276,7 @@ fn equal_time_gives_every_strategy_the_same_time() {
     for s in rep["strategies"].as_array().unwrap() {
         let t = s["time_s"].as_f64().unwrap();
         // Stops after the pass that crosses 0.3 s; passes are sized by the time left.
-        assert!(t >= 0.3 && t < 0.6, "{}: {t} s", s["strategy"]);
+        assert!((0.3..0.6).contains(&t), "{}: {t} s", s["strategy"]);
         assert!(s["spp"].as_u64().unwrap() >= 2);
     }
 }
