@@ -7,7 +7,7 @@ use crate::integrator::{Background, Settings, Strategy};
 use crate::light::{EnvLight, EnvLightOptions, LightSelect};
 use crate::probe::load::probe_from_image;
 use crate::probe::{read_probe_source, InputMapping};
-use crate::render::{build_world, render, RenderOptions};
+use crate::render::{build_world, RenderOptions};
 use crate::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
 use crate::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
 use crate::scene::Camera;
@@ -93,6 +93,10 @@ pub struct RenderArgs {
     /// Allow buffer and texture files outside the model's folder.
     #[arg(long)]
     pub allow_outside_files: bool,
+    /// Continue an interrupted render from its checkpoint (OUT.ckpt) up to --spp; the result
+    /// is bit-identical to an uninterrupted render. The other settings must be the same.
+    #[arg(long, value_name = "CHECKPOINT")]
+    pub resume: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -245,13 +249,46 @@ pub fn run(a: RenderArgs) -> Result<()> {
         progress: !a.quiet,
     };
     crate::image::atomic::check_parent(&a.output)?;
+    // Everything that changes the image: a checkpoint only resumes the same render.
+    let key = serde_json::json!({
+        "scene": a.scene.as_ref().map(|p| p.display().to_string()), "probe": a.probe.as_ref().map(|p| p.display().to_string()),
+        "probe_mapping": format!("{:?}", a.probe_mapping), "rotate_y": a.rotate_y, "probe_intensity": a.probe_intensity,
+        "background": a.background, "camera": [&a.camera, &a.eye, &a.target], "fov": a.fov, "size": [w, h], "seed": a.seed,
+        "max_depth": a.max_depth, "strategy": a.strategy.name(), "light_select": format!("{:?}", a.light_select),
+        "sampler": format!("{:?}", a.sampler),
+    })
+    .to_string();
+    let film = match &a.resume {
+        Some(p) => {
+            let (film, k) = crate::render::checkpoint::load(p)?;
+            if k != key {
+                bail!("{}: the checkpoint was made with other settings; resume with the same scene, probe and flags as the interrupted render (it has {k})", p.display());
+            }
+            eprintln!("resuming {} at {} spp", p.display(), film.spp);
+            film
+        }
+        None => crate::render::Film::new(w, h),
+    };
+    let stop: crate::render::StopFlag = Default::default();
+    {
+        let stop = stop.clone();
+        if let Err(e) = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst)) {
+            eprintln!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
-    let res = pool.install(|| render(&world, &cam, &ropts));
+    let res = pool.install(|| crate::render::render_from(&world, &cam, &ropts, film, Some(&stop)));
     write_image(
         &a.output,
         &res.image,
         &WriteOptions { exposure: a.exposure, tonemap: a.tonemap, ..Default::default() },
     )?;
+    let ckpt = PathBuf::from(format!("{}.ckpt", a.output.display()));
+    if res.stopped_early {
+        crate::render::checkpoint::save(&ckpt, &res.film, &key)?;
+    } else if a.resume.as_deref() == Some(ckpt.as_path()) {
+        let _ = std::fs::remove_file(&ckpt);
+    }
     let secs = res.time.as_secs_f64().max(1e-9);
     eprintln!(
         "wrote {} ({}×{}, {} spp, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.2} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
@@ -270,6 +307,20 @@ pub fn run(a: RenderArgs) -> Result<()> {
     );
     if res.dropped > 0 {
         eprintln!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
+    }
+    if res.stopped_early {
+        let msg = format!(
+            "saved {} of {} spp to {} and a checkpoint to {}; continue with the same command plus --resume {}",
+            res.spp,
+            a.spp,
+            a.output.display(),
+            ckpt.display(),
+            ckpt.display()
+        );
+        if stop.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(super::Interrupted(msg).into());
+        }
+        eprintln!("time limit reached: {msg}");
     }
     Ok(())
 }

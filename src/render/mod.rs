@@ -51,6 +51,9 @@ pub struct RenderOptions {
     pub progress: bool,
 }
 
+/// A request to stop between passes (set by a signal handler).
+pub type StopFlag = std::sync::Arc<std::sync::atomic::AtomicBool>;
+
 /// The result of a render.
 pub struct RenderResult {
     /// Mean radiance per pixel.
@@ -63,6 +66,10 @@ pub struct RenderResult {
     pub dropped: u64,
     /// Wall time of the sampling.
     pub time: Duration,
+    /// True if the render stopped before `spp` (stop request or time limit).
+    pub stopped_early: bool,
+    /// The accumulated film (for checkpoints).
+    pub film: Film,
 }
 
 /// Accumulated sums per pixel.
@@ -145,7 +152,19 @@ pub fn render_pass(
 
 /// Renders the image: progressive passes until `spp` or the time limit.
 pub fn render(world: &World, cam: &Camera, opts: &RenderOptions) -> RenderResult {
-    let mut film = Film::new(opts.width, opts.height);
+    render_from(world, cam, opts, Film::new(opts.width, opts.height), None)
+}
+
+/// Continues `film` (e.g. from a checkpoint) with progressive passes until `opts.spp`, the time
+/// limit, or a stop request, which is honoured after the pass in flight.
+pub fn render_from(
+    world: &World,
+    cam: &Camera,
+    opts: &RenderOptions,
+    film: Film,
+    stop: Option<&StopFlag>,
+) -> RenderResult {
+    let mut film = film;
     let bar = opts.progress.then(|| {
         let b = indicatif::ProgressBar::new(opts.height as u64 * opts.spp as u64);
         b.set_style(
@@ -168,9 +187,72 @@ pub fn render(world: &World, cam: &Camera, opts: &RenderOptions) -> RenderResult
         if opts.time_limit.is_some_and(|t| start.elapsed() >= t) {
             break;
         }
+        if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            break;
+        }
     }
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    RenderResult { image: film.image(), spp: film.spp, rays, dropped, time: start.elapsed() }
+    let stopped_early = film.spp < opts.spp;
+    RenderResult { image: film.image(), spp: film.spp, rays, dropped, time: start.elapsed(), stopped_early, film }
+}
+
+/// Checkpoints: the film's sums and sample count with a key of the render settings, so that a
+/// resumed render continues exactly where it stopped. Format (little-endian): `RLCKPT01`,
+/// key length u32, key bytes (UTF-8 JSON), width u32, height u32, spp u32, first sample u32,
+/// then `3 · width · height` f64 sums.
+pub mod checkpoint {
+    use super::Film;
+    use crate::{Error, Result};
+    use glam::DVec3;
+    use std::io::Write;
+    use std::path::Path;
+
+    const MAGIC: &[u8; 8] = b"RLCKPT01";
+
+    /// Writes a checkpoint atomically.
+    pub fn save(path: &Path, film: &Film, key: &str) -> Result<()> {
+        crate::image::atomic::write_atomic(path, |w| {
+            let mut b = Vec::with_capacity(32 + key.len() + film.sum.len() * 24);
+            b.extend_from_slice(MAGIC);
+            b.extend_from_slice(&(key.len() as u32).to_le_bytes());
+            b.extend_from_slice(key.as_bytes());
+            for v in [film.width as u32, film.height as u32, film.spp, film.first_sample] {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+            for s in &film.sum {
+                for c in s.to_array() {
+                    b.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+            w.write_all(&b).map_err(|e| Error::io(path, e))
+        })
+    }
+
+    /// Reads a checkpoint; returns the film and its key. Sizes are checked against the file's
+    /// length before anything is allocated.
+    pub fn load(path: &Path) -> Result<(Film, String)> {
+        let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bad = |m: &str| Error::format(path, format!("not a relight checkpoint: {m}"));
+        if b.len() < 12 || &b[..8] != MAGIC {
+            return Err(bad("wrong magic"));
+        }
+        let u32_at = |o: usize| -> Result<u32> {
+            b.get(o..o + 4).map(|s| u32::from_le_bytes([s[0], s[1], s[2], s[3]])).ok_or_else(|| bad("truncated"))
+        };
+        let klen = u32_at(8)? as usize;
+        let key = b.get(12..12 + klen).ok_or_else(|| bad("truncated key"))?;
+        let key = String::from_utf8(key.to_vec()).map_err(|_| bad("key is not UTF-8"))?;
+        let o = 12 + klen;
+        let (w, h, spp, first) = (u32_at(o)? as usize, u32_at(o + 4)? as usize, u32_at(o + 8)?, u32_at(o + 12)?);
+        let n = w.checked_mul(h).ok_or_else(|| bad("size overflows"))?;
+        let data = &b[o + 16..];
+        if n == 0 || data.len() != n * 24 {
+            return Err(bad(&format!("{w}×{h} needs {} bytes of sums, the file has {}", n * 24, data.len())));
+        }
+        let f = |i: usize| f64::from_le_bytes(data[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+        let sum = (0..n).map(|i| DVec3::new(f(3 * i), f(3 * i + 1), f(3 * i + 2))).collect();
+        Ok((Film { width: w, height: h, sum, spp, first_sample: first }, key))
+    }
 }

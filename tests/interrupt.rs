@@ -1,0 +1,152 @@
+//! Interruption and resumption (issue 7): a real SIGINT to a child render, then --resume;
+//! the result is bit-identical to an uninterrupted render. And the NaN guard.
+
+mod common;
+
+use common::*;
+use glam::{Vec3, Vec4};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[cfg(unix)]
+#[test]
+fn sigint_saves_a_checkpoint_and_resume_is_bit_identical() {
+    // A render far too long to finish is interrupted with a real SIGINT; it saves K spp. The
+    // same command with --resume and --spp K + 64 must equal an uninterrupted K + 64 render,
+    // bit for bit (and with another thread count). The sample count is not part of the
+    // checkpoint's key, so the test does not depend on how fast the machine is.
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let args = |out: &str, spp: u64, threads: &str| -> Vec<String> {
+        [
+            "render",
+            "--size",
+            "48x27",
+            "--pass-spp",
+            "2",
+            "--quiet",
+            "--threads",
+            threads,
+            "--spp",
+            &spp.to_string(),
+            "-o",
+            out,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let (a, full) = (p("a.exr"), p("full.exr"));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args(&a, 1_000_000, "2"))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "interrupted renders exit with 130: {err}");
+    assert!(err.contains("interrupted: saved") && err.contains("--resume"), "{err}");
+    let k: u64 =
+        err.split("saved ").nth(1).and_then(|t| t.split(' ').next()).and_then(|n| n.parse().ok()).expect("saved K spp");
+    assert!(k >= 2 && k % 2 == 0, "{err}");
+    let ckpt = format!("{a}.ckpt");
+    assert!(std::path::Path::new(&a).is_file() && std::path::Path::new(&ckpt).is_file());
+    let mut r = args(&a, k + 64, "2");
+    r.extend(["--resume".to_string(), ckpt.clone()]);
+    let t = Instant::now();
+    let res = Command::new(env!("CARGO_BIN_EXE_relight")).args(&r).output().unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    eprintln!("interrupted at {k} spp; resume took {:?}", t.elapsed());
+    assert!(!std::path::Path::new(&ckpt).exists(), "a completed resume removes its checkpoint");
+    let res = Command::new(env!("CARGO_BIN_EXE_relight")).args(args(&full, k + 64, "1")).output().unwrap();
+    assert!(res.status.success());
+    assert_eq!(
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&full).unwrap(),
+        "resumed render differs from the uninterrupted one"
+    );
+}
+
+#[test]
+fn resume_refuses_other_settings_and_bad_checkpoints() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let o = out.to_str().unwrap();
+    let r = relight(&[
+        "render",
+        "--size",
+        "16x16",
+        "--spp",
+        "64",
+        "--pass-spp",
+        "2",
+        "--time-limit",
+        "0",
+        "--quiet",
+        "-o",
+        o,
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    assert!(r.2.contains("time limit reached") && r.2.contains("--resume"), "{}", r.2);
+    let ckpt = format!("{o}.ckpt");
+    // Other settings (seed): refused.
+    assert_clean_error(
+        &relight(&["render", "--size", "16x16", "--spp", "64", "--seed", "5", "--quiet", "-o", o, "--resume", &ckpt]),
+        "other settings",
+    );
+    // Not a checkpoint, and a truncated one.
+    let junk = dir.path().join("junk.ckpt");
+    std::fs::write(&junk, b"RLCKPT01\x05\0\0\0ab").unwrap();
+    assert_clean_error(
+        &relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", junk.to_str().unwrap()]),
+        "junk.ckpt",
+    );
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    bytes.truncate(bytes.len() - 10);
+    std::fs::write(&junk, &bytes).unwrap();
+    assert_clean_error(
+        &relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", junk.to_str().unwrap()]),
+        "bytes of sums",
+    );
+    // The right settings: resumes and completes.
+    let r = relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", &ckpt]);
+    assert_eq!(r.0, 0, "{}", r.2);
+}
+
+#[test]
+fn nan_radiance_is_dropped_and_counted() {
+    use relight::integrator::{Background, Settings, Strategy};
+    use relight::light::{EnvLight, EnvLightOptions, LightSelect};
+    use relight::render::{build_world, render, RenderOptions};
+    // A material whose emission is NaN (bypassing the importer's sanitising; a NaN base
+    // colour is already clamped away by the BSDF) poisons every path that sees it: those
+    // samples are dropped, counted, and the image stays finite.
+    let mut scene = relight::scene::Scene::default();
+    scene.materials.push(relight::scene::Material {
+        base_color: Vec4::new(0.5, 0.5, 0.5, 1.0),
+        emissive: Vec3::new(f32::NAN, 0.0, 0.0),
+        metallic: 0.0,
+        ..Default::default()
+    });
+    relight::scene::demo::sphere(Vec3::ZERO, 1.0, 16, 8).add_to(&mut scene, 0);
+    let env = EnvLight::new(&relight::probe::CubeMap::constant(4, Vec3::ONE), EnvLightOptions::new());
+    let world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let cam = relight::scene::Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
+    let o = RenderOptions {
+        width: 16,
+        height: 16,
+        spp: 4,
+        spp_per_pass: 4,
+        time_limit: None,
+        seed: 0,
+        settings: Settings { strategy: Strategy::Mis, ..Settings::default() },
+        sampler: Default::default(),
+        progress: false,
+    };
+    let r = render(&world, &cam, &o);
+    assert!(r.dropped > 0, "no sample was dropped");
+    assert!(r.image.pixels.iter().all(|p| p.is_finite()));
+}
