@@ -37,7 +37,7 @@ fn sigint_saves_a_checkpoint_and_resume_is_bit_identical() {
         .collect()
     };
     let (a, full) = (p("a.exr"), p("full.exr"));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
+    let child = Command::new(env!("CARGO_BIN_EXE_relight"))
         .args(args(&a, 1_000_000, "2"))
         .stderr(Stdio::piped())
         .spawn()
