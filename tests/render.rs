@@ -600,3 +600,26 @@ fn time_limit_stops_after_the_pass_that_crosses_it() {
     assert!(r.2.contains(", 4 spp,"), "a zero time limit stops after the first pass of 4 spp: {}", r.2);
     assert!(out.exists());
 }
+
+#[test]
+fn scene_caps_are_clear_errors_before_any_build() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.png");
+    let o = out.to_str().unwrap();
+    // The demo has 11,232 triangles, about 3.5 MiB at 330 B each.
+    let r = relight(&["render", "--max-triangles", "1000", "--size", "8x8", "--spp", "1", "--quiet", "-o", o]);
+    assert_clean_error(&r, "--max-triangles");
+    assert!(r.2.contains("limit: 1000"), "{}", r.2);
+    let r = relight(&["render", "--max-memory", "1", "--size", "8x8", "--spp", "1", "--quiet", "-o", o]);
+    assert_clean_error(&r, "--max-memory");
+    assert!(!out.exists());
+    // A hostile accessor count (a billion triangles in a 60-byte buffer) is refused by the
+    // cap or by validation, never allocated.
+    let quad = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, 1.0), Vec3::Z];
+    let json = quad_gltf(&quad, r#"[{"mesh":0}]"#, "[0]")
+        .replace(r#""componentType":5123,"count":6"#, r#""componentType":5123,"count":3000000000"#);
+    let p = dir.path().join("huge.gltf");
+    std::fs::write(&p, json).unwrap();
+    let r = relight(&["render", p.to_str().unwrap(), "--size", "8x8", "--spp", "1", "--quiet", "-o", o]);
+    assert_clean_error(&r, "huge.gltf");
+}

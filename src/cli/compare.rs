@@ -114,8 +114,14 @@ pub fn run(a: CompareArgs) -> Result<()> {
         }
     }
     let limits = a.limits.limits();
-    let (scene, cube) =
-        load_scene_and_probe(a.scene.as_deref(), a.probe.as_deref(), a.probe_mapping, a.allow_outside_files, &limits)?;
+    let (scene, cube) = load_scene_and_probe(
+        a.scene.as_deref(),
+        a.probe.as_deref(),
+        a.probe_mapping,
+        a.allow_outside_files,
+        &limits,
+        a.limits.scene_limits(),
+    )?;
     let cam =
         choose_camera(&scene, a.camera.as_deref(), a.eye.as_deref(), a.target.as_deref(), a.fov, w as f32 / h as f32)?;
     std::fs::create_dir_all(&a.output)

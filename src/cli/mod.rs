@@ -37,9 +37,28 @@ pub struct LimitArgs {
     /// [default: 134217728, or RELIGHT_MAX_PIXELS].
     #[arg(long, value_name = "PIXELS")]
     pub max_pixels: Option<u64>,
+    /// Most triangles a scene may have [default: 67108864, or RELIGHT_MAX_TRIANGLES].
+    #[arg(long, value_name = "N")]
+    pub max_triangles: Option<u64>,
+    /// Most memory the scene may need, in MiB, estimated at 330 B per triangle before it is
+    /// built [default: 16384, or RELIGHT_MAX_MEMORY_MB].
+    #[arg(long, value_name = "MIB")]
+    pub max_memory: Option<u64>,
 }
 
 impl LimitArgs {
+    /// The scene caps in force.
+    pub fn scene_limits(&self) -> crate::scene::gltf_import::SceneLimits {
+        let mut l = crate::scene::gltf_import::SceneLimits::from_env();
+        if let Some(t) = self.max_triangles {
+            l.max_triangles = t;
+        }
+        if let Some(m) = self.max_memory {
+            l.max_bytes = m.saturating_mul(1 << 20);
+        }
+        l
+    }
+
     /// The limits in force.
     pub fn limits(&self) -> crate::image::Limits {
         let mut l = crate::image::Limits::from_env();

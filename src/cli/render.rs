@@ -135,8 +135,9 @@ pub(crate) fn load_scene_and_probe(
     mapping: InputMapping,
     allow_outside: bool,
     limits: &crate::image::Limits,
+    scene_limits: crate::scene::gltf_import::SceneLimits,
 ) -> Result<(crate::scene::Scene, crate::probe::CubeMap)> {
-    let opts = ImportOptions { allow_outside };
+    let opts = ImportOptions { allow_outside, limits: Some(scene_limits) };
     let scene = match scene {
         Some(p) => import_gltf(p, &opts)?,
         None => import_gltf_bytes(DEMO_GLB, Path::new("<built-in demo scene>"), &opts)?,
@@ -221,8 +222,14 @@ pub fn run(a: RenderArgs) -> Result<()> {
         "black" => Background::Color(Vec3::ZERO),
         s => Background::Color(parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?),
     };
-    let (scene, cube) =
-        load_scene_and_probe(a.scene.as_deref(), a.probe.as_deref(), a.probe_mapping, a.allow_outside_files, &limits)?;
+    let (scene, cube) = load_scene_and_probe(
+        a.scene.as_deref(),
+        a.probe.as_deref(),
+        a.probe_mapping,
+        a.allow_outside_files,
+        &limits,
+        a.limits.scene_limits(),
+    )?;
     let env_opts = EnvLightOptions {
         compensated: a.strategy == Strategy::MisComp,
         // Alias tables: about twice as fast to sample as the CDF on large probes (benches/probe.rs).

@@ -30,6 +30,34 @@ pub const SUPPORTED_REQUIRED: &[&str] = &[
 pub struct ImportOptions {
     /// Allow buffer and image URIs outside the model's folder (absolute or `..` paths).
     pub allow_outside: bool,
+    /// Caps on triangles and estimated memory; `None`: [`SceneLimits::from_env`].
+    pub limits: Option<SceneLimits>,
+}
+
+/// Caps on the size of a scene, checked from the accessors' counts before their data is read.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneLimits {
+    /// Most triangles (after instancing). Default 2^26 (67 million); `--max-triangles` or
+    /// `RELIGHT_MAX_TRIANGLES`.
+    pub max_triangles: u64,
+    /// Most bytes of the estimated scene memory (triangles × [`BYTES_PER_TRIANGLE`]).
+    /// Default 16 GiB; `--max-memory` (in MiB) or `RELIGHT_MAX_MEMORY_MB`.
+    pub max_bytes: u64,
+}
+
+/// Memory per triangle of the flattened scene: BVH and intersection data (64 B), shading
+/// data (228 B) and positions (36 B), as measured by `benches/render.rs`.
+pub const BYTES_PER_TRIANGLE: u64 = 330;
+
+impl SceneLimits {
+    /// The defaults, or the environment's overrides.
+    pub fn from_env() -> SceneLimits {
+        let get = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<u64>().ok());
+        SceneLimits {
+            max_triangles: get("RELIGHT_MAX_TRIANGLES").unwrap_or(1 << 26),
+            max_bytes: get("RELIGHT_MAX_MEMORY_MB").map(|m| m.saturating_mul(1 << 20)).unwrap_or(16 << 30),
+        }
+    }
 }
 
 fn fmt_err(path: &Path, m: impl std::fmt::Display) -> Error {
@@ -145,6 +173,11 @@ struct Importer<'a> {
     textures: HashMap<(usize, bool), Option<u32>>,
     scene: Scene,
     limits: crate::image::Limits,
+    caps: SceneLimits,
+    /// Total triangles claimed so far (from accessor counts).
+    claimed: u64,
+    /// The first limit exceeded: import stops with this error.
+    error: Option<Error>,
 }
 
 impl Importer<'_> {
@@ -383,6 +416,36 @@ impl Importer<'_> {
         mat: u32,
         mesh_name: &str,
     ) {
+        // Caps, from the accessors' counts, before any vertex data is read.
+        let claim = match prim.indices() {
+            Some(i) => i.count() as u64 / 3,
+            None => prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64 / 3),
+        };
+        self.claimed = self.claimed.saturating_add(claim);
+        let bytes = self.claimed.saturating_mul(BYTES_PER_TRIANGLE);
+        if self.claimed > self.caps.max_triangles || bytes > self.caps.max_bytes {
+            if self.error.is_none() {
+                let (msg, limit, flag) = if self.claimed > self.caps.max_triangles {
+                    (
+                        format!("the scene has at least {} triangles", self.claimed),
+                        self.caps.max_triangles,
+                        "--max-triangles or RELIGHT_MAX_TRIANGLES",
+                    )
+                } else {
+                    (
+                        format!(
+                            "the scene needs about {} MiB ({} triangles × {BYTES_PER_TRIANGLE} B)",
+                            bytes >> 20,
+                            self.claimed
+                        ),
+                        self.caps.max_bytes >> 20,
+                        "--max-memory (MiB) or RELIGHT_MAX_MEMORY_MB",
+                    )
+                };
+                self.error = Some(Error::Limit { path: self.path.to_path_buf(), msg, limit, flag });
+            }
+            return;
+        }
         let buffers = &self.buffers;
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
         let Some(pos) = reader.read_positions() else {
@@ -546,6 +609,9 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
         textures: HashMap::new(),
         scene: Scene::default(),
         limits: crate::image::Limits::from_env(),
+        caps: opts.limits.unwrap_or_else(SceneLimits::from_env),
+        claimed: 0,
+        error: None,
     };
     // Material 0 is the glTF default material (used by primitives without one).
     imp.scene.materials.push(Material::default());
@@ -579,6 +645,9 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
     }
     if imp.scene.positions.is_empty() {
         imp.warn("the scene has no triangles".into());
+    }
+    if let Some(e) = imp.error {
+        return Err(e);
     }
     Ok(imp.scene)
 }
