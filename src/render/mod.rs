@@ -234,6 +234,11 @@ pub mod checkpoint {
     /// length before anything is allocated.
     pub fn load(path: &Path) -> Result<(Film, String)> {
         let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        load_bytes(&b, path)
+    }
+
+    /// Reads a checkpoint held in memory; `path` is used in messages.
+    pub fn load_bytes(b: &[u8], path: &Path) -> Result<(Film, String)> {
         let bad = |m: &str| Error::format(path, format!("not a relight checkpoint: {m}"));
         if b.len() < 12 || &b[..8] != MAGIC {
             return Err(bad("wrong magic"));

@@ -1,0 +1,9 @@
+//! Fuzz the EXR decoder: any bytes give an image or an error, never a panic or an
+//! allocation above the pixel cap.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let limits = relight::image::Limits { max_pixels: 1 << 22 };
+    let _ = relight::image::exr_io::decode_exr(data, std::path::Path::new("fuzz.exr"), &limits);
+});

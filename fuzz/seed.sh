@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Makes seed corpora for the fuzz targets from the shipped probes and scenes:
+#   bash fuzz/seed.sh && RUSTC_BOOTSTRAP=1 cargo fuzz run TARGET -- -max_total_time=600
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -q
+r=target/release/relight
+for t in pfm hdr exr probe gltf checkpoint; do mkdir -p fuzz/corpus/$t; done
+$r convert probes/forest_256.hdr --to latlong --size 4 -o fuzz/corpus/pfm/a.pfm 2>/dev/null
+$r convert probes/forest_256.hdr --to latlong --size 4 -o fuzz/corpus/hdr/a.hdr 2>/dev/null
+$r convert probes/forest_256.hdr --to cross --size 4 -o fuzz/corpus/exr/cross.exr 2>/dev/null
+$r convert probes/forest_256.hdr --to strip --size 4 -o fuzz/corpus/exr/strip.exr 2>/dev/null
+cp fuzz/corpus/exr/*.exr fuzz/corpus/pfm/a.pfm fuzz/corpus/hdr/a.hdr fuzz/corpus/probe/
+python3 - <<'PY'
+import base64, struct
+pos = struct.pack('<9f', 0,0,0, 1,0,0, 0,1,0) + struct.pack('<3H', 0, 1, 2) + b'\0\0'
+uri = 'data:application/octet-stream;base64,' + base64.b64encode(pos).decode()
+g = ('{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],'
+     '"nodes":[{"mesh":0,"translation":[0,0,-1]}],"materials":[{"emissiveFactor":[1,1,1]}],'
+     '"meshes":[{"primitives":[{"attributes":{"POSITION":0},"indices":1,"material":0}]}],'
+     '"accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]},'
+     '{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}],'
+     '"bufferViews":[{"buffer":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":6}],'
+     '"buffers":[{"byteLength":44,"uri":"%s"}]}' % uri)
+open('fuzz/corpus/gltf/triangle.gltf', 'w').write(g)
+PY
+$r render --size 4x4 --spp 8 --pass-spp 2 --time-limit 0 --quiet -o /tmp/relight-seed.exr 2>/dev/null
+cp /tmp/relight-seed.exr.ckpt fuzz/corpus/checkpoint/a.ckpt
+echo "seeds in fuzz/corpus"
