@@ -158,10 +158,55 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
         }
         req.clear();
     }
+    check_references(&value, path)?;
     let root: gltf::json::Root =
         serde_json::from_value(value).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
-    let doc = gltf::Document::from_json(root).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
+    // The crate's validation indexes some arrays without checking (found by fuzzing:
+    // gltf-json 1.4.1 mesh.rs primitive_validate_hook); `check_references` rules those out,
+    // and a panic that still happens becomes an error instead of a crash.
+    let doc = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| gltf::Document::from_json(root)))
+        .map_err(|_| fmt_err(path, "invalid glTF: the gltf crate's validation failed on this file"))?
+        .map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
+
     Ok((doc, blob))
+}
+
+/// Checks, on the raw JSON, the references that `gltf`'s validation dereferences without
+/// bounds checks: every primitive's attribute, index and target accessors and its material.
+fn check_references(v: &serde_json::Value, path: &Path) -> Result<()> {
+    let len = |k: &str| v.get(k).and_then(|a| a.as_array()).map_or(0, |a| a.len());
+    let (naccessors, nmaterials) = (len("accessors"), len("materials"));
+    let meshes = v.get("meshes").and_then(|m| m.as_array()).map(|m| m.as_slice()).unwrap_or(&[]);
+    for (mi, mesh) in meshes.iter().enumerate() {
+        let prims = mesh.get("primitives").and_then(|p| p.as_array()).map(|p| p.as_slice()).unwrap_or(&[]);
+        for (pi, prim) in prims.iter().enumerate() {
+            let bad = |what: &str, i: u64, n: usize| {
+                fmt_err(
+                    path,
+                    format!("invalid glTF: mesh {mi} primitive {pi}: {what} {i} does not exist (there are {n})"),
+                )
+            };
+            let mut refs: Vec<u64> = Vec::new();
+            if let Some(attrs) = prim.get("attributes").and_then(|a| a.as_object()) {
+                refs.extend(attrs.values().filter_map(|x| x.as_u64()));
+            }
+            if let Some(t) = prim.get("targets").and_then(|t| t.as_array()) {
+                for target in t.iter().filter_map(|x| x.as_object()) {
+                    refs.extend(target.values().filter_map(|x| x.as_u64()));
+                }
+            }
+            refs.extend(prim.get("indices").and_then(|x| x.as_u64()));
+            if let Some(&i) = refs.iter().find(|&&i| i as usize >= naccessors) {
+                return Err(bad("accessor", i, naccessors));
+            }
+            if let Some(m) = prim.get("material").and_then(|x| x.as_u64()) {
+                if m as usize >= nmaterials {
+                    return Err(bad("material", m, nmaterials));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 struct Importer<'a> {

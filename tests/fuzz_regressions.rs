@@ -1,0 +1,48 @@
+//! Regression tests for inputs found by fuzzing (`fuzz/`): each must give a clear error,
+//! never a panic. The files live in `tests/fuzz_regressions/`, named by target.
+
+use std::path::Path;
+
+#[test]
+fn every_fuzz_finding_is_a_clear_error() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        let bytes = std::fs::read(&p).unwrap();
+        let result = std::panic::catch_unwind(|| {
+            if name.starts_with("gltf_") {
+                relight::scene::gltf_import::import_gltf_bytes(&bytes, &p, &Default::default())
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            } else {
+                relight::image::io::decode_image(&bytes, &p, &relight::image::Limits::from_env())
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            }
+        });
+        let r = result.unwrap_or_else(|_| panic!("{name}: panicked"));
+        let err = r.expect_err(&format!("{name}: expected an error"));
+        assert!(err.contains(&name), "{name}: the error does not name the file: {err}");
+        n += 1;
+    }
+    assert!(n >= 1, "no regression inputs found");
+}
+
+#[test]
+fn gltf_primitive_referring_to_a_missing_accessor() {
+    // Minimised from the first `gltf` fuzz crash: gltf-json 1.4.1's validation indexed the
+    // (empty) accessor list for the POSITION attribute and panicked.
+    let p = Path::new("min.gltf");
+    for json in [
+        r#"{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}]}"#,
+        r#"{"asset":{"version":"2.0"},"accessors":[],"meshes":[{"primitives":[{"attributes":{"NORMAL":3},"indices":9}]}]}"#,
+        r#"{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{},"material":2}]}]}"#,
+    ] {
+        let e = relight::scene::gltf_import::import_gltf_bytes(json.as_bytes(), p, &Default::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("does not exist"), "{e}");
+    }
+}
