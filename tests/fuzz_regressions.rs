@@ -1,5 +1,6 @@
-//! Regression tests for inputs found by fuzzing (`fuzz/`): each must give a clear error,
-//! never a panic. The files live in `tests/fuzz_regressions/`, named by target.
+//! Regression tests for inputs found by fuzzing (`fuzz/`): each must give a clear error or
+//! a warning and a skipped part, never a panic. The files live in `tests/fuzz_regressions/`,
+//! named by target.
 
 use std::path::Path;
 
@@ -14,17 +15,18 @@ fn every_fuzz_finding_is_a_clear_error() {
         let result = std::panic::catch_unwind(|| {
             if name.starts_with("gltf_") {
                 relight::scene::gltf_import::import_gltf_bytes(&bytes, &p, &Default::default())
-                    .map(|_| ())
+                    .map(|s| s.warnings)
                     .map_err(|e| e.to_string())
             } else {
                 relight::image::io::decode_image(&bytes, &p, &relight::image::Limits::from_env())
-                    .map(|_| ())
+                    .map(|_| Vec::new())
                     .map_err(|e| e.to_string())
             }
         });
-        let r = result.unwrap_or_else(|_| panic!("{name}: panicked"));
-        let err = r.expect_err(&format!("{name}: expected an error"));
-        assert!(err.contains(&name), "{name}: the error does not name the file: {err}");
+        match result.unwrap_or_else(|_| panic!("{name}: panicked")) {
+            Err(err) => assert!(err.contains(&name), "{name}: the error does not name the file: {err}"),
+            Ok(warnings) => assert!(!warnings.is_empty(), "{name}: accepted without a warning"),
+        }
         n += 1;
     }
     assert!(n >= 1, "no regression inputs found");
@@ -45,4 +47,13 @@ fn gltf_primitive_referring_to_a_missing_accessor() {
             .to_string();
         assert!(e.contains("does not exist"), "{e}");
     }
+}
+
+#[test]
+fn gltf_accessors_of_types_the_spec_forbids_are_skipped() {
+    // From the second `gltf` fuzz crash: FLOAT indices reached `unreachable!()` in gltf 1.4.1.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions/gltf_float_indices.gltf");
+    let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
+    assert!(s.positions.is_empty());
+    assert!(s.warnings.iter().any(|w| w.contains("indices accessor")), "{:?}", s.warnings);
 }

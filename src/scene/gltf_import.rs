@@ -444,7 +444,14 @@ impl Importer<'_> {
                     continue;
                 }
                 let mat = mat_ids.get(&prim.material().index()).copied().unwrap_or(0);
-                self.primitive(&prim, world, normal_m, flip, mat, mesh.name().unwrap_or(""));
+                let name = mesh.name().unwrap_or("").to_string();
+                // A panic inside the gltf crate's readers skips the primitive instead of crashing.
+                let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    self.primitive(&prim, world, normal_m, flip, mat, &name)
+                }));
+                if done.is_err() {
+                    self.warn(format!("mesh {name:?}: a primitive could not be read (malformed accessor); skipped"));
+                }
             }
         }
         for child in node.children() {
@@ -489,6 +496,25 @@ impl Importer<'_> {
                 };
                 self.error = Some(Error::Limit { path: self.path.to_path_buf(), msg, limit, flag });
             }
+            return;
+        }
+        // Component types and shapes the spec allows, checked before the crate reads them
+        // (it reaches `unreachable!()` on others; found by fuzzing).
+        use gltf::accessor::{DataType as T, Dimensions as D};
+        let ok = |a: Option<gltf::Accessor>, types: &[T], dims: &[D]| {
+            a.is_none_or(|a| types.contains(&a.data_type()) && dims.contains(&a.dimensions()))
+        };
+        let checks = [
+            ("indices", ok(prim.indices(), &[T::U8, T::U16, T::U32], &[D::Scalar])),
+            ("POSITION", ok(prim.get(&gltf::Semantic::Positions), &[T::F32], &[D::Vec3])),
+            ("NORMAL", ok(prim.get(&gltf::Semantic::Normals), &[T::F32], &[D::Vec3])),
+            ("TANGENT", ok(prim.get(&gltf::Semantic::Tangents), &[T::F32], &[D::Vec4])),
+            ("TEXCOORD_0", ok(prim.get(&gltf::Semantic::TexCoords(0)), &[T::F32, T::U8, T::U16], &[D::Vec2])),
+            ("TEXCOORD_1", ok(prim.get(&gltf::Semantic::TexCoords(1)), &[T::F32, T::U8, T::U16], &[D::Vec2])),
+            ("COLOR_0", ok(prim.get(&gltf::Semantic::Colors(0)), &[T::F32, T::U8, T::U16], &[D::Vec3, D::Vec4])),
+        ];
+        if let Some((name, _)) = checks.iter().find(|c| !c.1) {
+            self.warn(format!("mesh {mesh_name:?}: the {name} accessor has a component type or shape glTF does not allow; primitive skipped"));
             return;
         }
         let buffers = &self.buffers;
