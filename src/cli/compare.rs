@@ -7,7 +7,6 @@ use crate::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
 use crate::image::io::{read_image, write_image, WriteOptions};
 use crate::integrator::{Background, Settings, Strategy};
 use crate::light::{EnvLight, EnvLightOptions, LightSelect};
-use crate::probe::InputMapping;
 use crate::render::{build_world, render, RenderOptions};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
@@ -27,20 +26,9 @@ use std::sync::Arc;
 #[derive(clap::Args, Debug)]
 #[command(verbatim_doc_comment)]
 pub struct CompareArgs {
-    /// The glTF model [default: the built-in demo scene].
-    pub scene: Option<PathBuf>,
-    /// The light probe [default: the built-in city probe].
-    #[arg(long, value_name = "FILE")]
-    pub probe: Option<PathBuf>,
-    /// The probe's mapping.
-    #[arg(long, value_enum, default_value_t = InputMapping::Auto)]
-    pub probe_mapping: InputMapping,
-    /// Rotate the probe about +Y by DEG degrees.
-    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
-    pub rotate_y: f32,
-    /// Multiply the probe's radiance by X.
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
-    pub probe_intensity: f32,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub input: super::SceneArgs,
     /// Strategies to compare, comma separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform,cosine,bsdf,env,mis")]
     pub strategies: Vec<Strategy>,
@@ -68,18 +56,6 @@ pub struct CompareArgs {
     /// Maximum path depth (Mitsuba's max_depth).
     #[arg(long, default_value_t = 16)]
     pub max_depth: u32,
-    /// A glTF camera by index or name.
-    #[arg(long)]
-    pub camera: Option<String>,
-    /// Camera position X,Y,Z.
-    #[arg(long, allow_hyphen_values = true)]
-    pub eye: Option<String>,
-    /// Point looked at X,Y,Z.
-    #[arg(long, allow_hyphen_values = true)]
-    pub target: Option<String>,
-    /// Vertical field of view in degrees.
-    #[arg(long)]
-    pub fov: Option<f32>,
     /// Random numbers. Independent random numbers by default, so that the fitted slopes measure
     /// each strategy's Monte Carlo rate (-1); Owen-scrambled Sobol converges faster than -1 on
     /// smooth integrands.
@@ -88,9 +64,6 @@ pub struct CompareArgs {
     /// Exposure of the grid images, in stops.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
-    /// Allow buffer and texture files outside the model's folder.
-    #[arg(long)]
-    pub allow_outside_files: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -115,15 +88,21 @@ pub fn run(a: CompareArgs) -> Result<()> {
     }
     let limits = a.limits.limits();
     let (scene, cube) = load_scene_and_probe(
-        a.scene.as_deref(),
-        a.probe.as_deref(),
-        a.probe_mapping,
-        a.allow_outside_files,
+        a.input.scene.as_deref(),
+        a.input.probe.as_deref(),
+        a.input.probe_mapping,
+        a.input.allow_outside_files,
         &limits,
         a.limits.scene_limits(),
     )?;
-    let cam =
-        choose_camera(&scene, a.camera.as_deref(), a.eye.as_deref(), a.target.as_deref(), a.fov, w as f32 / h as f32)?;
+    let cam = choose_camera(
+        &scene,
+        a.input.camera.as_deref(),
+        a.input.eye.as_deref(),
+        a.input.target.as_deref(),
+        a.input.fov,
+        w as f32 / h as f32,
+    )?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
     // Check a given reference before any rendering.
@@ -149,7 +128,12 @@ pub fn run(a: CompareArgs) -> Result<()> {
     let env_for = |compensated: bool| {
         EnvLight::from_shared(
             cube.clone(),
-            EnvLightOptions { compensated, alias: true, rotate_y_deg: a.rotate_y, intensity: a.probe_intensity },
+            EnvLightOptions {
+                compensated,
+                alias: true,
+                rotate_y_deg: a.input.rotate_y,
+                intensity: a.input.probe_intensity,
+            },
         )
     };
     let world = build_world(scene.clone(), env_for(false), LightSelect::Power, Background::Probe);
@@ -183,9 +167,9 @@ pub fn run(a: CompareArgs) -> Result<()> {
     // The reference: given, cached, or rendered with mis (seed offset so it is independent).
     let ref_path = a.output.join("reference.exr");
     let key = serde_json::json!({
-        "scene": a.scene.as_ref().map(|p| p.display().to_string()), "probe": a.probe.as_ref().map(|p| p.display().to_string()),
-        "size": [w, h], "spp": ref_spp, "seed": a.seed, "max_depth": a.max_depth, "rotate_y": a.rotate_y,
-        "intensity": a.probe_intensity, "camera": [&a.camera, &a.eye, &a.target], "fov": a.fov,
+        "scene": a.input.scene.as_ref().map(|p| p.display().to_string()), "probe": a.input.probe.as_ref().map(|p| p.display().to_string()),
+        "size": [w, h], "spp": ref_spp, "seed": a.seed, "max_depth": a.max_depth, "rotate_y": a.input.rotate_y,
+        "intensity": a.input.probe_intensity, "camera": [&a.input.camera, &a.input.eye, &a.input.target], "fov": a.input.fov,
     });
     let key_path = a.output.join("reference.json");
     let (reference, ref_source) = match given_ref {
@@ -239,8 +223,8 @@ pub fn run(a: CompareArgs) -> Result<()> {
     grid_png(&a.output.join("grid.png"), &reference, &refs, a.exposure)?;
     convergence_plots(&a.output.join("convergence.png"), &a.output.join("convergence.svg"), &reports)?;
     let report = Report {
-        scene: a.scene.as_ref().map_or("<built-in demo scene>".into(), |p| p.display().to_string()),
-        probe: a.probe.as_ref().map_or("<built-in city probe>".into(), |p| p.display().to_string()),
+        scene: a.input.scene.as_ref().map_or("<built-in demo scene>".into(), |p| p.display().to_string()),
+        probe: a.input.probe.as_ref().map_or("<built-in city probe>".into(), |p| p.display().to_string()),
         width: w,
         height: h,
         budget: if a.equal_time.is_some() { "time".into() } else { "spp".into() },

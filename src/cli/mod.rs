@@ -30,6 +30,40 @@ pub enum Command {
     Info(info::InfoArgs),
 }
 
+/// The scene, probe and camera flags shared by `render` and `compare`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SceneArgs {
+    /// The glTF model (.gltf or .glb) [default: the built-in demo scene].
+    pub scene: Option<std::path::PathBuf>,
+    /// The light probe [default: the built-in city probe].
+    #[arg(long, value_name = "FILE")]
+    pub probe: Option<std::path::PathBuf>,
+    /// The probe's mapping (see `relight convert --help`).
+    #[arg(long, value_enum, default_value_t = crate::probe::InputMapping::Auto)]
+    pub probe_mapping: crate::probe::InputMapping,
+    /// Rotate the probe about +Y by DEG degrees (counter-clockwise seen from above).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub rotate_y: f32,
+    /// Multiply the probe's radiance by X.
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub probe_intensity: f32,
+    /// A glTF camera by index or name [default: the first; if none, frame the model].
+    #[arg(long, value_name = "INDEX|NAME")]
+    pub camera: Option<String>,
+    /// Camera position X,Y,Z (overrides the glTF camera).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub eye: Option<String>,
+    /// Point looked at X,Y,Z (with --eye; default: the model's centre).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub target: Option<String>,
+    /// Vertical field of view in degrees (overrides the camera's).
+    #[arg(long, value_name = "DEG")]
+    pub fov: Option<f32>,
+    /// Allow buffer and texture files outside the model's folder.
+    #[arg(long)]
+    pub allow_outside_files: bool,
+}
+
 /// Limits shared by all subcommands.
 #[derive(clap::Args, Debug, Clone)]
 pub struct LimitArgs {

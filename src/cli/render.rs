@@ -22,35 +22,12 @@ use std::path::{Path, PathBuf};
 /// sun) to relight.png.
 #[derive(clap::Args, Debug)]
 pub struct RenderArgs {
-    /// The glTF model (.gltf or .glb) [default: the built-in demo scene].
-    pub scene: Option<PathBuf>,
-    /// The light probe [default: the built-in city probe].
-    #[arg(long, value_name = "FILE")]
-    pub probe: Option<PathBuf>,
-    /// The probe's mapping (see `relight convert --help`).
-    #[arg(long, value_enum, default_value_t = InputMapping::Auto)]
-    pub probe_mapping: InputMapping,
-    /// Rotate the probe about +Y by DEG degrees (counter-clockwise seen from above).
-    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
-    pub rotate_y: f32,
-    /// Multiply the probe's radiance by X.
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
-    pub probe_intensity: f32,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub input: super::SceneArgs,
     /// What camera rays that miss the scene see: probe, black, or a colour R,G,B (lighting is unaffected).
     #[arg(long, default_value = "probe")]
     pub background: String,
-    /// A glTF camera by index or name [default: the first; if none, frame the model].
-    #[arg(long, value_name = "INDEX|NAME")]
-    pub camera: Option<String>,
-    /// Camera position X,Y,Z (overrides the glTF camera).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    pub eye: Option<String>,
-    /// Point looked at X,Y,Z (with --eye; default: the model's centre).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    pub target: Option<String>,
-    /// Vertical field of view in degrees (overrides the camera's).
-    #[arg(long, value_name = "DEG")]
-    pub fov: Option<f32>,
     /// Image size WxH.
     #[arg(long, default_value = "960x540")]
     pub size: String,
@@ -90,9 +67,6 @@ pub struct RenderArgs {
     /// Tonemap (PNG output).
     #[arg(long, value_enum, default_value_t = Tonemap::KhronosNeutral)]
     pub tonemap: Tonemap,
-    /// Allow buffer and texture files outside the model's folder.
-    #[arg(long)]
-    pub allow_outside_files: bool,
     /// Continue an interrupted render from its checkpoint (OUT.ckpt) up to --spp; the result
     /// is bit-identical to an uninterrupted render. The other settings must be the same.
     #[arg(long, value_name = "CHECKPOINT")]
@@ -223,10 +197,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
         s => Background::Color(parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?),
     };
     let (scene, cube) = load_scene_and_probe(
-        a.scene.as_deref(),
-        a.probe.as_deref(),
-        a.probe_mapping,
-        a.allow_outside_files,
+        a.input.scene.as_deref(),
+        a.input.probe.as_deref(),
+        a.input.probe_mapping,
+        a.input.allow_outside_files,
         &limits,
         a.limits.scene_limits(),
     )?;
@@ -234,12 +208,18 @@ pub fn run(a: RenderArgs) -> Result<()> {
         compensated: a.strategy == Strategy::MisComp,
         // Alias tables: about twice as fast to sample as the CDF on large probes (benches/probe.rs).
         alias: true,
-        rotate_y_deg: a.rotate_y,
-        intensity: a.probe_intensity,
+        rotate_y_deg: a.input.rotate_y,
+        intensity: a.input.probe_intensity,
     };
     let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
-    let cam =
-        choose_camera(&scene, a.camera.as_deref(), a.eye.as_deref(), a.target.as_deref(), a.fov, w as f32 / h as f32)?;
+    let cam = choose_camera(
+        &scene,
+        a.input.camera.as_deref(),
+        a.input.eye.as_deref(),
+        a.input.target.as_deref(),
+        a.input.fov,
+        w as f32 / h as f32,
+    )?;
     let ntris = scene.positions.len();
     let t0 = std::time::Instant::now();
     let world = build_world(scene, env, a.light_select, background);
@@ -258,9 +238,9 @@ pub fn run(a: RenderArgs) -> Result<()> {
     crate::image::atomic::check_parent(&a.output)?;
     // Everything that changes the image: a checkpoint only resumes the same render.
     let key = serde_json::json!({
-        "scene": a.scene.as_ref().map(|p| p.display().to_string()), "probe": a.probe.as_ref().map(|p| p.display().to_string()),
-        "probe_mapping": format!("{:?}", a.probe_mapping), "rotate_y": a.rotate_y, "probe_intensity": a.probe_intensity,
-        "background": a.background, "camera": [&a.camera, &a.eye, &a.target], "fov": a.fov, "size": [w, h], "seed": a.seed,
+        "scene": a.input.scene.as_ref().map(|p| p.display().to_string()), "probe": a.input.probe.as_ref().map(|p| p.display().to_string()),
+        "probe_mapping": format!("{:?}", a.input.probe_mapping), "rotate_y": a.input.rotate_y, "probe_intensity": a.input.probe_intensity,
+        "background": a.background, "camera": [&a.input.camera, &a.input.eye, &a.input.target], "fov": a.input.fov, "size": [w, h], "seed": a.seed,
         "max_depth": a.max_depth, "strategy": a.strategy.name(), "light_select": format!("{:?}", a.light_select),
         "sampler": format!("{:?}", a.sampler),
     })
