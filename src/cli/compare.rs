@@ -1,6 +1,6 @@
 //! `relight compare`.
 
-use super::render::{choose_camera, load_scene_and_probe, parse_size};
+use super::render::parse_size;
 use super::LimitArgs;
 use crate::compare::report::{convergence_plots, grid_png, markdown, Report};
 use crate::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
@@ -87,22 +87,8 @@ pub fn run(a: CompareArgs) -> Result<()> {
         }
     }
     let limits = a.limits.limits();
-    let (scene, cube) = load_scene_and_probe(
-        a.input.scene.as_deref(),
-        a.input.probe.as_deref(),
-        a.input.probe_mapping,
-        a.input.allow_outside_files,
-        &limits,
-        a.limits.scene_limits(),
-    )?;
-    let cam = choose_camera(
-        &scene,
-        a.input.camera.as_deref(),
-        a.input.eye.as_deref(),
-        a.input.target.as_deref(),
-        a.input.fov,
-        w as f32 / h as f32,
-    )?;
+    let (scene, cube) = a.input.load(&limits, a.limits.scene_limits())?;
+    let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
     // Check a given reference before any rendering.

@@ -64,6 +64,36 @@ pub struct SceneArgs {
     pub allow_outside_files: bool,
 }
 
+impl SceneArgs {
+    /// Loads the scene and the probe (the built-in ones by default).
+    pub fn load(
+        &self,
+        limits: &crate::image::Limits,
+        scene_limits: crate::scene::gltf_import::SceneLimits,
+    ) -> anyhow::Result<(crate::scene::Scene, crate::probe::CubeMap)> {
+        render::load_scene_and_probe(
+            self.scene.as_deref(),
+            self.probe.as_deref(),
+            self.probe_mapping,
+            self.allow_outside_files,
+            limits,
+            scene_limits,
+        )
+    }
+
+    /// The camera these flags choose for `scene` at image aspect `aspect`.
+    pub fn camera(&self, scene: &crate::scene::Scene, aspect: f32) -> anyhow::Result<crate::scene::Camera> {
+        render::choose_camera(
+            scene,
+            self.camera.as_deref(),
+            self.eye.as_deref(),
+            self.target.as_deref(),
+            self.fov,
+            aspect,
+        )
+    }
+}
+
 /// Limits shared by all subcommands.
 #[derive(clap::Args, Debug, Clone)]
 pub struct LimitArgs {

@@ -196,14 +196,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         "black" => Background::Color(Vec3::ZERO),
         s => Background::Color(parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?),
     };
-    let (scene, cube) = load_scene_and_probe(
-        a.input.scene.as_deref(),
-        a.input.probe.as_deref(),
-        a.input.probe_mapping,
-        a.input.allow_outside_files,
-        &limits,
-        a.limits.scene_limits(),
-    )?;
+    let (scene, cube) = a.input.load(&limits, a.limits.scene_limits())?;
     let env_opts = EnvLightOptions {
         compensated: a.strategy == Strategy::MisComp,
         // Alias tables: about twice as fast to sample as the CDF on large probes (benches/probe.rs).
@@ -212,14 +205,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         intensity: a.input.probe_intensity,
     };
     let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
-    let cam = choose_camera(
-        &scene,
-        a.input.camera.as_deref(),
-        a.input.eye.as_deref(),
-        a.input.target.as_deref(),
-        a.input.fov,
-        w as f32 / h as f32,
-    )?;
+    let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     let ntris = scene.positions.len();
     let t0 = std::time::Instant::now();
     let world = build_world(scene, env, a.light_select, background);
