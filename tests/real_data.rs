@@ -275,6 +275,48 @@ fn gltf_models_import_with_expected_counts() {
 
 #[test]
 #[ignore = "real-data suite: needs RELIGHT_DATA"]
+fn clearcoat_test_materials_report_the_files_values() {
+    use relight::scene::gltf_import::import_gltf;
+    let data = data_dir();
+    let s = import_gltf(&data.join("models/ClearCoatTest/ClearCoatTest.gltf"), &Default::default()).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let get = |n: &str| s.materials.iter().find(|m| m.name == n).unwrap_or_else(|| panic!("no material {n}"));
+    // Values as written in ClearCoatTest.gltf's KHR_materials_clearcoat objects.
+    let simple = get("Simple_Coated");
+    assert_eq!((simple.clearcoat, simple.clearcoat_roughness), (1.0, 0.03));
+    assert!(simple.clearcoat_tex.is_none() && simple.clearcoat_normal_tex.is_none());
+    let partial = get("Partial_Coated");
+    assert_eq!((partial.clearcoat, partial.clearcoat_roughness), (1.0, 0.03));
+    assert!(partial.clearcoat_tex.is_some());
+    let rough = get("RoughVariations_Coated");
+    assert_eq!((rough.clearcoat, rough.clearcoat_roughness), (1.0, 1.0));
+    assert!(rough.clearcoat_roughness_tex.is_some());
+    let coat_norm = get("CoatNorm_Coated");
+    assert_eq!(coat_norm.clearcoat_normal_tex.map(|t| t.1), Some(1.0));
+    assert!(get("Simple_Base").clearcoat == 0.0);
+    // And it renders under a real probe with finite, non-negative pixels (CLI, default camera).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cc.exr");
+    let r = relight(&[
+        "render",
+        data.join("models/ClearCoatTest/ClearCoatTest.gltf").to_str().unwrap(),
+        "--probe",
+        data.join("probes/latlong/chinese_garden_1k.hdr").to_str().unwrap(),
+        "--size",
+        "64x48",
+        "--spp",
+        "4",
+        "--quiet",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    let (img, _) = read_image(&out, &limits()).unwrap();
+    assert!(img.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0));
+}
+
+#[test]
+#[ignore = "real-data suite: needs RELIGHT_DATA"]
 fn real_models_render_with_real_probes() {
     let data = data_dir();
     let dir = tempfile::tempdir().unwrap();

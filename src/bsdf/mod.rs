@@ -1,5 +1,7 @@
-//! The glTF 2.0 metallic-roughness BRDF (glTF spec Appendix B, with KHR_materials_specular),
-//! in a local shading frame where +Z is the shading normal:
+//! The glTF 2.0 material as a BSDF, in a local shading frame where +Z is the shading normal
+//! and `wo` (towards the viewer) has `z > 0`.
+//!
+//! **Core** (glTF spec Appendix B, with KHR_materials_specular and KHR_materials_ior):
 //!
 //! `f = (1 - m) · [ (1 - s·max(F_d)) · base/π + s · F_d · D · V ] + m · F_m · D · V`
 //!
@@ -8,15 +10,40 @@
 //! min(((ior-1)/(ior+1))² · specularColor, 1)`), `F_m = base + (1 - base)(1 - v·h)⁵` (metal),
 //! `s` the specular factor, `m` metallic and `α = roughness²`.
 //!
-//! Sampling is a mixture of the cosine-weighted hemisphere and GGX visible-normal sampling
-//! (Heitz 2018), and [`Bsdf::pdf`] is the exact mixture pdf, so MIS weights are right.
+//! **Layers** ([`Layers`], only when a material uses them; the core path is unchanged
+//! otherwise):
+//! - *KHR_materials_transmission*: a fraction `t` of the dielectric is a rough dielectric
+//!   interface (Walter et al. 2007) with the exact Fresnel factor `F(η)`: reflection
+//!   `k·F·D·V` and refraction `(1 - k̂F)·base·D·G₂·|wi·h||wo·h| / ((wi·h + wo·h/η)² |wi·n||wo·n|) / η²`
+//!   (radiance transport, pbrt-v4 §9.7), `k = min(s·specularColor, 1)`, `k̂ = max(k)`. Thin-walled
+//!   (no KHR_materials_volume): the refracted lobe is the reflected one mirrored through the
+//!   surface, so light passes straight through a smooth sheet.
+//! - *KHR_materials_sheen*: `f = sheenColor · D_charlie · V_charlie + f_base · (1 - max(sheenColor) ·
+//!   max(E(μo), E(μi)))`, the extension's albedo scaling in its symmetric (`min`) form.
+//! - *KHR_materials_clearcoat*: `f = c · F_c(wo·h) · D_c · V_c + f_below · (1 - c · max(F_c(nc·wo),
+//!   F_c(nc·wi)))`, GGX on the coat normal `nc` with `α_c = clearcoatRoughness²` and Schlick
+//!   `F_c` with `f0 = 0.04` (ior 1.5): the extension's `fresnel_coat`, made symmetric like
+//!   sheen's scaling so that the coated BRDF stays reciprocal.
+//!
+//! Sampling is a mixture of one strategy per lobe (cosine hemisphere for diffuse and sheen,
+//! GGX visible normals for the specular, coat and dielectric lobes, the latter choosing
+//! reflection or refraction by `k̂F`), and [`Bsdf::pdf`] is the exact mixture pdf, so MIS
+//! weights are right.
 
-use crate::sampling::warp::cosine_hemisphere;
+pub mod fresnel;
+pub mod microfacet;
+pub mod sheen;
+
+use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis};
 use glam::{Vec2, Vec3};
-use std::f32::consts::{FRAC_1_PI, PI};
+pub use microfacet::sample_vndf;
+use std::f32::consts::FRAC_1_PI;
 
 /// Smallest α: keeps the near-mirror lobe finite in f32.
 pub const MIN_ALPHA: f32 = 2e-3;
+
+/// Coat Fresnel at normal incidence: ior 1.5 (KHR_materials_clearcoat).
+const COAT_F0: f32 = 0.04;
 
 /// An evaluated material at a shading point.
 #[derive(Clone, Copy, Debug)]
@@ -31,14 +58,79 @@ pub struct Bsdf {
     pub specular: f32,
     /// Dielectric F0 colour.
     pub f0: Vec3,
-    /// Probability of sampling the GGX lobe.
+    /// Probability of sampling the GGX lobe (core path).
     pub p_spec: f32,
+    /// The PBR-next layers; `None` for a core material.
+    layers: Option<LayerData>,
+}
+
+/// The parameters of the layered extensions at a shading point (all off by default).
+#[derive(Clone, Copy, Debug)]
+pub struct Layers {
+    /// KHR_materials_transmission factor × texture.
+    pub transmission: f32,
+    /// Thin-walled (no KHR_materials_volume, or thickness 0).
+    pub thin: bool,
+    /// Index below the surface over index above it (the side of `wo`): `ior` when entering
+    /// a volume, `1/ior` when leaving it; `ior` for thin walls.
+    pub eta: f32,
+    /// KHR_materials_clearcoat factor × texture.
+    pub clearcoat: f32,
+    /// Clearcoat roughness (perceptual; α = r²).
+    pub clearcoat_roughness: f32,
+    /// Clearcoat normal in the local frame (unit, `z > 0`).
+    pub clearcoat_normal: Vec3,
+    /// KHR_materials_sheen colour (linear).
+    pub sheen_color: Vec3,
+    /// Sheen roughness (the Charlie α directly, as the extension defines it).
+    pub sheen_roughness: f32,
+}
+
+impl Default for Layers {
+    fn default() -> Self {
+        Layers {
+            transmission: 0.0,
+            thin: true,
+            eta: 1.5,
+            clearcoat: 0.0,
+            clearcoat_roughness: 0.0,
+            clearcoat_normal: Vec3::Z,
+            sheen_color: Vec3::ZERO,
+            sheen_roughness: 0.0,
+        }
+    }
+}
+
+impl Layers {
+    /// True if no layer is active (the BSDF is the core one).
+    pub fn is_empty(&self) -> bool {
+        self.transmission <= 0.0 && self.clearcoat <= 0.0 && self.sheen_color.max_element() <= 0.0
+    }
+}
+
+/// Derived per-point data of the layers.
+#[derive(Clone, Copy, Debug)]
+struct LayerData {
+    trans: f32,
+    thin: bool,
+    eta: f32,
+    /// Dielectric interface specular tint `k` and its maximum.
+    k: Vec3,
+    kmax: f32,
+    coat: f32,
+    coat_alpha: f32,
+    coat_frame: [Vec3; 3],
+    sheen: Vec3,
+    sheen_max: f32,
+    sheen_alpha: f32,
+    /// Lobe probabilities: coat, sheen, dielectric interface, GGX specular, diffuse.
+    q: [f32; 5],
 }
 
 /// A sampled direction.
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfSample {
-    /// Incident direction (local frame, towards the light).
+    /// Incident direction (local frame, towards the light); `z < 0` for transmission.
     pub wi: Vec3,
     /// BSDF value `f(wo, wi)` (without the cosine).
     pub f: Vec3,
@@ -57,7 +149,7 @@ fn lum(v: Vec3) -> f32 {
 }
 
 impl Bsdf {
-    /// The BSDF of glTF parameters. `roughness` is perceptual (α = roughness²).
+    /// The core BSDF of glTF parameters. `roughness` is perceptual (α = roughness²).
     pub fn new(base: Vec3, metallic: f32, roughness: f32, specular: f32, specular_color: Vec3, ior: f32) -> Bsdf {
         let m = metallic.clamp(0.0, 1.0);
         let r = roughness.clamp(0.0, 1.0);
@@ -78,7 +170,7 @@ impl Bsdf {
             (w_spec / (w_spec + w_diff)).clamp(0.1, 0.9)
         };
         let p_spec = if m >= 1.0 { 1.0 } else { p_spec };
-        Bsdf { base, metallic: m, alpha, specular: s, f0, p_spec }
+        Bsdf { base, metallic: m, alpha, specular: s, f0, p_spec, layers: None }
     }
 
     /// A white Lambertian BSDF of albedo `c` (metallic 0, specular 0).
@@ -86,36 +178,85 @@ impl Bsdf {
         Bsdf::new(c, 0.0, 1.0, 0.0, Vec3::ONE, 1.5)
     }
 
-    /// GGX normal distribution `D(h) = α² / (π ((n·h)²(α² - 1) + 1)²)`.
+    /// Adds the PBR-next layers; `specular_color` as given to [`Bsdf::new`]. A no-op when
+    /// `l` is empty.
+    pub fn with_layers(mut self, l: &Layers, specular_color: Vec3) -> Bsdf {
+        if l.is_empty() {
+            return self;
+        }
+        let trans = l.transmission.clamp(0.0, 1.0) * (1.0 - self.metallic);
+        // η = 1 has no interface: keep a hair of contrast so the half vector stays defined.
+        let mut eta = if l.eta.is_finite() && l.eta > 0.0 { l.eta } else { 1.5 };
+        if (eta - 1.0).abs() < 1e-3 {
+            eta = if eta >= 1.0 { 1.001 } else { 1.0 / 1.001 };
+        }
+        let k = (self.specular * specular_color.max(Vec3::ZERO)).min(Vec3::ONE);
+        let coat = l.clearcoat.clamp(0.0, 1.0);
+        let cr = l.clearcoat_roughness.clamp(0.0, 1.0);
+        let nc = l.clearcoat_normal.normalize_or(Vec3::Z);
+        let nc = if nc.z > 1e-4 { nc } else { Vec3::Z };
+        let (ct, cb) = orthonormal_basis(nc);
+        let sheen = l.sheen_color.clamp(Vec3::ZERO, Vec3::ONE);
+        let sheen_max = max3(sheen);
+        // Lobe probabilities: a fixed share for the coat and sheen lobes, the dielectric
+        // interface in proportion to its weight, the rest split as in the core BSDF.
+        let q_coat = 0.2 * coat;
+        let q_sheen = 0.2 * sheen_max;
+        let rest = 1.0 - q_coat - q_sheen;
+        let q_glass = rest * trans;
+        let opaque = rest * (1.0 - trans);
+        let q_spec = opaque * self.p_spec;
+        let q_diff = opaque - q_spec;
+        self.layers = Some(LayerData {
+            trans,
+            thin: l.thin,
+            eta,
+            k,
+            kmax: max3(k),
+            coat,
+            coat_alpha: (cr * cr).max(MIN_ALPHA),
+            coat_frame: [ct, cb, nc],
+            sheen,
+            sheen_max,
+            sheen_alpha: l.sheen_roughness.clamp(sheen::MIN_ROUGHNESS, 1.0),
+            q: [q_coat, q_sheen, q_glass, q_spec, q_diff],
+        });
+        self
+    }
+
+    /// True if the BSDF transmits light (directions below the surface have `f > 0`).
+    #[inline]
+    pub fn transmits(&self) -> bool {
+        matches!(self.layers, Some(l) if l.trans > 0.0)
+    }
+
+    /// True if the BSDF has any PBR-next layer.
+    #[inline]
+    pub fn is_layered(&self) -> bool {
+        self.layers.is_some()
+    }
+
+    /// GGX normal distribution `D(h)` of the base specular lobe.
     #[inline]
     pub fn d(&self, noh: f32) -> f32 {
-        let a2 = self.alpha * self.alpha;
-        let k = noh * noh * (a2 - 1.0) + 1.0;
-        a2 / (PI * k * k)
+        microfacet::d(self.alpha, noh)
     }
 
-    /// Smith G1 for GGX: `2 n·v / (n·v + sqrt(α² + (1 - α²)(n·v)²))`.
+    /// Smith G1 of the base specular lobe.
     #[inline]
     pub fn g1(&self, nov: f32) -> f32 {
-        let a2 = self.alpha * self.alpha;
-        2.0 * nov / (nov + (a2 + (1.0 - a2) * nov * nov).sqrt())
+        microfacet::g1(self.alpha, nov)
     }
 
-    /// Height-correlated Smith visibility `V = 0.5 / (n·l √(n·v²(1-α²)+α²) + n·v √(n·l²(1-α²)+α²))`.
+    /// Height-correlated Smith visibility of the base specular lobe.
     #[inline]
     pub fn vis(&self, nol: f32, nov: f32) -> f32 {
-        let a2 = self.alpha * self.alpha;
-        let gv = nol * (nov * nov * (1.0 - a2) + a2).sqrt();
-        let gl = nov * (nol * nol * (1.0 - a2) + a2).sqrt();
-        0.5 / (gv + gl)
+        microfacet::vis(self.alpha, nol, nov)
     }
 
-    /// `f(wo, wi)` (no cosine); zero unless both directions are above the surface.
+    /// The core BRDF split into its dielectric and metal parts (both directions above).
     #[inline]
-    pub fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
-        if wo.z <= 0.0 || wi.z <= 0.0 {
-            return Vec3::ZERO;
-        }
+    fn core_parts(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
         let h = (wo + wi).normalize();
         let voh = wo.dot(h).clamp(0.0, 1.0);
         let schlick = (1.0 - voh).powi(5);
@@ -123,46 +264,58 @@ impl Bsdf {
         let fd = self.f0 + (Vec3::ONE - self.f0) * schlick;
         let diel = self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
         let fm = self.base + (Vec3::ONE - self.base) * schlick;
-        (1.0 - self.metallic) * diel + self.metallic * fm * dv
+        (diel, fm * dv)
     }
 
-    /// Pdf of the GGX visible-normal strategy: `G1(wo) D(h) / (4 n·wo)`.
+    /// `f(wo, wi)` (no cosine). Zero below the surface unless the BSDF transmits.
     #[inline]
-    fn pdf_spec(&self, wo: Vec3, wi: Vec3) -> f32 {
-        let h = (wo + wi).normalize();
-        if h.z <= 0.0 || wo.dot(h) <= 0.0 {
-            return 0.0;
+    pub fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        if let Some(l) = &self.layers {
+            return self.eval_layered(l, wo, wi);
         }
-        self.g1(wo.z) * self.d(h.z) / (4.0 * wo.z)
+        if wo.z <= 0.0 || wi.z <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let (diel, metal) = self.core_parts(wo, wi);
+        (1.0 - self.metallic) * diel + self.metallic * metal
     }
 
-    /// Exact pdf of [`Self::sample`]: `p_spec · p_ggx + (1 - p_spec) · cos θ / π`.
+    /// Exact pdf of [`Self::sample`] in solid angle.
     #[inline]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        if let Some(l) = &self.layers {
+            return self.pdf_layered(l, wo, wi);
+        }
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return 0.0;
         }
-        let ps = if self.p_spec > 0.0 { self.p_spec * self.pdf_spec(wo, wi) } else { 0.0 };
+        let ps = if self.p_spec > 0.0 { self.p_spec * microfacet::pdf_reflect(self.alpha, wo, wi) } else { 0.0 };
         let pd = if self.p_spec < 1.0 { (1.0 - self.p_spec) * wi.z * FRAC_1_PI } else { 0.0 };
         ps + pd
     }
 
-    /// Samples `wi`: the GGX lobe with probability `p_spec` (using `u_lobe`), else the cosine
-    /// hemisphere; `None` below the surface.
+    /// Samples `wi`: a lobe chosen with `u_lobe`, then a direction from `u`; `None` when the
+    /// sampled direction is impossible (below the surface for a reflection lobe, total
+    /// internal reflection for a refraction).
     #[inline]
     pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
-        let wi = if u_lobe < self.p_spec {
-            let h = sample_vndf(wo, self.alpha, u);
-            let wi = 2.0 * wo.dot(h) * h - wo;
-            if wi.z <= 0.0 {
-                return None;
+        let wi = match &self.layers {
+            Some(l) => self.sample_layered(l, wo, u_lobe, u)?,
+            None => {
+                if u_lobe < self.p_spec {
+                    let h = sample_vndf(wo, self.alpha, u);
+                    let wi = microfacet::reflect(wo, h);
+                    if wi.z <= 0.0 {
+                        return None;
+                    }
+                    wi
+                } else {
+                    cosine_hemisphere(u)
+                }
             }
-            wi
-        } else {
-            cosine_hemisphere(u)
         };
         let pdf = self.pdf(wo, wi);
         if pdf <= 0.0 || !pdf.is_finite() {
@@ -170,22 +323,150 @@ impl Bsdf {
         }
         Some(BsdfSample { wi, f: self.eval(wo, wi), pdf })
     }
-}
 
-/// GGX visible-normal sampling (Heitz 2018, "Sampling the GGX Distribution of Visible
-/// Normals", JCGT 7(4)), isotropic α; returns the microfacet normal.
-#[inline]
-pub fn sample_vndf(wo: Vec3, alpha: f32, u: Vec2) -> Vec3 {
-    let vh = Vec3::new(alpha * wo.x, alpha * wo.y, wo.z).normalize();
-    let lensq = vh.x * vh.x + vh.y * vh.y;
-    let t1 = if lensq > 0.0 { Vec3::new(-vh.y, vh.x, 0.0) / lensq.sqrt() } else { Vec3::X };
-    let t2 = vh.cross(t1);
-    let r = u.x.sqrt();
-    let phi = 2.0 * PI * u.y;
-    let (sp, cp) = phi.sin_cos();
-    let p1 = r * cp;
-    let s = 0.5 * (1.0 + vh.z);
-    let p2 = (1.0 - s) * (1.0 - p1 * p1).max(0.0).sqrt() + s * r * sp;
-    let nh = p1 * t1 + p2 * t2 + (1.0 - p1 * p1 - p2 * p2).max(0.0).sqrt() * vh;
-    Vec3::new(alpha * nh.x, alpha * nh.y, nh.z.max(1e-7)).normalize()
+    /// The transmission half vector `h = ±normalize(wo + η wi)` facing +Z, or `None` when a
+    /// microfacet cannot refract `wo` into `wi` (it would face away from either).
+    #[inline]
+    fn refraction_half(wo: Vec3, wi: Vec3, eta: f32) -> Option<Vec3> {
+        let h = (wo + wi * eta).normalize_or_zero();
+        let h = if h.z < 0.0 { -h } else { h };
+        (h.z > 0.0 && wo.dot(h) > 0.0 && wi.dot(h) < 0.0).then_some(h)
+    }
+
+    fn eval_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3) -> Vec3 {
+        if wo.z <= 0.0 || wi.z == 0.0 {
+            return Vec3::ZERO;
+        }
+        let m = self.metallic;
+        let up = wi.z > 0.0;
+        let mut f = Vec3::ZERO;
+        if up {
+            let (diel, metal) = self.core_parts(wo, wi);
+            f = (1.0 - m) * (1.0 - l.trans) * diel + m * metal;
+            if l.trans > 0.0 {
+                let h = (wo + wi).normalize();
+                let fr = fresnel::dielectric(wo.dot(h), l.eta);
+                f += l.trans * l.k * fr * self.d(h.z) * self.vis(wi.z, wo.z);
+            }
+        } else if l.trans > 0.0 {
+            if l.thin {
+                let wr = Vec3::new(wi.x, wi.y, -wi.z);
+                let h = (wo + wr).normalize();
+                let fr = fresnel::dielectric(wo.dot(h), l.eta);
+                f = l.trans * (1.0 - l.kmax * fr) * self.base * self.d(h.z) * self.vis(wr.z, wo.z);
+            } else if let Some(h) = Self::refraction_half(wo, wi, l.eta) {
+                let (oh, ih) = (wo.dot(h), wi.dot(h));
+                let fr = fresnel::dielectric(oh, l.eta);
+                let den = ih + oh / l.eta;
+                let g2 = 4.0 * self.vis(wi.z, wo.z) * wi.z.abs() * wo.z;
+                let ft = self.d(h.z) * g2 * (ih * oh).abs() / (den * den * wi.z.abs() * wo.z) / (l.eta * l.eta);
+                f = l.trans * (1.0 - l.kmax * fr) * self.base * ft;
+            }
+        }
+        if l.sheen_max > 0.0 {
+            let e = sheen::albedo(l.sheen_alpha, wo.z).max(sheen::albedo(l.sheen_alpha, wi.z));
+            f *= (1.0 - l.sheen_max * e).max(0.0);
+            if up {
+                f += l.sheen * sheen::eval(l.sheen_alpha, wo, wi);
+            }
+        }
+        if l.coat > 0.0 {
+            let [ct, cb, nc] = l.coat_frame;
+            let (co, ci) = (wo.dot(nc), wi.dot(nc));
+            let fc = fresnel::schlick1(COAT_F0, co.abs()).max(fresnel::schlick1(COAT_F0, ci.abs()));
+            f *= 1.0 - l.coat * fc;
+            if co > 0.0 && ci > 0.0 && up {
+                let to = Vec3::new(wo.dot(ct), wo.dot(cb), co);
+                let ti = Vec3::new(wi.dot(ct), wi.dot(cb), ci);
+                let h = (to + ti).normalize();
+                let fh = fresnel::schlick1(COAT_F0, to.dot(h));
+                f += Vec3::splat(
+                    l.coat * fh * microfacet::d(l.coat_alpha, h.z) * microfacet::vis(l.coat_alpha, ti.z, to.z),
+                );
+            }
+        }
+        f
+    }
+
+    fn pdf_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3) -> f32 {
+        if wo.z <= 0.0 || wi.z == 0.0 {
+            return 0.0;
+        }
+        let [q_coat, q_sheen, q_glass, q_spec, q_diff] = l.q;
+        let mut pdf = 0.0;
+        if wi.z > 0.0 {
+            if q_spec > 0.0 {
+                pdf += q_spec * microfacet::pdf_reflect(self.alpha, wo, wi);
+            }
+            pdf += (q_diff + q_sheen) * wi.z * FRAC_1_PI;
+            if q_coat > 0.0 {
+                let [ct, cb, nc] = l.coat_frame;
+                let to = Vec3::new(wo.dot(ct), wo.dot(cb), wo.dot(nc));
+                let ti = Vec3::new(wi.dot(ct), wi.dot(cb), wi.dot(nc));
+                if ti.z > 0.0 {
+                    pdf += q_coat * microfacet::pdf_reflect(l.coat_alpha, to, ti);
+                }
+            }
+        }
+        if q_glass > 0.0 {
+            if wi.z > 0.0 {
+                let h = (wo + wi).normalize();
+                let pr = l.kmax * fresnel::dielectric(wo.dot(h), l.eta);
+                pdf += q_glass * pr * microfacet::pdf_reflect(self.alpha, wo, wi);
+            } else if l.thin {
+                let wr = Vec3::new(wi.x, wi.y, -wi.z);
+                let h = (wo + wr).normalize();
+                let pt = 1.0 - l.kmax * fresnel::dielectric(wo.dot(h), l.eta);
+                pdf += q_glass * pt * microfacet::pdf_reflect(self.alpha, wo, wr);
+            } else if let Some(h) = Self::refraction_half(wo, wi, l.eta) {
+                let (oh, ih) = (wo.dot(h), wi.dot(h));
+                let pt = 1.0 - l.kmax * fresnel::dielectric(oh, l.eta);
+                let den = ih + oh / l.eta;
+                let dwh_dwi = ih.abs() / (den * den);
+                pdf += q_glass * pt * microfacet::pdf_vndf(self.alpha, wo, h) * dwh_dwi;
+            }
+        }
+        pdf
+    }
+
+    fn sample_layered(&self, l: &LayerData, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<Vec3> {
+        let [q_coat, q_sheen, q_glass, q_spec, _] = l.q;
+        let c1 = q_coat;
+        let c2 = c1 + q_sheen;
+        let c3 = c2 + q_glass;
+        let c4 = c3 + q_spec;
+        if u_lobe < c1 {
+            let [ct, cb, nc] = l.coat_frame;
+            let to = Vec3::new(wo.dot(ct), wo.dot(cb), wo.dot(nc));
+            if to.z <= 0.0 {
+                return None;
+            }
+            let h = sample_vndf(to, l.coat_alpha, u);
+            let ti = microfacet::reflect(to, h);
+            // The coat lobe reflects about its own normal; it is defined above the shading
+            // surface only.
+            Some(ct * ti.x + cb * ti.y + nc * ti.z).filter(|w| ti.z > 0.0 && w.z > 0.0)
+        } else if u_lobe < c2 {
+            Some(cosine_hemisphere(u))
+        } else if u_lobe < c3 {
+            // Reflect or refract by the interface's reflectance, reusing `u_lobe` rescaled.
+            let uc = (u_lobe - c2) / q_glass;
+            let h = sample_vndf(wo, self.alpha, u);
+            let fr = fresnel::dielectric(wo.dot(h), l.eta);
+            let r = microfacet::reflect(wo, h);
+            if uc < l.kmax * fr {
+                (r.z > 0.0).then_some(r)
+            } else if l.thin {
+                (r.z > 0.0).then(|| Vec3::new(r.x, r.y, -r.z))
+            } else {
+                fresnel::refract(wo, h, l.eta).filter(|w| w.z < 0.0)
+            }
+        } else if u_lobe < c4 {
+            let h = sample_vndf(wo, self.alpha, u);
+            let wi = microfacet::reflect(wo, h);
+            (wi.z > 0.0).then_some(wi)
+        } else {
+            Some(cosine_hemisphere(u))
+        }
+    }
 }

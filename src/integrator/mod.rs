@@ -12,7 +12,7 @@
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
 
 use crate::accel::Accel;
-use crate::bsdf::Bsdf;
+use crate::bsdf::{Bsdf, Layers};
 use crate::light::area::AreaLights;
 use crate::light::EnvLight;
 use crate::sampling::power_heuristic;
@@ -105,9 +105,62 @@ impl Default for Settings {
 struct Surface {
     p: Vec3,
     ng: Vec3,
+    /// Shading frame: tangent, bitangent, normal (facing `wo`).
+    t: Vec3,
+    b: Vec3,
     n: Vec3,
     emission: Vec3,
     bsdf: Bsdf,
+    /// Whether the ray hit the front face (the side the geometric normal points to).
+    front: bool,
+    /// KHR_materials_unlit: shows `emission` and reflects nothing.
+    unlit: bool,
+    /// Absorption coefficient of the volume behind this surface, if it bounds one.
+    volume: Option<Vec3>,
+}
+
+impl Surface {
+    #[inline]
+    fn to_local(&self, v: Vec3) -> Vec3 {
+        Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))
+    }
+
+    #[inline]
+    fn to_world(&self, v: Vec3) -> Vec3 {
+        self.t * v.x + self.b * v.y + self.n * v.z
+    }
+
+    /// Whether world direction `wi` (local `wi_l`) leaves on a side the BSDF allows, with the
+    /// geometric and shading normals agreeing (no light leaks through the shading normal).
+    #[inline]
+    fn side_ok(&self, wi: Vec3, wi_l: Vec3) -> bool {
+        let g = wi.dot(self.ng);
+        (g > 0.0 && wi_l.z > 0.0) || (g < 0.0 && wi_l.z < 0.0 && self.bsdf.transmits())
+    }
+
+    /// The absorption coefficient of the medium a ray leaving in `wi` travels through, given
+    /// the medium `current` of the ray that arrived: crossing into a volume enters it,
+    /// crossing out of one leaves it (to the outside, σ = 0), reflection stays.
+    #[inline]
+    fn medium_after(&self, wi: Vec3, current: Vec3) -> Vec3 {
+        match self.volume {
+            Some(sigma) if wi.dot(self.ng) < 0.0 => {
+                if self.front {
+                    sigma
+                } else {
+                    Vec3::ZERO
+                }
+            }
+            _ => current,
+        }
+    }
+}
+
+/// Beer–Lambert transmittance `exp(-σ d)` per channel (1 where σ = 0, also for d = ∞).
+#[inline]
+fn transmittance(sigma: Vec3, d: f32) -> Vec3 {
+    let tr = |s: f32| if s > 0.0 { (-s * d).exp() } else { 1.0 };
+    Vec3::new(tr(sigma.x), tr(sigma.y), tr(sigma.z))
 }
 
 /// A cheap deterministic hash to [0, 1) of a hit (stochastic alpha blending).
@@ -157,17 +210,18 @@ impl World {
         let p = pos[0] * w.x + pos[1] * w.y + pos[2] * w.z;
         let mut ng = (pos[1] - pos[0]).cross(pos[2] - pos[0]).normalize();
         let front = ng.dot(wo) >= 0.0;
-        let mut n = (s.n[0] * w.x + s.n[1] * w.y + s.n[2] * w.z).normalize_or(ng);
+        let n_vertex = (s.n[0] * w.x + s.n[1] * w.y + s.n[2] * w.z).normalize_or(ng);
         let tuv = s.uv[0] * w.x + s.uv[1] * w.y + s.uv[2] * w.z;
         let tuv1 = s.uv1[0] * w.x + s.uv1[1] * w.y + s.uv1[2] * w.z;
         let col: Vec4 = s.color[0] * w.x + s.color[1] * w.y + s.color[2] * w.z;
         let tex = |t: &crate::scene::TexRef| {
             self.scene.textures[t.texture as usize].sample(t.uv(if t.texcoord == 1 { tuv1 } else { tuv }))
         };
-        if let Some((t, scale)) = &m.normal_tex {
-            // Tangent frame: the mesh's own tangents when it has them (glTF: B = (N × T) · w),
-            // otherwise the triangle's UV gradients (T = ∂p/∂u, B = -∂p/∂v, since glTF's V grows
-            // downwards while the normal map's +Y points up the texture).
+        // A tangent-space normal map applied around `n`. Tangent frame: the mesh's own
+        // tangents when it has them (glTF: B = (N × T) · w), otherwise the triangle's UV
+        // gradients (T = ∂p/∂u, B = -∂p/∂v, since glTF's V grows downwards while the normal
+        // map's +Y points up the texture).
+        let map_normal = |n: Vec3, t: &crate::scene::TexRef, scale: f32| -> Vec3 {
             let tw: Vec4 = s.tangent[0] * w.x + s.tangent[1] * w.y + s.tangent[2] * w.z;
             let frame = if tw.truncate().length_squared() > 1e-12 {
                 let tg = (tw.truncate() - n * n.dot(tw.truncate())).normalize_or_zero();
@@ -182,24 +236,34 @@ impl World {
                     (tg, -bt)
                 })
             };
-            if let Some((tg, bt)) = frame {
-                let c = tex(t).truncate() * 2.0 - Vec3::ONE;
-                let nn = (tg * (c.x * scale) + bt * (c.y * scale) + n * c.z).normalize_or_zero();
-                if nn != Vec3::ZERO {
-                    n = nn;
+            match frame {
+                Some((tg, bt)) => {
+                    let c = tex(t).truncate() * 2.0 - Vec3::ONE;
+                    (tg * (c.x * scale) + bt * (c.y * scale) + n * c.z).normalize_or(n)
                 }
+                None => n,
             }
-        }
-        if !front {
-            ng = -ng;
-            n = -n;
-        }
+        };
+        let mut n = match &m.normal_tex {
+            Some((t, scale)) => map_normal(n_vertex, t, *scale),
+            None => n_vertex,
+        };
+        let flip = if front { 1.0 } else { -1.0 };
+        ng *= flip;
+        n *= flip;
         if n.dot(ng) <= 0.0 {
             n = ng;
         }
+        let (t, b) = orthonormal_basis(n);
         let mut base = m.base_color.truncate() * col.truncate();
         if let Some(t) = &m.base_color_tex {
             base *= tex(t).truncate();
+        }
+        let visible_side = front || m.double_sided;
+        if m.unlit {
+            let emission = if visible_side { base } else { Vec3::ZERO };
+            let bsdf = Bsdf::lambert(Vec3::ZERO);
+            return Surface { p, ng, t, b, n, emission, bsdf, front, unlit: true, volume: None };
         }
         let (mut metallic, mut rough) = (m.metallic, m.roughness);
         if let Some(t) = &m.metallic_roughness_tex {
@@ -207,11 +271,57 @@ impl World {
             rough *= c.y;
             metallic *= c.z;
         }
-        let mut emission = if front || m.double_sided { m.emissive } else { Vec3::ZERO };
+        let mut emission = if visible_side { m.emissive } else { Vec3::ZERO };
         if let Some(t) = &m.emissive_tex {
             emission *= tex(t).truncate();
         }
-        Surface { p, ng, n, emission, bsdf: Bsdf::new(base, metallic, rough, m.specular, m.specular_color, m.ior) }
+        let (mut specular, mut specular_color) = (m.specular, m.specular_color);
+        if let Some(t) = &m.specular_tex {
+            specular *= tex(t).w;
+        }
+        if let Some(t) = &m.specular_color_tex {
+            specular_color *= tex(t).truncate();
+        }
+        let mut bsdf = Bsdf::new(base, metallic, rough, specular, specular_color, m.ior);
+        let mut volume = None;
+        if m.transmission > 0.0 || m.clearcoat > 0.0 || m.sheen_color.max_element() > 0.0 {
+            let mut l = Layers { transmission: m.transmission, ..Layers::default() };
+            if let Some(t) = &m.transmission_tex {
+                l.transmission *= tex(t).x;
+            }
+            l.thin = !m.has_volume();
+            l.eta = if l.thin || front { m.ior } else { 1.0 / m.ior };
+            if !l.thin {
+                volume = Some(m.absorption());
+            }
+            if m.clearcoat > 0.0 {
+                l.clearcoat = m.clearcoat;
+                if let Some(t) = &m.clearcoat_tex {
+                    l.clearcoat *= tex(t).x;
+                }
+                l.clearcoat_roughness = m.clearcoat_roughness;
+                if let Some(t) = &m.clearcoat_roughness_tex {
+                    l.clearcoat_roughness *= tex(t).y;
+                }
+                // Without its own normal map the coat follows the vertex normal, not the base
+                // layer's normal map (KHR_materials_clearcoat).
+                let nc = match &m.clearcoat_normal_tex {
+                    Some((t, scale)) => map_normal(n_vertex, t, *scale),
+                    None => n_vertex,
+                } * flip;
+                l.clearcoat_normal = Vec3::new(nc.dot(t), nc.dot(b), nc.dot(n));
+            }
+            l.sheen_color = m.sheen_color;
+            if let Some(t) = &m.sheen_color_tex {
+                l.sheen_color *= tex(t).truncate();
+            }
+            l.sheen_roughness = m.sheen_roughness;
+            if let Some(t) = &m.sheen_roughness_tex {
+                l.sheen_roughness *= tex(t).w;
+            }
+            bsdf = bsdf.with_layers(&l, specular_color);
+        }
+        Surface { p, ng, t, b, n, emission, bsdf, front, unlit: false, volume }
     }
 
     /// Ray origin offset off a surface along the geometric normal, on the side of `dir`.
@@ -244,11 +354,20 @@ impl World {
         let mut beta = Vec3::ONE;
         let mut prev_pdf = 0.0f32; // BSDF/direction pdf of the last bounce (for MIS)
         let mut prev_p = o;
+        // Absorption coefficient of the medium the current segment runs through (the camera is
+        // outside every volume).
+        let mut sigma = Vec3::ZERO;
         let strategy = st.strategy;
+        let occluded =
+            |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v));
         for depth in 1..=st.max_depth {
             *rays += 1;
             let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v));
             let Some(hit) = hit else {
+                if sigma != Vec3::ZERO {
+                    // Escaping from inside an open volume: absorbed over an infinite path.
+                    beta *= transmittance(sigma, f32::INFINITY);
+                }
                 if depth == 1 {
                     l += beta
                         * match self.background {
@@ -267,37 +386,37 @@ impl World {
                 }
                 break;
             };
+            if sigma != Vec3::ZERO {
+                beta *= transmittance(sigma, hit.t);
+            }
             let wo = -d;
             let sf = self.surface(hit.tri, hit.uv, wo);
             if sf.emission != Vec3::ZERO {
-                let w = if depth == 1 {
+                // Emitters that light sampling cannot pick (unlit surfaces) always count in full.
+                let pl = if depth == 1 { 0.0 } else { self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng) };
+                let w = if pl <= 0.0 {
                     1.0
                 } else {
                     match strategy {
-                        Strategy::Mis | Strategy::MisComp => {
-                            power_heuristic(prev_pdf, self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng))
-                        }
+                        Strategy::Mis | Strategy::MisComp => power_heuristic(prev_pdf, pl),
                         Strategy::Env => 0.0,
                         _ => 1.0,
                     }
                 };
                 l += beta * sf.emission * w;
             }
-            if depth >= st.max_depth {
+            if depth >= st.max_depth || sf.unlit {
                 break;
             }
-            let (t, b) = orthonormal_basis(sf.n);
-            let to_local = |v: Vec3| Vec3::new(v.dot(t), v.dot(b), v.dot(sf.n));
-            let to_world = |v: Vec3| t * v.x + b * v.y + sf.n * v.z;
-            let wo_l = to_local(wo);
+            let wo_l = sf.to_local(wo);
             if wo_l.z <= 0.0 {
                 break;
             }
             // Punctual lights (delta: only explicit sampling reaches them, in every strategy).
             for pl in &self.scene.lights {
                 let (wi, dist, li) = pl.incident(sf.p);
-                let wi_l = to_local(wi);
-                if li == Vec3::ZERO || wi.dot(sf.ng) <= 0.0 || wi_l.z <= 0.0 {
+                let wi_l = sf.to_local(wi);
+                if li == Vec3::ZERO || !sf.side_ok(wi, wi_l) {
                     continue;
                 }
                 let f = sf.bsdf.eval(wo_l, wi_l);
@@ -307,8 +426,9 @@ impl World {
                 *rays += 1;
                 let org = self.offset(sf.p, sf.ng, wi);
                 let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
-                if !self.accel.occluded(org, wi, 0.0, tmax, |t, u, v| self.accept(t, u, v)) {
-                    l += beta * f * wi_l.z * li;
+                if !occluded(org, wi, tmax) {
+                    let tr = transmittance(sf.medium_after(wi, sigma), dist);
+                    l += beta * f * tr * wi_l.z.abs() * li;
                 }
             }
             // Next-event estimation.
@@ -318,18 +438,17 @@ impl World {
                 let mis = strategy != Strategy::Env;
                 if u_sel < self.p_env {
                     if let Some(s) = self.env.sample(u) {
-                        let cos_g = s.dir.dot(sf.ng);
-                        let wi_l = to_local(s.dir);
-                        if cos_g > 0.0 && wi_l.z > 0.0 {
+                        let wi_l = sf.to_local(s.dir);
+                        if sf.side_ok(s.dir, wi_l) {
                             let f = sf.bsdf.eval(wo_l, wi_l);
                             if f != Vec3::ZERO {
                                 *rays += 1;
                                 let org = self.offset(sf.p, sf.ng, s.dir);
-                                if !self.accel.occluded(org, s.dir, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v))
-                                {
+                                if !occluded(org, s.dir, f32::INFINITY) {
                                     let pl = self.p_env * s.pdf;
                                     let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
-                                    l += beta * f * wi_l.z * s.radiance * (w / pl);
+                                    let tr = transmittance(sf.medium_after(s.dir, sigma), f32::INFINITY);
+                                    l += beta * f * tr * wi_l.z.abs() * s.radiance * (w / pl);
                                 }
                             }
                         }
@@ -341,8 +460,8 @@ impl World {
                     let cos_l = -dir.dot(s.n);
                     let m = self.material(s.tri);
                     let facing = cos_l > 0.0 || m.double_sided;
-                    let wi_l = to_local(dir);
-                    if facing && dir.dot(sf.ng) > 0.0 && wi_l.z > 0.0 {
+                    let wi_l = sf.to_local(dir);
+                    if facing && sf.side_ok(dir, wi_l) {
                         let mut le = m.emissive;
                         if let Some(tx) = &m.emissive_tex {
                             let sh = &self.scene.shading[s.tri as usize];
@@ -356,40 +475,50 @@ impl World {
                             let org = self.offset(sf.p, sf.ng, dir);
                             let dist = dist2.sqrt();
                             let tmax = dist * (1.0 - 1e-4) - self.eps;
-                            if !self.accel.occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v)) {
+                            if !occluded(org, dir, tmax) {
                                 let pl = (1.0 - self.p_env) * s.pdf_area * dist2 / cos_l.abs();
                                 let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
-                                l += beta * f * wi_l.z * le * (w / pl);
+                                let tr = transmittance(sf.medium_after(dir, sigma), dist);
+                                l += beta * f * tr * wi_l.z.abs() * le * (w / pl);
                             }
                         }
                     }
                 }
             }
-            // Continue the path.
+            // Continue the path. The cosine and uniform strategies sample both hemispheres (each
+            // with probability ½) when the surface transmits.
             let u_lobe = rng.next_1d();
             let u = rng.next_2d();
+            let both = sf.bsdf.transmits();
             let (wi_l, f, pdf) = match strategy {
-                Strategy::Cosine => {
-                    let wi = cosine_hemisphere(u);
-                    (wi, sf.bsdf.eval(wo_l, wi), wi.z / std::f32::consts::PI)
-                }
-                Strategy::Uniform => {
-                    let wi = uniform_hemisphere(u);
-                    (wi, sf.bsdf.eval(wo_l, wi), UNIFORM_HEMISPHERE_PDF)
+                Strategy::Cosine | Strategy::Uniform => {
+                    let (mut wi, mut pdf) = if strategy == Strategy::Cosine {
+                        let wi = cosine_hemisphere(u);
+                        (wi, wi.z / std::f32::consts::PI)
+                    } else {
+                        (uniform_hemisphere(u), UNIFORM_HEMISPHERE_PDF)
+                    };
+                    if both {
+                        pdf *= 0.5;
+                        if u_lobe < 0.5 {
+                            wi.z = -wi.z;
+                        }
+                    }
+                    (wi, sf.bsdf.eval(wo_l, wi), pdf)
                 }
                 _ => match sf.bsdf.sample(wo_l, u_lobe, u) {
                     Some(s) => (s.wi, s.f, s.pdf),
                     None => break,
                 },
             };
-            if pdf <= 0.0 || wi_l.z <= 0.0 {
+            if pdf <= 0.0 || wi_l.z == 0.0 {
                 break;
             }
-            let wi = to_world(wi_l);
-            if wi.dot(sf.ng) <= 0.0 {
+            let wi = sf.to_world(wi_l);
+            if !sf.side_ok(wi, wi_l) {
                 break;
             }
-            beta *= f * (wi_l.z / pdf);
+            beta *= f * (wi_l.z.abs() / pdf);
             if beta == Vec3::ZERO || !beta.is_finite() {
                 break;
             }
@@ -400,6 +529,7 @@ impl World {
                 }
                 beta /= q;
             }
+            sigma = sf.medium_after(wi, sigma);
             prev_pdf = pdf;
             prev_p = sf.p;
             o = self.offset(sf.p, sf.ng, wi);

@@ -59,7 +59,8 @@ pub fn quad(o: Vec3, u: Vec3, v: Vec3, tile: f32) -> MeshData {
     }
 }
 
-fn cuboid(c: Vec3, h: Vec3) -> MeshData {
+/// An axis-aligned box with centre `c` and half extents `h`, faces wound outwards.
+pub fn cuboid(c: Vec3, h: Vec3) -> MeshData {
     let mut m = MeshData { pos: vec![], nrm: vec![], uv: vec![], idx: vec![] };
     let faces = [
         (Vec3::new(-h.x, -h.y, h.z), Vec3::new(2.0 * h.x, 0.0, 0.0), Vec3::new(0.0, 2.0 * h.y, 0.0)),

@@ -1,8 +1,11 @@
 //! glTF 2.0 import (`.gltf` with external or data-URI buffers and images, and `.glb`) through
 //! the `gltf` crate: the default scene's node hierarchy with full transforms, every TRIANGLES
 //! primitive (indexed or not), positions/normals/tangents/UV0/COLOR_0, metallic-roughness
-//! materials with KHR_materials_specular/ior/emissive_strength and KHR_texture_transform,
-//! textures decoded once, perspective cameras. Instances are flattened into world space.
+//! materials with the PBR-next extensions (specular, ior, emissive_strength, transmission,
+//! volume, unlit through the crate; clearcoat and sheen from the raw extension JSON, with the
+//! same validation) and KHR_texture_transform on every slot, textures decoded once, cameras.
+//! Instances are flattened into world space. Required extensions we do not implement are an
+//! error naming them; optional ones get one warning each.
 
 use super::texture::{TexRef, Texture, Wrap};
 use super::{AlphaMode, Camera, Material, Scene, TriShading};
@@ -23,7 +26,41 @@ pub const SUPPORTED_REQUIRED: &[&str] = &[
     "KHR_materials_transmission",
     "KHR_materials_volume",
     "KHR_materials_unlit",
+    "KHR_materials_clearcoat",
+    "KHR_materials_sheen",
 ];
+
+/// A KHR_texture_transform: `uv' = T · R · S · uv`, optionally with another UV set.
+#[derive(Clone, Copy, Debug)]
+struct UvTransform {
+    offset: [f32; 2],
+    rotation: f32,
+    scale: [f32; 2],
+    tex_coord: Option<u32>,
+}
+
+impl UvTransform {
+    fn from_gltf(t: gltf::texture::TextureTransform) -> UvTransform {
+        UvTransform { offset: t.offset(), rotation: t.rotation(), scale: t.scale(), tex_coord: t.tex_coord() }
+    }
+
+    /// From the raw JSON of a texture info's `extensions.KHR_texture_transform` (for the
+    /// texture slots the `gltf` crate does not type: normal, clearcoat, sheen). Malformed
+    /// members take their defaults.
+    fn from_json(v: &serde_json::Value) -> UvTransform {
+        let num = |x: &serde_json::Value| x.as_f64().map(|f| f as f32).filter(|f| f.is_finite());
+        let pair = |k: &str, d: [f32; 2]| match v.get(k).and_then(|a| a.as_array()) {
+            Some(a) if a.len() == 2 => [num(&a[0]).unwrap_or(d[0]), num(&a[1]).unwrap_or(d[1])],
+            _ => d,
+        };
+        UvTransform {
+            offset: pair("offset", [0.0, 0.0]),
+            rotation: v.get("rotation").and_then(num).unwrap_or(0.0),
+            scale: pair("scale", [1.0, 1.0]),
+            tex_coord: v.get("texCoord").and_then(|t| t.as_u64()).map(|t| t.min(u32::MAX as u64) as u32),
+        }
+    }
+}
 
 /// Options for importing.
 #[derive(Clone, Debug, Default)]
@@ -137,7 +174,7 @@ fn percent_decode(s: &str) -> String {
 /// Parses the glTF document, checking `extensionsRequired`: extensions we do not support are
 /// a clear error naming them; supported ones are removed so that the crate's validation
 /// (which knows fewer) accepts the file.
-fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<Vec<u8>>)> {
+fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<Vec<u8>>, Vec<String>)> {
     let (json_bytes, blob): (Vec<u8>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
         let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| fmt_err(path, format!("invalid GLB: {e}")))?;
         (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
@@ -158,6 +195,17 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
         }
         req.clear();
     }
+    // Optional extensions relight does not implement: one warning each, then render without.
+    let mut warnings = Vec::new();
+    if let Some(used) = value.get("extensionsUsed").and_then(|v| v.as_array()) {
+        for name in used.iter().filter_map(|v| v.as_str()) {
+            if !SUPPORTED_REQUIRED.contains(&name) {
+                warnings.push(format!(
+                    "the file uses the glTF extension {name}, which relight does not implement; rendering without it"
+                ));
+            }
+        }
+    }
     check_references(&value, path)?;
     let root: gltf::json::Root =
         serde_json::from_value(value).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
@@ -168,7 +216,7 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
         .map_err(|_| fmt_err(path, "invalid glTF: the gltf crate's validation failed on this file"))?
         .map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
 
-    Ok((doc, blob))
+    Ok((doc, blob, warnings))
 }
 
 /// Checks, on the raw JSON, the references that `gltf`'s validation dereferences without
@@ -304,26 +352,20 @@ impl Importer<'_> {
         id
     }
 
-    fn tex_ref(
-        &mut self,
-        tex: gltf::Texture,
-        texcoord: u32,
-        tt: Option<gltf::texture::TextureTransform>,
-        srgb: bool,
-    ) -> Option<TexRef> {
+    fn tex_ref(&mut self, tex: gltf::Texture, texcoord: u32, tt: Option<UvTransform>, srgb: bool) -> Option<TexRef> {
         let id = self.texture(tex, srgb)?;
         let mut transform = Mat3::IDENTITY;
         let mut texcoord = texcoord;
         if let Some(t) = tt {
-            let [ox, oy] = t.offset();
-            let [sx, sy] = t.scale();
-            let r = t.rotation();
+            let [ox, oy] = t.offset;
+            let [sx, sy] = t.scale;
+            let r = t.rotation;
             // KHR_texture_transform: uv' = T · R · S · uv, with R = [[cos, sin], [-sin, cos]].
             let tm = Mat3::from_cols(Vec3::X, Vec3::Y, Vec3::new(ox, oy, 1.0));
             let rm = Mat3::from_cols(Vec3::new(r.cos(), -r.sin(), 0.0), Vec3::new(r.sin(), r.cos(), 0.0), Vec3::Z);
             let sm = Mat3::from_diagonal(Vec3::new(sx, sy, 1.0));
             transform = tm * rm * sm;
-            if let Some(tc) = t.tex_coord() {
+            if let Some(tc) = t.tex_coord {
                 texcoord = tc;
             }
         }
@@ -334,7 +376,38 @@ impl Importer<'_> {
         Some(TexRef { texture: id, texcoord, transform })
     }
 
-    fn material(&mut self, m: gltf::Material) -> Material {
+    /// A typed texture slot (the `gltf` crate's `Info`), with its KHR_texture_transform.
+    fn info(&mut self, i: gltf::texture::Info, srgb: bool) -> Option<TexRef> {
+        let tt = i.texture_transform().map(UvTransform::from_gltf);
+        self.tex_ref(i.texture(), i.tex_coord(), tt, srgb)
+    }
+
+    /// A texture slot from raw extension JSON (`{"index", "texCoord", "scale",
+    /// "extensions": {"KHR_texture_transform"}}`), validated like the typed ones: a bad index
+    /// or shape is a warning and the slot is ignored. Returns the reference and its `scale`.
+    fn raw_info(
+        &mut self,
+        doc: &gltf::Document,
+        v: Option<&serde_json::Value>,
+        srgb: bool,
+        slot: &str,
+    ) -> Option<(TexRef, f32)> {
+        let v = v?;
+        let Some(idx) = v.get("index").and_then(|x| x.as_u64()) else {
+            self.warn(format!("{slot} has no valid texture index; it is ignored"));
+            return None;
+        };
+        let Some(tex) = usize::try_from(idx).ok().and_then(|i| doc.textures().nth(i)) else {
+            self.warn(format!("{slot} refers to texture {idx}, which does not exist; it is ignored"));
+            return None;
+        };
+        let texcoord = v.get("texCoord").and_then(|x| x.as_u64()).unwrap_or(0).min(u32::MAX as u64) as u32;
+        let scale = v.get("scale").and_then(|x| x.as_f64()).map(|f| f as f32).filter(|f| f.is_finite()).unwrap_or(1.0);
+        let tt = v.get("extensions").and_then(|e| e.get("KHR_texture_transform")).map(UvTransform::from_json);
+        self.tex_ref(tex, texcoord, tt, srgb).map(|r| (r, scale))
+    }
+
+    fn material(&mut self, doc: &gltf::Document, m: gltf::Material) -> Material {
         let pbr = m.pbr_metallic_roughness();
         let mut out = Material {
             name: m.name().unwrap_or("unnamed").to_string(),
@@ -344,19 +417,21 @@ impl Importer<'_> {
             emissive: Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0),
             double_sided: m.double_sided(),
             ior: m.ior().unwrap_or(1.5),
+            unlit: m.unlit(),
             ..Material::default()
         };
         if let Some(i) = pbr.base_color_texture() {
-            out.base_color_tex = self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
+            out.base_color_tex = self.info(i, true);
         }
         if let Some(i) = pbr.metallic_roughness_texture() {
-            out.metallic_roughness_tex = self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), false);
+            out.metallic_roughness_tex = self.info(i, false);
         }
         if let Some(i) = m.emissive_texture() {
-            out.emissive_tex = self.tex_ref(i.texture(), i.tex_coord(), i.texture_transform(), true);
+            out.emissive_tex = self.info(i, true);
         }
         if let Some(i) = m.normal_texture() {
-            if let Some(r) = self.tex_ref(i.texture(), i.tex_coord(), None, false) {
+            let tt = i.extension_value("KHR_texture_transform").map(UvTransform::from_json);
+            if let Some(r) = self.tex_ref(i.texture(), i.tex_coord(), tt, false) {
                 out.normal_tex = Some((r, i.scale()));
             }
         }
@@ -368,12 +443,76 @@ impl Importer<'_> {
         if let Some(s) = m.specular() {
             out.specular = s.specular_factor();
             out.specular_color = Vec3::from_array(s.specular_color_factor());
+            if let Some(i) = s.specular_texture() {
+                out.specular_tex = self.info(i, false);
+            }
+            if let Some(i) = s.specular_color_texture() {
+                out.specular_color_tex = self.info(i, true);
+            }
+        }
+        if let Some(t) = m.transmission() {
+            out.transmission = t.transmission_factor();
+            if let Some(i) = t.transmission_texture() {
+                out.transmission_tex = self.info(i, false);
+            }
+        }
+        if let Some(v) = m.volume() {
+            out.thickness = v.thickness_factor();
+            out.attenuation_distance = v.attenuation_distance();
+            out.attenuation_color = Vec3::from_array(v.attenuation_color());
+        }
+        let name = out.name.clone();
+        let num = |v: &serde_json::Value, k: &str, d: f32| {
+            v.get(k).and_then(|x| x.as_f64()).map(|f| f as f32).filter(|f| f.is_finite()).unwrap_or(d)
+        };
+        let vec3 = |v: &serde_json::Value, k: &str| -> Option<Vec3> {
+            let a = v.get(k).and_then(|a| a.as_array()).filter(|a| a.len() == 3);
+            let c: Option<Vec<f32>> =
+                a.map(|a| a.iter().map(|x| x.as_f64().map(|f| f as f32).filter(|f| f.is_finite())).collect())?;
+            c.map(|c| Vec3::new(c[0], c[1], c[2]))
+        };
+        // KHR_materials_clearcoat and _sheen: the gltf crate keeps them as raw JSON.
+        if let Some(c) = m.extension_value("KHR_materials_clearcoat").cloned() {
+            out.clearcoat = num(&c, "clearcoatFactor", 0.0);
+            out.clearcoat_roughness = num(&c, "clearcoatRoughnessFactor", 0.0);
+            let slot = |k: &str| format!("material {name}: KHR_materials_clearcoat {k}");
+            out.clearcoat_tex =
+                self.raw_info(doc, c.get("clearcoatTexture"), false, &slot("clearcoatTexture")).map(|t| t.0);
+            out.clearcoat_roughness_tex = self
+                .raw_info(doc, c.get("clearcoatRoughnessTexture"), false, &slot("clearcoatRoughnessTexture"))
+                .map(|t| t.0);
+            out.clearcoat_normal_tex =
+                self.raw_info(doc, c.get("clearcoatNormalTexture"), false, &slot("clearcoatNormalTexture"));
+        }
+        if let Some(c) = m.extension_value("KHR_materials_sheen").cloned() {
+            out.sheen_color = vec3(&c, "sheenColorFactor").unwrap_or(Vec3::ZERO);
+            out.sheen_roughness = num(&c, "sheenRoughnessFactor", 0.0);
+            let slot = |k: &str| format!("material {name}: KHR_materials_sheen {k}");
+            out.sheen_color_tex =
+                self.raw_info(doc, c.get("sheenColorTexture"), true, &slot("sheenColorTexture")).map(|t| t.0);
+            out.sheen_roughness_tex =
+                self.raw_info(doc, c.get("sheenRoughnessTexture"), false, &slot("sheenRoughnessTexture")).map(|t| t.0);
         }
         let sanitize = |x: f32, lo: f32, hi: f32, d: f32| if x.is_finite() { x.clamp(lo, hi) } else { d };
         out.metallic = sanitize(out.metallic, 0.0, 1.0, 1.0);
         out.roughness = sanitize(out.roughness, 0.0, 1.0, 1.0);
         out.specular = sanitize(out.specular, 0.0, 1.0, 1.0);
         out.ior = sanitize(out.ior, 1.0, 10.0, 1.5);
+        out.transmission = sanitize(out.transmission, 0.0, 1.0, 0.0);
+        out.thickness = sanitize(out.thickness, 0.0, f32::MAX, 0.0);
+        out.clearcoat = sanitize(out.clearcoat, 0.0, 1.0, 0.0);
+        out.clearcoat_roughness = sanitize(out.clearcoat_roughness, 0.0, 1.0, 0.0);
+        out.sheen_roughness = sanitize(out.sheen_roughness, 0.0, 1.0, 0.0);
+        if out.attenuation_distance.is_nan() || out.attenuation_distance <= 0.0 {
+            out.attenuation_distance = f32::INFINITY;
+        }
+        let clamp01 = |v: Vec3, d: Vec3| if v.is_finite() { v.clamp(Vec3::ZERO, Vec3::ONE) } else { d };
+        out.attenuation_color = clamp01(out.attenuation_color, Vec3::ONE);
+        out.sheen_color = clamp01(out.sheen_color, Vec3::ZERO);
+        if !out.specular_color.is_finite() {
+            out.specular_color = Vec3::ONE;
+        }
+        out.specular_color = out.specular_color.max(Vec3::ZERO);
         if !out.base_color.is_finite() {
             out.base_color = Vec4::ONE;
         }
@@ -652,7 +791,7 @@ pub fn import_gltf(path: &Path, opts: &ImportOptions) -> Result<Scene> {
 
 /// Imports glTF held in memory; `path` locates external files and names errors.
 pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Result<Scene> {
-    let (doc, blob) = parse_document(bytes, path)?;
+    let (doc, blob, warnings) = parse_document(bytes, path)?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut buffers = Vec::new();
     let mut blob = blob;
@@ -684,13 +823,16 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
         claimed: 0,
         error: None,
     };
+    for w in warnings {
+        imp.warn(w);
+    }
     // Material 0 is the glTF default material (used by primitives without one).
     imp.scene.materials.push(Material::default());
     let mut mat_ids = HashMap::new();
     mat_ids.insert(None, 0u32);
     for m in doc.materials() {
         let idx = m.index();
-        let mat = imp.material(m);
+        let mat = imp.material(&doc, m);
         imp.scene.materials.push(mat);
         mat_ids.insert(idx, (imp.scene.materials.len() - 1) as u32);
     }

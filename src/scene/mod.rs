@@ -22,8 +22,9 @@ pub enum AlphaMode {
     Blend,
 }
 
-/// A glTF 2.0 metallic-roughness material (spec Appendix B), with KHR_materials_specular,
-/// KHR_materials_ior and KHR_materials_emissive_strength.
+/// A glTF 2.0 metallic-roughness material (spec Appendix B) with the PBR-next extensions:
+/// KHR_materials_specular, _ior, _emissive_strength, _transmission, _volume, _clearcoat,
+/// _sheen and _unlit. Texture factors multiply their textures, as the specifications say.
 #[derive(Clone, Debug)]
 pub struct Material {
     /// Name, for messages.
@@ -52,8 +53,44 @@ pub struct Material {
     pub specular: f32,
     /// KHR_materials_specular `specularColorFactor` (1 by default).
     pub specular_color: Vec3,
+    /// KHR_materials_specular `specularTexture` (A channel).
+    pub specular_tex: Option<TexRef>,
+    /// KHR_materials_specular `specularColorTexture` (RGB, sRGB).
+    pub specular_color_tex: Option<TexRef>,
     /// KHR_materials_ior (1.5 by default).
     pub ior: f32,
+    /// KHR_materials_transmission `transmissionFactor` (0 by default).
+    pub transmission: f32,
+    /// KHR_materials_transmission `transmissionTexture` (R channel).
+    pub transmission_tex: Option<TexRef>,
+    /// KHR_materials_volume `thicknessFactor`: 0 means thin-walled (the default, also without
+    /// the extension); above 0 the mesh bounds a volume and refracts.
+    pub thickness: f32,
+    /// KHR_materials_volume `attenuationColor` (linear; 1 by default).
+    pub attenuation_color: Vec3,
+    /// KHR_materials_volume `attenuationDistance` in metres (∞ by default).
+    pub attenuation_distance: f32,
+    /// KHR_materials_clearcoat `clearcoatFactor` (0 by default).
+    pub clearcoat: f32,
+    /// KHR_materials_clearcoat `clearcoatTexture` (R channel).
+    pub clearcoat_tex: Option<TexRef>,
+    /// KHR_materials_clearcoat `clearcoatRoughnessFactor` (0 by default).
+    pub clearcoat_roughness: f32,
+    /// KHR_materials_clearcoat `clearcoatRoughnessTexture` (G channel).
+    pub clearcoat_roughness_tex: Option<TexRef>,
+    /// KHR_materials_clearcoat `clearcoatNormalTexture` and its scale. Without it the coat uses
+    /// the geometric (vertex) normal, not the base layer's normal map.
+    pub clearcoat_normal_tex: Option<(TexRef, f32)>,
+    /// KHR_materials_sheen `sheenColorFactor` (0 by default: no sheen).
+    pub sheen_color: Vec3,
+    /// KHR_materials_sheen `sheenColorTexture` (RGB, sRGB).
+    pub sheen_color_tex: Option<TexRef>,
+    /// KHR_materials_sheen `sheenRoughnessFactor` (0 by default).
+    pub sheen_roughness: f32,
+    /// KHR_materials_sheen `sheenRoughnessTexture` (A channel).
+    pub sheen_roughness_tex: Option<TexRef>,
+    /// KHR_materials_unlit: the surface shows its base colour and reflects nothing.
+    pub unlit: bool,
 }
 
 impl Default for Material {
@@ -72,15 +109,50 @@ impl Default for Material {
             double_sided: false,
             specular: 1.0,
             specular_color: Vec3::ONE,
+            specular_tex: None,
+            specular_color_tex: None,
             ior: 1.5,
+            transmission: 0.0,
+            transmission_tex: None,
+            thickness: 0.0,
+            attenuation_color: Vec3::ONE,
+            attenuation_distance: f32::INFINITY,
+            clearcoat: 0.0,
+            clearcoat_tex: None,
+            clearcoat_roughness: 0.0,
+            clearcoat_roughness_tex: None,
+            clearcoat_normal_tex: None,
+            sheen_color: Vec3::ZERO,
+            sheen_color_tex: None,
+            sheen_roughness: 0.0,
+            sheen_roughness_tex: None,
+            unlit: false,
         }
     }
 }
 
 impl Material {
-    /// True if the material emits light.
+    /// True if the material emits light (unlit materials are not lights: they show their
+    /// colour to rays that hit them but are not sampled as emitters).
     pub fn is_emissive(&self) -> bool {
-        self.emissive.max_element() > 0.0
+        !self.unlit && self.emissive.max_element() > 0.0
+    }
+
+    /// True if the material refracts into a volume (transmission with a KHR_materials_volume
+    /// thickness above 0); thin-walled transmission does not.
+    pub fn has_volume(&self) -> bool {
+        self.transmission > 0.0 && self.thickness > 0.0
+    }
+
+    /// Absorption coefficient of the volume, `σ_a = -ln(attenuationColor) / attenuationDistance`
+    /// per channel (Beer–Lambert: transmittance `exp(-σ_a d)` over a path of length `d`).
+    pub fn absorption(&self) -> Vec3 {
+        let d = self.attenuation_distance;
+        if !(d.is_finite() && d > 0.0) {
+            return Vec3::ZERO;
+        }
+        let c = self.attenuation_color.clamp(Vec3::splat(1e-6), Vec3::ONE);
+        Vec3::new(-c.x.ln(), -c.y.ln(), -c.z.ln()) / d
     }
 }
 
