@@ -317,6 +317,20 @@ fn demo_scene_file_is_what_the_generator_writes() {
     assert_eq!(s.materials.len(), 9); // the default material + 8
     assert!(s.materials.iter().any(|m| m.is_emissive()));
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    // scenes/materials.glb, the showcase of the PBR-next extensions, likewise.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/materials.glb");
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        relight::scene::demo::materials_glb(),
+        "regenerate scenes/materials.glb with `cargo run --example make_demo`"
+    );
+    let s = relight::scene::gltf_import::import_gltf(&path, &Default::default()).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let by = |n: &str| s.materials.iter().find(|m| m.name == n).unwrap();
+    assert!(by("clear_glass").has_volume() && !by("frosted_thin_glass").has_volume());
+    assert_eq!(by("green_glass").attenuation_distance, 0.4);
+    assert_eq!(by("clearcoat_paint").clearcoat, 1.0);
+    assert_eq!(by("velvet").sheen_roughness, 0.4);
 }
 
 #[test]

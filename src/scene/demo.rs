@@ -99,6 +99,76 @@ fn checker_png() -> Vec<u8> {
 
 /// Builds the demo scene as GLB bytes.
 pub fn demo_glb() -> Vec<u8> {
+    // (mesh, material index)
+    let spheres: Vec<(Vec3, u32)> = (0..5).map(|i| (Vec3::new(-2.0 + i as f32, 0.4, 0.0), i + 1)).collect();
+    let mut geoms: Vec<(&str, MeshData, u32)> =
+        vec![("ground", quad(Vec3::new(-4.0, 0.0, 3.0), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -7.0), 8.0), 0)];
+    for (c, m) in &spheres {
+        geoms.push(("sphere", sphere(*c, 0.4, 48, 24), *m));
+    }
+    geoms.push(("box", cuboid(Vec3::new(0.9, 0.3, -1.3), Vec3::new(0.3, 0.3, 0.3)), 6));
+    geoms.push((
+        "panel",
+        quad(Vec3::new(-1.5, 2.6, -2.0), Vec3::new(0.0, -1.2, 1.2), Vec3::new(1.0, 0.0, 0.0), 1.0),
+        7,
+    ));
+    let materials = json!([
+        {"name": "ground", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0, "roughnessFactor": 0.85}},
+        {"name": "rough_dielectric", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.15, 0.1, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.9}},
+        {"name": "glossy_dielectric", "pbrMetallicRoughness": {"baseColorFactor": [0.1, 0.4, 0.8, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.25}},
+        {"name": "rough_gold", "pbrMetallicRoughness": {"baseColorFactor": [1.0, 0.77, 0.34, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.5}},
+        {"name": "brushed_steel", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.82, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.25}},
+        {"name": "polished_copper", "pbrMetallicRoughness": {"baseColorFactor": [0.95, 0.64, 0.54, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.05}},
+        {"name": "textured_box", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "baseColorFactor": [0.9, 0.85, 0.6, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.5}},
+        {"name": "emitter", "pbrMetallicRoughness": {"baseColorFactor": [0.0, 0.0, 0.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0},
+         "emissiveFactor": [1.0, 0.85, 0.7], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 6.0}}, "doubleSided": false}
+    ]);
+    build_glb(geoms, materials, &["KHR_materials_emissive_strength"], "relight demo (src/scene/demo.rs)")
+}
+
+/// Builds the materials showcase (`scenes/materials.glb`): five spheres on the checker
+/// ground, left to right clear glass (a refracting volume), frosted thin-walled glass, green
+/// absorbing glass (Beer–Lambert), red paint under a clearcoat, and sheen velvet, with the
+/// demo's camera.
+pub fn materials_glb() -> Vec<u8> {
+    let mut geoms: Vec<(&str, MeshData, u32)> =
+        vec![("ground", quad(Vec3::new(-4.0, 0.0, 3.0), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -7.0), 8.0), 0)];
+    for i in 0..5 {
+        geoms.push(("sphere", sphere(Vec3::new(-2.0 + i as f32, 0.4, 0.0), 0.4, 64, 32), i + 1));
+    }
+    let materials = json!([
+        {"name": "ground", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0, "roughnessFactor": 0.85}},
+        {"name": "clear_glass", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.0},
+         "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}, "KHR_materials_volume": {"thicknessFactor": 0.8},
+                        "KHR_materials_ior": {"ior": 1.5}}},
+        {"name": "frosted_thin_glass", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.35},
+         "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0}}},
+        {"name": "green_glass", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.0},
+         "extensions": {"KHR_materials_transmission": {"transmissionFactor": 1.0},
+                        "KHR_materials_volume": {"thicknessFactor": 0.8, "attenuationColor": [0.2, 0.8, 0.3], "attenuationDistance": 0.4}}},
+        {"name": "clearcoat_paint", "pbrMetallicRoughness": {"baseColorFactor": [0.6, 0.04, 0.03, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.6},
+         "extensions": {"KHR_materials_clearcoat": {"clearcoatFactor": 1.0, "clearcoatRoughnessFactor": 0.05}}},
+        {"name": "velvet", "pbrMetallicRoughness": {"baseColorFactor": [0.05, 0.05, 0.25, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.9},
+         "extensions": {"KHR_materials_sheen": {"sheenColorFactor": [0.9, 0.6, 0.8], "sheenRoughnessFactor": 0.4}}}
+    ]);
+    let used = [
+        "KHR_materials_transmission",
+        "KHR_materials_volume",
+        "KHR_materials_ior",
+        "KHR_materials_clearcoat",
+        "KHR_materials_sheen",
+    ];
+    build_glb(geoms, materials, &used, "relight materials showcase (src/scene/demo.rs)")
+}
+
+/// Writes meshes (name, geometry, material), materials, the checker texture and the demo's
+/// camera into a GLB.
+fn build_glb(
+    geoms: Vec<(&str, MeshData, u32)>,
+    materials: serde_json::Value,
+    used: &[&str],
+    generator: &str,
+) -> Vec<u8> {
     let mut bin: Vec<u8> = Vec::new();
     let mut views = vec![];
     let mut accessors = vec![];
@@ -117,19 +187,6 @@ pub fn demo_glb() -> Vec<u8> {
     };
     let mut meshes = vec![];
     let mut nodes = vec![];
-    // (mesh, material index)
-    let spheres: Vec<(Vec3, u32)> = (0..5).map(|i| (Vec3::new(-2.0 + i as f32, 0.4, 0.0), i + 1)).collect();
-    let mut geoms: Vec<(&str, MeshData, u32)> =
-        vec![("ground", quad(Vec3::new(-4.0, 0.0, 3.0), Vec3::new(8.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -7.0), 8.0), 0)];
-    for (c, m) in &spheres {
-        geoms.push(("sphere", sphere(*c, 0.4, 48, 24), *m));
-    }
-    geoms.push(("box", cuboid(Vec3::new(0.9, 0.3, -1.3), Vec3::new(0.3, 0.3, 0.3)), 6));
-    geoms.push((
-        "panel",
-        quad(Vec3::new(-1.5, 2.6, -2.0), Vec3::new(0.0, -1.2, 1.2), Vec3::new(1.0, 0.0, 0.0), 1.0),
-        7,
-    ));
     for (name, g, mat) in geoms {
         let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
         let pos: Vec<f32> = g.pos.iter().flat_map(|p| p.to_array()).collect();
@@ -162,21 +219,10 @@ pub fn demo_glb() -> Vec<u8> {
     let pitch = f.y.asin();
     let q = glam::Quat::from_rotation_x(pitch);
     nodes.push(json!({"name": "camera", "camera": 0, "translation": eye.to_array(), "rotation": q.to_array()}));
-    let materials = json!([
-        {"name": "ground", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0, "roughnessFactor": 0.85}},
-        {"name": "rough_dielectric", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.15, 0.1, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.9}},
-        {"name": "glossy_dielectric", "pbrMetallicRoughness": {"baseColorFactor": [0.1, 0.4, 0.8, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.25}},
-        {"name": "rough_gold", "pbrMetallicRoughness": {"baseColorFactor": [1.0, 0.77, 0.34, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.5}},
-        {"name": "brushed_steel", "pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.82, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.25}},
-        {"name": "polished_copper", "pbrMetallicRoughness": {"baseColorFactor": [0.95, 0.64, 0.54, 1.0], "metallicFactor": 1.0, "roughnessFactor": 0.05}},
-        {"name": "textured_box", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "baseColorFactor": [0.9, 0.85, 0.6, 1.0], "metallicFactor": 0.0, "roughnessFactor": 0.5}},
-        {"name": "emitter", "pbrMetallicRoughness": {"baseColorFactor": [0.0, 0.0, 0.0, 1.0], "metallicFactor": 0.0, "roughnessFactor": 1.0},
-         "emissiveFactor": [1.0, 0.85, 0.7], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 6.0}}, "doubleSided": false}
-    ]);
     let node_ids: Vec<usize> = (0..nodes.len()).collect();
     let doc = json!({
-        "asset": {"version": "2.0", "generator": "relight demo (src/scene/demo.rs)"},
-        "extensionsUsed": ["KHR_materials_emissive_strength"],
+        "asset": {"version": "2.0", "generator": generator},
+        "extensionsUsed": used,
         "scene": 0,
         "scenes": [{"nodes": node_ids}],
         "nodes": nodes,
