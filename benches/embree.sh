@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# relight's ray kernel against Embree 4 on the same mesh and rays, in one run:
+#
+#   bash benches/embree.sh [THREADS]            # default 1
+#
+# Needs ../shared/refs (the Embree script and its ray recipe) and `pip install embreex numpy`.
+# Writes the displaced level-8 icosphere (1,310,720 triangles) with the script, runs Embree,
+# then examples/raybench on the same PLY, and prints both RESULT lines and the ratios.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+threads=${1:-1}
+refs=$(cd ../shared/refs && pwd)
+work=$(mktemp -d /tmp/relight-embree.XXXXXX)
+trap 'rm -rf "$work"' EXIT
+cp -r "$refs" "$work/refs"
+mkdir -p "$work/refs/out"
+cargo build --release -q --example raybench
+python3 "$work/refs/embree_bench.py" --level 8 --threads "$threads" --write-mesh | tee "$work/embree.txt"
+./target/release/examples/raybench "$work/refs/out/bench_mesh.ply.gz" --threads "$threads" | tee "$work/relight.txt"
+python3 - "$work/embree.txt" "$work/relight.txt" <<'PY'
+import re, sys
+emb = {}
+for l in open(sys.argv[1]):
+    m = re.match(r"RESULT (\S+) threads=\d+ rays=\d+ best_of_3=\S+\s+([\d.]+) Mrays/s\s+hits=(\d+).*net ([\d.]+) Mrays/s", l)
+    if m:
+        emb[m[1]] = (float(m[2]), int(m[3]), float(m[4]))
+print("\n| ray set | Embree Mrays/s (net of binding) | relight closest / occlusion Mrays/s | ratio closest (vs net) | hits Embree / relight |")
+print("|---|---|---|---|---|")
+for l in open(sys.argv[2]):
+    m = re.match(r"RESULT (\S+) threads=\d+ rays=\d+ closest \S+ ([\d.]+) Mrays/s hits=(\d+).*occlusion \S+ ([\d.]+) Mrays/s", l)
+    if m and m[1] in emb:
+        e = emb[m[1]]
+        r = float(m[2])
+        print(f"| {m[1]} | {e[0]:.2f} ({e[2]:.2f}) | {r:.2f} / {float(m[4]):.2f} | {r/e[0]:.2f} ({r/e[2]:.2f}) | {e[1]} / {m[3]} |")
+PY

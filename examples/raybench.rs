@@ -1,0 +1,212 @@
+//! Ray-kernel benchmark on exactly the mesh and rays of `../shared/refs/embree_bench.py`, so
+//! that relight's BVH and Embree 4 are measured side by side (`bash benches/embree.sh` runs
+//! both and prints the ratios):
+//!
+//!     cargo run --release --example raybench -- MESH.ply[.gz] [--threads N]
+//!
+//! MESH is the script's `out/bench_mesh.ply.gz` (level-8 displaced icosphere, 1,310,720
+//! triangles). Rays, as the script specifies them: 1024×1024 pinhole primary rays from
+//! (0, 0, 3.5) with a 40° vertical field of view, and 2^20 random rays (origin uniform in the
+//! bounding box, direction uniform on the sphere, splitmix64 streams), float64 arithmetic cast
+//! to float32. Prints best-of-3 closest-hit and occlusion rates, hit counts and Σt (the
+//! script's checksums), one `RESULT` line per set.
+
+use glam::Vec3;
+use relight::accel::Accel;
+use std::io::Read;
+use std::time::Instant;
+
+fn read_ply(path: &str) -> Result<Vec<[Vec3; 3]>, String> {
+    let raw = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+    let bytes = if path.ends_with(".gz") {
+        let mut out = Vec::new();
+        flate2::read::GzDecoder::new(&raw[..]).read_to_end(&mut out).map_err(|e| format!("{path}: {e}"))?;
+        out
+    } else {
+        raw
+    };
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").ok_or("no PLY header")? + 11;
+    let header = String::from_utf8_lossy(&bytes[..end]);
+    let count = |el: &str| -> Result<usize, String> {
+        header
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("element {el} ")).and_then(|n| n.trim().parse().ok()))
+            .ok_or(format!("no element {el}"))
+    };
+    let (nv, nf) = (count("vertex")?, count("face")?);
+    let body = &bytes[end..];
+    if body.len() < nv * 12 + nf * 13 {
+        return Err("truncated PLY".into());
+    }
+    let f32_at = |o: usize| f32::from_le_bytes([body[o], body[o + 1], body[o + 2], body[o + 3]]);
+    let v: Vec<Vec3> = (0..nv).map(|i| Vec3::new(f32_at(i * 12), f32_at(i * 12 + 4), f32_at(i * 12 + 8))).collect();
+    let fb = &body[nv * 12..];
+    let u32_at = |o: usize| u32::from_le_bytes([fb[o], fb[o + 1], fb[o + 2], fb[o + 3]]) as usize;
+    (0..nf)
+        .map(|i| {
+            let o = i * 13;
+            let idx = [u32_at(o + 1), u32_at(o + 5), u32_at(o + 9)];
+            if fb[o] != 3 || idx.iter().any(|&k| k >= nv) {
+                return Err(format!("face {i} is not a valid triangle"));
+            }
+            Ok(idx.map(|k| v[k]))
+        })
+        .collect()
+}
+
+/// The script's splitmix64 uniform in [0, 1): stream `s`, index `i`.
+fn uniform(stream: u64, i: u64) -> f64 {
+    let seed = 0x5EED_0000_0000_0000u64.wrapping_add(stream.wrapping_mul(1 << 32)).wrapping_add(i);
+    let x = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 * (2f64).powi(-53)
+}
+
+fn primary_rays() -> Vec<(Vec3, Vec3)> {
+    let (w, h) = (1024usize, 1024usize);
+    let t = 20f64.to_radians().tan();
+    (0..w * h)
+        .map(|k| {
+            let (px, py) = ((k % w) as f64, (k / w) as f64);
+            let d = [
+                ((px + 0.5) / w as f64 * 2.0 - 1.0) * t * w as f64 / h as f64,
+                (1.0 - (py + 0.5) / h as f64 * 2.0) * t,
+                -1.0,
+            ];
+            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            (Vec3::new(0.0, 0.0, 3.5), Vec3::new((d[0] / n) as f32, (d[1] / n) as f32, (d[2] / n) as f32))
+        })
+        .collect()
+}
+
+fn random_rays(n: usize, lo: Vec3, hi: Vec3) -> Vec<(Vec3, Vec3)> {
+    (0..n as u64)
+        .map(|i| {
+            let u: Vec<f64> = (0..5).map(|s| uniform(s, i)).collect();
+            let o = [0, 1, 2].map(|a| (lo[a] as f64 + (hi[a] as f64 - lo[a] as f64) * u[a]) as f32);
+            let z = 1.0 - 2.0 * u[3];
+            let phi = 2.0 * std::f64::consts::PI * u[4];
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            (Vec3::from_array(o), Vec3::new((r * phi.cos()) as f32, (r * phi.sin()) as f32, z as f32))
+        })
+        .collect()
+}
+
+fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut out = None;
+    let mut b = f64::INFINITY;
+    for _ in 0..n {
+        let t = Instant::now();
+        let v = f();
+        b = b.min(t.elapsed().as_secs_f64());
+        out = Some(v);
+    }
+    (b, out.expect("n > 0"))
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some(path) = args.first() else {
+        eprintln!("usage: raybench MESH.ply[.gz] [--threads N]");
+        std::process::exit(2);
+    };
+    let threads: usize =
+        args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)?.parse().ok()).unwrap_or(1);
+    let tris = match read_ply(path) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::exit(1);
+        }
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let (lo, hi) =
+        tris.iter().flatten().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
+    let t0 = Instant::now();
+    let accel = pool.install(|| Accel::build(&tris));
+    println!(
+        "mesh: {} triangles; BVH build {:.2} s; BVH + triangles {:.1} B/triangle",
+        tris.len(),
+        t0.elapsed().as_secs_f64(),
+        accel.memory_bytes() as f64 / tris.len() as f64
+    );
+    let sets = [("primary_1024x1024", primary_rays()), ("random_1048576", random_rays(1 << 20, lo, hi))];
+    use rayon::prelude::*;
+    // Cracks: a random ray whose origin is inside the closed mesh must hit it. The displaced
+    // icosphere is star-shaped about the origin, so a point p is inside when the mesh along
+    // the ray from 0 towards p lies beyond |p|.
+    let inside = |p: Vec3| {
+        let n = p.length();
+        n > 0.0
+            && accel
+                .closest(Vec3::ZERO, p / n, 0.0, f32::INFINITY, |_, _, _| true)
+                .is_some_and(|h| h.t > n * (1.0 + 1e-5))
+    };
+    let cracks: Vec<usize> = pool.install(|| {
+        (0..sets[1].1.len())
+            .into_par_iter()
+            .filter(|&i| {
+                let (o, d) = sets[1].1[i];
+                accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_none() && inside(o)
+            })
+            .collect()
+    });
+    println!(
+        "random rays from inside the closed mesh that miss it (cracks): {} {:?}",
+        cracks.len(),
+        &cracks[..cracks.len().min(8)]
+    );
+    for &i in cracks.iter().take(3) {
+        let (o, d) = sets[1].1[i];
+        let n = o.length();
+        let h = accel.closest(Vec3::ZERO, o / n, 0.0, f32::INFINITY, |_, _, _| true);
+        let back = accel.closest(o, -d, 0.0, f32::INFINITY, |_, _, _| true);
+        let sr = relight::accel::ShearedRay::new(o.into(), d.into());
+        let brute: Vec<(usize, f32)> = tris
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| relight::accel::TriGeom::new(*p).intersect(&sr, 0.0, f32::INFINITY).map(|h| (k, h.0)))
+            .collect();
+        eprintln!("  brute force over all triangles: {brute:?}");
+        eprintln!(
+            "  ray {i}: o {o:?} |o| {n} surface at {:?}; d {d:?}; reverse hit {:?}",
+            h.map(|h| h.t),
+            back.map(|b| b.t)
+        );
+    }
+    for (name, rays) in &sets {
+        let (tc, (hits, sum_t)) = best_of(3, || {
+            pool.install(|| {
+                rays.par_chunks(4096)
+                    .map(|c| {
+                        c.iter().fold((0usize, 0f64), |(n, s), &(o, d)| {
+                            match accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true) {
+                                Some(h) => (n + 1, s + h.t as f64),
+                                None => (n, s),
+                            }
+                        })
+                    })
+                    .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+            })
+        });
+        let (to, occ) = best_of(3, || {
+            pool.install(|| {
+                rays.par_chunks(4096)
+                    .map(|c| {
+                        c.iter().filter(|&&(o, d)| accel.occluded(o, d, 0.0, f32::INFINITY, |_, _, _| true)).count()
+                    })
+                    .sum::<usize>()
+            })
+        });
+        println!(
+            "RESULT {name} threads={threads} rays={} closest {:.3}s {:.2} Mrays/s hits={hits} sum_t={sum_t:.6} | occlusion {:.3}s {:.2} Mrays/s occluded={occ}",
+            rays.len(),
+            tc,
+            rays.len() as f64 / tc / 1e6,
+            to,
+            rays.len() as f64 / to / 1e6
+        );
+    }
+}

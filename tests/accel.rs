@@ -1,0 +1,141 @@
+//! Ray–triangle and BVH robustness (issue 8): the watertight triangle test lets no ray through
+//! the edges and vertices of a closed mesh, and surfaces closer to the ray origin than obvhs's
+//! internal 1e-4 box cut-off are still found.
+
+use glam::Vec3;
+use relight::accel::Accel;
+use relight::sampling::rng::Rng;
+use relight::sampling::warp::uniform_sphere;
+use std::collections::HashMap;
+
+/// A closed icosphere (subdivision `level`) with radial displacement
+/// `1 + 0.15 sin(6x) sin(6y) sin(6z)`, as in the Embree comparison, and its vertices.
+fn icosphere(level: u32) -> (Vec<[Vec3; 3]>, Vec<Vec3>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<[f64; 3]> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| {
+        let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        [p[0] / n, p[1] / n, p[2] / n]
+    })
+    .collect();
+    let mut f: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut m = |a: usize, b: usize, v: &mut Vec<[f64; 3]>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                let p = [v[a][0] + v[b][0], v[a][1] + v[b][1], v[a][2] + v[b][2]];
+                let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                v.push([p[0] / n, p[1] / n, p[2] / n]);
+                v.len() - 1
+            })
+        };
+        let mut nf = Vec::with_capacity(f.len() * 4);
+        for [a, b, c] in f {
+            let (ab, bc, ca) = (m(a, b, &mut v), m(b, c, &mut v), m(c, a, &mut v));
+            nf.extend_from_slice(&[[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = nf;
+    }
+    let vs: Vec<Vec3> = v
+        .iter()
+        .map(|p| {
+            let s = 1.0 + 0.15 * (6.0 * p[0]).sin() * (6.0 * p[1]).sin() * (6.0 * p[2]).sin();
+            Vec3::new((p[0] * s) as f32, (p[1] * s) as f32, (p[2] * s) as f32)
+        })
+        .collect();
+    (f.iter().map(|t| t.map(|i| vs[i])).collect(), vs)
+}
+
+#[test]
+fn no_ray_from_inside_a_closed_mesh_escapes() {
+    // 20,480 triangles. Every ray from a point inside must hit: 300k random rays from random
+    // interior points, rays from the centre aimed exactly at every vertex and every edge
+    // midpoint (where Möller–Trumbore's independent per-triangle tests can both reject), and
+    // rays along the surface from just inside it. Any miss is a crack.
+    let (tris, verts) = icosphere(5);
+    let accel = Accel::build(&tris);
+    let mut rng = Rng::new(1);
+    let mut misses = 0;
+    for _ in 0..300_000 {
+        let o = uniform_sphere(rng.next_vec2()) * 0.8 * rng.next_f32().cbrt();
+        let d = uniform_sphere(rng.next_vec2());
+        misses += accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_none() as usize;
+    }
+    assert_eq!(misses, 0, "random interior rays escaped");
+    for p in &verts {
+        assert!(accel.closest(Vec3::ZERO, p.normalize(), 0.0, f32::INFINITY, |_, _, _| true).is_some(), "vertex {p}");
+    }
+    for t in &tris {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            let d = ((a + b) * 0.5).normalize();
+            assert!(accel.closest(Vec3::ZERO, d, 0.0, f32::INFINITY, |_, _, _| true).is_some(), "edge {a} {b}");
+            assert!(!accel.occluded(Vec3::ZERO, d, 0.0, 0.5, |_, _, _| true), "nothing before the surface");
+            assert!(accel.occluded(Vec3::ZERO, d, 0.0, 2.0, |_, _, _| true), "edge {a} {b} (occlusion)");
+        }
+    }
+}
+
+#[test]
+fn surfaces_closer_than_obvhs_box_epsilon_are_found() {
+    // Points 1e-6 … 1e-5 inside the surface (along the hit triangle's normal), rays leaving at
+    // 45–80° from that outward normal: the surface is 1e-6 … 6e-5 away, closer than the 1e-4
+    // that obvhs's box test clamps entry distances to. Each must hit within 1e-3.
+    let (tris, _) = icosphere(4);
+    let accel = Accel::build(&tris);
+    let mut rng = Rng::new(2);
+    let mut n = 0;
+    for _ in 0..20_000 {
+        let dir = uniform_sphere(rng.next_vec2());
+        let Some(h) = accel.closest(Vec3::ZERO, dir, 0.0, f32::INFINITY, |_, _, _| true) else {
+            panic!("centre ray missed");
+        };
+        let t = tris[h.tri as usize];
+        let nrm = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+        let nrm = if nrm.dot(dir) < 0.0 { -nrm } else { nrm };
+        let depth = 1e-6 + 9e-6 * rng.next_f32();
+        let o = dir * h.t - nrm * depth;
+        // A direction between 45° and 80° from the outward normal.
+        let side = nrm.cross(uniform_sphere(rng.next_vec2())).normalize_or(nrm.any_orthonormal_vector());
+        let ang = (45.0 + 35.0 * rng.next_f32()).to_radians();
+        let d = (nrm * ang.cos() + side * ang.sin()).normalize();
+        let hit = accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true);
+        assert!(hit.is_some_and(|x| x.t < 1e-3), "ray from {depth:e} inside missed the nearby surface: {hit:?}");
+        n += 1;
+    }
+    assert_eq!(n, 20_000);
+}
