@@ -13,7 +13,11 @@ fn every_fuzz_finding_is_a_clear_error() {
         let name = p.file_name().unwrap().to_string_lossy().into_owned();
         let bytes = std::fs::read(&p).unwrap();
         let result = std::panic::catch_unwind(|| {
-            if name.starts_with("gltf_") {
+            if name.starts_with("checkpoint_") {
+                relight::render::checkpoint::load_bytes(&bytes, &p)
+                    .map(|_| vec![String::new()])
+                    .map_err(|e| e.to_string())
+            } else if name.starts_with("gltf_") {
                 relight::scene::gltf_import::import_gltf_bytes(&bytes, &p, &Default::default())
                     .map(|s| s.warnings)
                     .map_err(|e| e.to_string())
@@ -56,4 +60,17 @@ fn gltf_accessors_of_types_the_spec_forbids_are_skipped() {
     let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
     assert!(s.positions.is_empty());
     assert!(s.warnings.iter().any(|w| w.contains("indices accessor")), "{:?}", s.warnings);
+}
+
+#[test]
+fn checkpoint_whose_byte_count_wraps_around() {
+    // From the `checkpoint` fuzz crash: 2^31 × 0x72758080 pixels; × 24 bytes wrapped around
+    // usize to the file's own length, passed the length check and allocated 2^61 sums.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions/checkpoint_wrapping_size.ckpt");
+    let bytes = std::fs::read(&p).unwrap();
+    let e = match relight::render::checkpoint::load_bytes(&bytes, &p) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(e.contains("not a relight checkpoint") && e.contains("checkpoint_wrapping_size.ckpt"), "{e}");
 }

@@ -251,10 +251,13 @@ pub mod checkpoint {
         let key = String::from_utf8(key.to_vec()).map_err(|_| bad("key is not UTF-8"))?;
         let o = 12 + klen;
         let (w, h, spp, first) = (u32_at(o)? as usize, u32_at(o + 4)? as usize, u32_at(o + 8)?, u32_at(o + 12)?);
-        let n = w.checked_mul(h).ok_or_else(|| bad("size overflows"))?;
+        // Checked: a hostile size whose byte count wraps around must not pass the length test
+        // (found by fuzzing: 2^31 × 0x72758080 pixels × 24 bytes wrapped to the file's length).
+        let need = w.checked_mul(h).and_then(|n| n.checked_mul(24)).ok_or_else(|| bad("size overflows"))?;
+        let n = need / 24;
         let data = &b[o + 16..];
-        if n == 0 || data.len() != n * 24 {
-            return Err(bad(&format!("{w}×{h} needs {} bytes of sums, the file has {}", n * 24, data.len())));
+        if n == 0 || data.len() != need {
+            return Err(bad(&format!("{w}×{h} needs {need} bytes of sums, the file has {}", data.len())));
         }
         let f = |i: usize| f64::from_le_bytes(data[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
         let sum = (0..n).map(|i| DVec3::new(f(3 * i), f(3 * i + 1), f(3 * i + 2))).collect();
