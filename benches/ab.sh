@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # A/B speed of two revisions of relight on the built-in demo, in one run on one machine:
 #
-#   bash benches/ab.sh [BASE_REV] [ROUNDS]      # default BASE_REV = HEAD~1, ROUNDS = 5
+#   bash benches/ab.sh [BASE_REV] [ROUNDS] [NEW_REV]   # defaults HEAD~1, 5, the working tree
 #
-# Builds BASE_REV in a temporary git worktree and the working tree as they are (release),
+# Builds BASE_REV (and NEW_REV, if given) in temporary git worktrees, or else uses the working
+# tree as it is (release),
 # then alternates single-threaded renders of the demo (480×270, 16 spp) with each binary,
 # ROUNDS times, and prints each run's samples/s and the ratio of the medians. Alternating
 # cancels most of the drift of a shared, noisy machine.
@@ -11,13 +12,26 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 base=${1:-HEAD~1}
 rounds=${2:-5}
+new=${3:-}
 wt=$(mktemp -d /tmp/relight-ab.XXXXXX)
-trap 'git worktree remove --force "$wt" >/dev/null 2>&1 || true' EXIT
-git worktree add --detach "$wt" "$base" >/dev/null 2>&1
-(cd "$wt" && CARGO_TARGET_DIR="$PWD/../$(basename "$wt")-target" cargo build --release -q)
-cargo build --release -q
-a="$wt/../$(basename "$wt")-target/release/relight"
-b=target/release/relight
+trap 'git worktree remove --force "$wt/a" >/dev/null 2>&1; git worktree remove --force "$wt/b" >/dev/null 2>&1; rm -rf "$wt"' EXIT
+build() { # REV DIR -> path of REV's release binary (cached in /tmp by commit hash)
+  local h; h=$(git rev-parse "$1")
+  local bin="/tmp/relight-ab-bin/$h/relight"
+  if [ ! -x "$bin" ]; then
+    git worktree add --detach "$2" "$1" >/dev/null 2>&1
+    (cd "$2" && CARGO_TARGET_DIR="$2/target" cargo build --release -q) >&2
+    mkdir -p "$(dirname "$bin")" && cp "$2/target/release/relight" "$bin"
+  fi
+  echo "$bin"
+}
+a=$(build "$base" "$wt/a")
+if [ -n "$new" ]; then
+  b=$(build "$new" "$wt/b")
+else
+  cargo build --release -q
+  b=target/release/relight
+fi
 run() { "$1" render --threads 1 --size 480x270 --spp 16 -o "$wt/out.exr" 2>&1 | sed -n 's/.* \([0-9.]*\) M samples\/s.*/\1/p'; }
 sa=(); sb=()
 for i in $(seq "$rounds"); do
@@ -31,4 +45,3 @@ a = [float(x) for x in sys.argv[1].split()]; b = [float(x) for x in sys.argv[2].
 ma, mb = statistics.median(a), statistics.median(b)
 print(f"median base {ma:.3f}, new {mb:.3f} M samples/s; new/base = {mb/ma:.3f}")
 PY
-rm -rf "$wt/../$(basename "$wt")-target"
