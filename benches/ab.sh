@@ -6,8 +6,10 @@
 # Builds BASE_REV (and NEW_REV, if given) in temporary git worktrees, or else uses the working
 # tree as it is (release),
 # then alternates single-threaded renders of the demo (480×270, 16 spp) with each binary,
-# ROUNDS times, and prints each run's samples/s and the ratio of the medians. Alternating
-# cancels most of the drift of a shared, noisy machine.
+# ROUNDS times in ABBA order, and prints each run's samples/s and the ratio of the medians.
+# Alternating cancels most of the drift of a shared, noisy machine; check the harness with an
+# A/A run (the same revision twice) before trusting a ratio. AB_COUNT=instructions counts
+# instructions under valgrind instead (deterministic; needs valgrind).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 base=${1:-HEAD~1}
@@ -32,10 +34,22 @@ else
   cargo build --release -q
   b=target/release/relight
 fi
+if [ "${AB_COUNT:-}" = instructions ]; then
+  # Deterministic alternative to wall time (a shared machine's A/A medians spread ±8%):
+  # instructions executed by valgrind's callgrind for the render alone, i.e. 8 spp minus 1 spp
+  # at 240×135, which subtracts loading and the BVH build.
+  ir() { valgrind --tool=callgrind --callgrind-out-file=/dev/null "$1" render --threads 1 --size 240x135 \
+           --spp "$2" --quiet -o "$wt/out.exr" 2>&1 | sed -n 's/.*Collected : \([0-9]*\).*/\1/p'; }
+  ia=$(( $(ir "$a" 8) - $(ir "$a" 1) )); ib=$(( $(ir "$b" 8) - $(ir "$b" 1) ))
+  python3 -c "print(f'render instructions (7 spp, 240x135): base {$ia/1e6:.1f} M, new {$ib/1e6:.1f} M; new/base = {$ib/$ia:.4f}')"
+  exit 0
+fi
 run() { "$1" render --threads 1 --size 480x270 --spp 16 -o "$wt/out.exr" 2>&1 | sed -n 's/.* \([0-9.]*\) M samples\/s.*/\1/p'; }
 sa=(); sb=()
 for i in $(seq "$rounds"); do
-  x=$(run "$a"); y=$(run "$b")
+  # ABBA order: whichever runs second in a pair is measurably slower on this machine (an A/A
+  # test with a fixed order gave 0.92), so the order alternates.
+  if [ $((i % 2)) -eq 1 ]; then x=$(run "$a"); y=$(run "$b"); else y=$(run "$b"); x=$(run "$a"); fi
   echo "round $i: base $x, new $y M samples/s"
   sa+=("$x"); sb+=("$y")
 done

@@ -37,16 +37,11 @@ impl TriGeom {
 /// ("Watertight Ray/Triangle Intersection", JCGT 2(1)): the axis `kz` where the direction is
 /// largest becomes the ray's "z", `kx`, `ky` the others (swapped when `d[kz] < 0` to keep the
 /// winding), and the shear `S = (d[kx]/d[kz], d[ky]/d[kz], 1/d[kz])` maps the ray onto +z.
-/// The permutation and shear are stored as the rows of the linear map
-/// `x' = p[kx] - Sx p[kz]`, `y' = p[ky] - Sy p[kz]`, `z' = Sz p[kz]`, whose coefficients are
-/// 1, -S and 0, so evaluating them as `p.x m.x + p.y m.y + p.z m.z` rounds exactly like the
-/// paper's scalar formulas (the 1 and 0 terms are exact).
 #[derive(Clone, Copy, Debug)]
 pub struct ShearedRay {
     o: Vec3A,
-    mx: Vec3A,
-    my: Vec3A,
-    mz: Vec3A,
+    k: [u8; 3],
+    s: Vec3A,
 }
 
 impl ShearedRay {
@@ -67,13 +62,18 @@ impl ShearedRay {
             std::mem::swap(&mut kx, &mut ky);
         }
         let dz = d[kz];
-        let (mut mx, mut my, mut mz) = (Vec3A::ZERO, Vec3A::ZERO, Vec3A::ZERO);
-        mx[kx] = 1.0;
-        mx[kz] = -(d[kx] / dz);
-        my[ky] = 1.0;
-        my[kz] = -(d[ky] / dz);
-        mz[kz] = 1.0 / dz;
-        ShearedRay { o, mx, my, mz }
+        ShearedRay { o, k: [kx as u8, ky as u8, kz as u8], s: Vec3A::new(d[kx] / dz, d[ky] / dz, 1.0 / dz) }
+    }
+}
+
+/// One of three values by a per-ray index (predictable: the same for every triangle a ray
+/// meets).
+#[inline(always)]
+fn pick(k: u8, x: Vec3A, y: Vec3A, z: Vec3A) -> Vec3A {
+    match k {
+        0 => x,
+        1 => y,
+        _ => z,
     }
 }
 
@@ -90,9 +90,11 @@ impl TriGeom {
         let dx = self.x - Vec3A::splat(r.o.x);
         let dy = self.y - Vec3A::splat(r.o.y);
         let dz = self.z - Vec3A::splat(r.o.z);
-        // Sheared coordinates: X = (Ax, Bx, Cx), Y = (Ay, By, Cy), Z = (Az, Bz, Cz).
-        let sx = |m: Vec3A| dx * m.x + dy * m.y + dz * m.z;
-        let (x, y) = (sx(r.mx), sx(r.my));
+        let [kx, ky, kz] = r.k;
+        let pz = pick(kz, dx, dy, dz);
+        // Sheared coordinates: X = (Ax, Bx, Cx), Y = (Ay, By, Cy).
+        let x = pick(kx, dx, dy, dz) - Vec3A::splat(r.s.x) * pz;
+        let y = pick(ky, dx, dy, dz) - Vec3A::splat(r.s.y) * pz;
         // (U, V, W) = (Cx By - Cy Bx, Ax Cy - Ay Cx, Bx Ay - By Ax) = Y × X.
         let mut uvw = y.cross(x);
         if uvw.x == 0.0 || uvw.y == 0.0 || uvw.z == 0.0 {
@@ -107,7 +109,7 @@ impl TriGeom {
         if det == 0.0 {
             return None;
         }
-        let z = sx(r.mz);
+        let z = Vec3A::splat(r.s.z) * pz;
         let inv = 1.0 / det;
         let t = uvw.dot(z) * inv;
         (t > tmin && t < tmax).then_some((t, v * inv, w * inv))
