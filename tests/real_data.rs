@@ -250,7 +250,8 @@ fn gltf_models_import_with_expected_counts() {
         ("models/DamagedHelmet/DamagedHelmet.glb", 2, 15452, 2, 4, 0),
         ("models/FlightHelmet/FlightHelmet.gltf", 6, 94722, 7, 15, 0),
         ("models/CornellBox/CornellBox.glb", 4, 36, 6, 0, 0),
-        ("models/ClearCoatTest/ClearCoatTest.gltf", 33, 37116, 20, 9, 0),
+        // 10 decoded textures: texture 0 is used only by a clearcoatTexture.
+        ("models/ClearCoatTest/ClearCoatTest.gltf", 33, 37116, 20, 10, 0),
         ("models/TextureTransformTest/TextureTransformTest.gltf", 12, 24, 10, 5, 0),
         ("models/Cameras/Cameras.gltf", 3, 2, 1, 0, 2), // one perspective, one orthographic
         ("models/BoxTextured/BoxTextured.glb", 2, 12, 2, 1, 0),
