@@ -9,10 +9,10 @@ use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::{fresnel, microfacet, sheen, Bsdf, Layers};
 use relight::image::Image;
-use relight::integrator::{Background, Settings, Strategy};
+use relight::integrator::{Background, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
-use relight::render::{build_world, render, RenderOptions};
+use relight::render::{build_world, render};
 use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::{uniform_sphere, UNIFORM_SPHERE_PDF};
@@ -307,20 +307,6 @@ fn sheen_albedo_table_matches_a_monte_carlo_estimate() {
         let e = sheen::albedo(alpha, mu) as f64;
         assert!((e - m).abs() < 4.0 * se + 0.02 * m, "α {alpha} μ {mu}: table {e} vs {m} ± {se}");
         assert!(e <= 1.0);
-    }
-}
-
-fn opts(w: usize, h: usize, spp: u32, seed: u64, strategy: Strategy, max_depth: u32) -> RenderOptions {
-    RenderOptions {
-        width: w,
-        height: h,
-        spp,
-        spp_per_pass: spp,
-        time_limit: None,
-        seed,
-        settings: Settings { strategy, max_depth, ..Settings::default() },
-        sampler: Default::default(),
-        progress: false,
     }
 }
 

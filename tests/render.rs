@@ -7,10 +7,10 @@ use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::Bsdf;
 use relight::image::Image;
-use relight::integrator::{Background, Settings, Strategy};
+use relight::integrator::{Background, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
-use relight::render::{build_world, render, RenderOptions};
+use relight::render::{build_world, render};
 use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::scene::demo::{quad, sphere};
 use relight::scene::{Camera, Material, Scene};
@@ -22,20 +22,6 @@ fn lambert(c: f32) -> Material {
         roughness: 1.0,
         specular: 0.0,
         ..Material::default()
-    }
-}
-
-fn opts(w: usize, h: usize, spp: u32, seed: u64, strategy: Strategy, max_depth: u32) -> RenderOptions {
-    RenderOptions {
-        width: w,
-        height: h,
-        spp,
-        spp_per_pass: spp,
-        time_limit: None,
-        seed,
-        settings: Settings { strategy, max_depth, ..Settings::default() },
-        sampler: Default::default(),
-        progress: false,
     }
 }
 

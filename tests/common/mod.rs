@@ -91,3 +91,25 @@ pub fn base64(bytes: &[u8]) -> String {
     }
     out
 }
+
+/// Render options for a test: `w`×`h`, `spp` in one pass, fixed `seed`, no progress bar.
+pub fn opts(
+    w: usize,
+    h: usize,
+    spp: u32,
+    seed: u64,
+    strategy: relight::integrator::Strategy,
+    max_depth: u32,
+) -> relight::render::RenderOptions {
+    relight::render::RenderOptions {
+        width: w,
+        height: h,
+        spp,
+        spp_per_pass: spp,
+        time_limit: None,
+        seed,
+        settings: relight::integrator::Settings { strategy, max_depth, ..Default::default() },
+        sampler: Default::default(),
+        progress: false,
+    }
+}
