@@ -230,12 +230,6 @@ impl Bsdf {
         matches!(self.layers, Some(l) if l.trans > 0.0)
     }
 
-    /// True if the BSDF has any PBR-next layer.
-    #[inline]
-    pub fn is_layered(&self) -> bool {
-        self.layers.is_some()
-    }
-
     /// GGX normal distribution `D(h)` of the base specular lobe.
     #[inline]
     pub fn d(&self, noh: f32) -> f32 {
