@@ -132,6 +132,11 @@ fn main() {
         t0.elapsed().as_secs_f64(),
         accel.memory_bytes() as f64 / tris.len() as f64
     );
+    let (nodes, blocks, depth) = accel.shape();
+    println!(
+        "bvh4: {nodes} nodes, {blocks} blocks of up to 4 triangles ({:.2} triangles per block), {depth} levels",
+        tris.len() as f64 / blocks as f64
+    );
     let sets = [("primary_1024x1024", primary_rays()), ("random_1048576", random_rays(1 << 20, lo, hi))];
     use rayon::prelude::*;
     // Cracks: a random ray whose origin is inside the closed mesh must hit it. The displaced

@@ -1,6 +1,7 @@
 //! Ray–triangle and BVH robustness (issue 8): the watertight triangle test lets no ray through
-//! the edges and vertices of a closed mesh, and surfaces closer to the ray origin than obvhs's
-//! internal 1e-4 box cut-off are still found.
+//! the edges and vertices of a closed mesh, and surfaces very close to the ray origin are
+//! still found (the box test has no minimum entry distance, unlike obvhs's own traversal,
+//! which clamps it to 1e-4).
 
 use glam::Vec3;
 use relight::accel::Accel;
@@ -111,10 +112,10 @@ fn no_ray_from_inside_a_closed_mesh_escapes() {
 }
 
 #[test]
-fn surfaces_closer_than_obvhs_box_epsilon_are_found() {
+fn surfaces_very_close_to_the_origin_are_found() {
     // Points 1e-6 … 1e-5 inside the surface (along the hit triangle's normal), rays leaving at
     // 45–80° from that outward normal: the surface is 1e-6 … 6e-5 away, closer than the 1e-4
-    // that obvhs's box test clamps entry distances to. Each must hit within 1e-3.
+    // that obvhs's own box test clamps entry distances to. Each must hit within 1e-3.
     let (tris, _) = icosphere(4);
     let accel = Accel::build(&tris);
     let mut rng = Rng::new(2);

@@ -1,0 +1,240 @@
+//! Ray acceleration: a 4-wide BVH over all world-space triangles (topology from obvhs's PLOC
+//! builder, collapsed and traversed here, see [`bvh4`]) with the watertight triangle test of
+//! Woop et al. 2013 ([`triangle`]). Intersection data (vertices in SIMD blocks, in BVH order)
+//! is kept apart from shading data, so traversal touches only what it needs.
+
+pub mod bvh4;
+pub mod triangle;
+
+use glam::{Vec2, Vec3};
+pub use triangle::{ShearedRay, Tri4, TriGeom};
+
+/// A closest hit.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    /// Distance along the ray.
+    pub t: f32,
+    /// Triangle index in the original scene order.
+    pub tri: u32,
+    /// Barycentrics of vertices 1 and 2.
+    pub uv: Vec2,
+}
+
+/// The BVH and its triangles.
+pub struct Accel {
+    bvh: Option<bvh4::Bvh4>,
+    len: usize,
+}
+
+impl Accel {
+    /// Builds the BVH over `positions` (one `[v0, v1, v2]` per triangle).
+    pub fn build(positions: &[[Vec3; 3]]) -> Accel {
+        let bvh = (!positions.is_empty()).then(|| bvh4::Bvh4::build(positions));
+        Accel { bvh, len: positions.len() }
+    }
+
+    /// Bytes held by the BVH nodes and the intersection triangles.
+    pub fn memory_bytes(&self) -> usize {
+        self.bvh.as_ref().map_or(0, |b| b.memory_bytes())
+    }
+
+    /// Nodes, triangle blocks (four triangles each, at most) and node levels of the BVH.
+    pub fn shape(&self) -> (usize, usize, usize) {
+        self.bvh.as_ref().map_or((0, 0, 0), |b| b.shape())
+    }
+
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True if there are no triangles.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Closest hit along `o + t d`, `t` in `(tmin, tmax)`. `accept(tri, u, v)` may reject a hit
+    /// (alpha testing), in which case traversal goes on.
+    #[inline]
+    pub fn closest(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        tmin: f32,
+        tmax: f32,
+        accept: impl Fn(u32, f32, f32) -> bool,
+    ) -> Option<Hit> {
+        let (t, tri, u, v) = self.bvh.as_ref()?.closest(o.into(), d.into(), tmin, tmax, &accept)?;
+        Some(Hit { t, tri, uv: Vec2::new(u, v) })
+    }
+
+    /// True if anything (accepted by `accept`) blocks `o + t d` for `t` in `(tmin, tmax)`.
+    #[inline]
+    pub fn occluded(&self, o: Vec3, d: Vec3, tmin: f32, tmax: f32, accept: impl Fn(u32, f32, f32) -> bool) -> bool {
+        self.bvh.as_ref().is_some_and(|b| b.occluded(o.into(), d.into(), tmin, tmax, &accept))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::rng::Rng;
+    use glam::Vec3A;
+
+    fn point(rng: &mut Rng, scale: f32) -> Vec3 {
+        Vec3::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5) * scale
+    }
+
+    fn dir(rng: &mut Rng) -> Vec3 {
+        loop {
+            let p = point(rng, 2.0);
+            if p.length_squared() > 1e-4 && p.length_squared() <= 1.0 {
+                return p.normalize();
+            }
+        }
+    }
+
+    /// A soup of random triangles of many sizes, with degenerate ones (a repeated vertex, three
+    /// collinear vertices) and exact duplicates.
+    fn soup(rng: &mut Rng, n: usize) -> Vec<[Vec3; 3]> {
+        let mut tris = Vec::with_capacity(n);
+        while tris.len() < n {
+            let c = point(rng, 4.0);
+            let s = 0.01 + rng.next_f32() * 0.6;
+            let t = [c + point(rng, s), c + point(rng, s), c + point(rng, s)];
+            match tris.len() % 50 {
+                0 => tris.push([t[0], t[0], t[1]]),
+                1 => tris.push([t[0], (t[0] + t[1]) * 0.5, t[1]]),
+                2 if !tris.is_empty() => tris.push(tris[tris.len() - 1]),
+                _ => tris.push(t),
+            }
+        }
+        tris
+    }
+
+    /// The 4-wide test gives, lane by lane, bit for bit what the one-triangle reference gives:
+    /// the same operations on the same numbers (so the watertightness argument carries over).
+    #[test]
+    fn tri4_agrees_with_the_scalar_test_bit_for_bit() {
+        let mut rng = Rng::new(7);
+        let tris = soup(&mut rng, 400);
+        let mut hits = 0;
+        for _ in 0..500 {
+            let o = point(&mut rng, 6.0);
+            // Aim at a vertex or an edge midpoint of some triangle half of the time.
+            let d = if rng.next_f32() < 0.5 {
+                let t = tris[(rng.next_u64() % tris.len() as u64) as usize];
+                let target = if rng.next_f32() < 0.5 { t[0] } else { (t[1] + t[2]) * 0.5 };
+                (target - o).normalize()
+            } else {
+                dir(&mut rng)
+            };
+            let sr = ShearedRay::new(Vec3A::from(o), Vec3A::from(d));
+            for (k, chunk) in tris.chunks(4).enumerate() {
+                let lanes: Vec<(u32, [Vec3; 3])> =
+                    chunk.iter().enumerate().map(|(i, p)| ((4 * k + i) as u32, *p)).collect();
+                let block = Tri4::new(&lanes, false);
+                let (mask, t, u, v) = block.intersect(&sr, 0.0, f32::INFINITY);
+                for (lane, p) in chunk.iter().enumerate() {
+                    let reference = TriGeom::new(*p).intersect(&sr, 0.0, f32::INFINITY);
+                    let got = (mask & (1 << lane) != 0).then(|| (t[lane], u[lane], v[lane]));
+                    let bits = |h: Option<(f32, f32, f32)>| h.map(|(a, b, c)| (a.to_bits(), b.to_bits(), c.to_bits()));
+                    assert_eq!(bits(got), bits(reference), "ray {o} {d}, triangle {p:?}");
+                    hits += reference.is_some() as usize;
+                }
+                for lane in chunk.len()..4 {
+                    assert_eq!(mask & (1 << lane), 0, "an unused lane never hits");
+                }
+            }
+        }
+        assert!(hits > 150, "the test must exercise hits: {hits}");
+    }
+
+    /// Closest hit and occlusion through the BVH equal a brute-force loop over all triangles,
+    /// with and without an `accept` that rejects every third triangle (alpha testing).
+    #[test]
+    fn bvh_agrees_with_brute_force() {
+        let mut rng = Rng::new(11);
+        let tris = soup(&mut rng, 3000);
+        let accel = Accel::build(&tris);
+        assert_eq!(accel.len(), 3000);
+        let (nodes, blocks, depth) = accel.shape();
+        assert!(nodes > 100 && blocks >= 750 && depth >= 4, "{nodes} {blocks} {depth}");
+        let geoms: Vec<TriGeom> = tris.iter().map(|p| TriGeom::new(*p)).collect();
+        let mut hits = 0;
+        for i in 0..2000 {
+            let o = point(&mut rng, 10.0);
+            let d = dir(&mut rng);
+            let tmax = if i % 3 == 0 { 2.0 + rng.next_f32() * 4.0 } else { f32::INFINITY };
+            let sr = ShearedRay::new(Vec3A::from(o), Vec3A::from(d));
+            for reject in [false, true] {
+                let accept = |t: u32, _: f32, _: f32| !(reject && t % 3 == 0);
+                let brute = geoms
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, g)| g.intersect(&sr, 0.0, tmax).map(|h| (k as u32, h)))
+                    .filter(|(k, h)| accept(*k, h.1, h.2))
+                    .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
+                let got = accel.closest(o, d, 0.0, tmax, accept);
+                match (got, brute) {
+                    (None, None) => {}
+                    (Some(h), Some((k, (t, _, _)))) => {
+                        // Ties between overlapping triangles may pick either; the distance is
+                        // the same and the triangle reported must really be hit there.
+                        assert_eq!(h.t, t, "ray {i}");
+                        let own = geoms[h.tri as usize].intersect(&sr, 0.0, tmax).map(|x| x.0);
+                        assert_eq!(own, Some(t), "ray {i}: triangle {} vs {k}", h.tri);
+                        assert!(accept(h.tri, 0.0, 0.0));
+                        hits += 1;
+                    }
+                    (g, b) => panic!("ray {i} ({o}, {d}, tmax {tmax}): bvh {g:?}, brute force {b:?}"),
+                }
+                assert_eq!(accel.occluded(o, d, 0.0, tmax, accept), brute.is_some(), "ray {i} occlusion");
+            }
+        }
+        assert!(hits > 200, "the test must exercise hits: {hits}");
+    }
+
+    /// No triangles: nothing is hit, nothing occludes.
+    #[test]
+    fn empty_scene() {
+        let accel = Accel::build(&[]);
+        assert!(accel.is_empty());
+        assert!(accel.closest(Vec3::ZERO, Vec3::X, 0.0, f32::INFINITY, |_, _, _| true).is_none());
+        assert!(!accel.occluded(Vec3::ZERO, Vec3::X, 0.0, f32::INFINITY, |_, _, _| true));
+    }
+
+    /// A single triangle is a root leaf.
+    #[test]
+    fn one_triangle() {
+        let accel = Accel::build(&[[Vec3::new(-1.0, -1.0, 2.0), Vec3::new(1.0, -1.0, 2.0), Vec3::new(0.0, 1.0, 2.0)]]);
+        let h = accel.closest(Vec3::ZERO, Vec3::Z, 0.0, f32::INFINITY, |_, _, _| true).map(|h| h.t);
+        assert_eq!(h, Some(2.0));
+        assert!(!accel.occluded(Vec3::ZERO, Vec3::Z, 0.0, 1.5, |_, _, _| true));
+        assert!(accel.occluded(Vec3::ZERO, Vec3::Z, 0.0, 2.5, |_, _, _| true));
+    }
+}
+
+#[cfg(test)]
+mod deep_tests {
+    use super::*;
+
+    /// Triangles at geometrically growing distances give a deep tree, whose traversal needs
+    /// more stack than is kept inline; hits must still be exact.
+    #[test]
+    fn deep_tree_uses_a_heap_stack() {
+        let tris: Vec<[Vec3; 3]> = (0..1000)
+            .map(|i| {
+                let x = 1.05f32.powi(i);
+                [Vec3::new(x, -0.5, -0.5), Vec3::new(x, 0.5, -0.5), Vec3::new(x, 0.0, 0.5)]
+            })
+            .collect();
+        let accel = Accel::build(&tris);
+        let (_, _, depth) = accel.shape();
+        assert!(depth * 3 > bvh4::INLINE_STACK, "depth {depth}");
+        let h = accel.closest(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, f32::INFINITY, |_, _, _| true);
+        assert_eq!(h.map(|h| h.tri), Some(15)); // 1.05^15 = 2.08 is the first past x = 2
+        assert!(accel.occluded(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, 0.1, |_, _, _| true));
+        assert!(!accel.occluded(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, 0.05, |_, _, _| true));
+    }
+}
