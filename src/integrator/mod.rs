@@ -375,13 +375,14 @@ impl World {
                             Background::Color(c) => c,
                         };
                 } else {
+                    let (le, pdf) = self.env.radiance_pdf(d);
                     let w = match strategy {
-                        Strategy::Mis | Strategy::MisComp => power_heuristic(prev_pdf, self.p_env * self.env.pdf(d)),
+                        Strategy::Mis | Strategy::MisComp => power_heuristic(prev_pdf, self.p_env * pdf),
                         Strategy::Env => 0.0,
                         _ => 1.0,
                     };
                     if w > 0.0 {
-                        l += beta * self.env.radiance(d) * w;
+                        l += beta * le * w;
                     }
                 }
                 break;

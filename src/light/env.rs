@@ -25,7 +25,7 @@ use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
 use crate::probe::CubeMap;
 use crate::sampling::alias::AliasTable;
 use crate::sampling::distrib::Distribution2D;
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 /// How the environment light is built.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -182,6 +182,10 @@ impl TexelSampler {
 #[derive(Clone, Debug)]
 pub struct EnvLight {
     cube: std::sync::Arc<CubeMap>,
+    /// Per texel, in cube order (`(face · n + y) · n + x`): radiance and the sampling pmf in
+    /// one 16-byte record, so that a lookup of both (a BSDF-sampled ray escaping, weighed by
+    /// MIS) costs one cache miss rather than two.
+    texels: Vec<Vec4>,
     n: usize,
     sampler: TexelSampler,
     rot_deg: f32,
@@ -231,8 +235,17 @@ impl EnvLight {
             TexelSampler::Cdf(Distribution2D::from_weights(weights, n, 6 * n))
         };
         let black = sampler.is_zero();
+        let texels = texels
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let (row, col) = (i / n, i % n);
+                t.extend(sampler.pmf(col, row))
+            })
+            .collect();
         EnvLight {
             cube,
+            texels,
             n,
             sampler,
             rot_deg: opts.rotate_y_deg,
@@ -311,7 +324,21 @@ impl EnvLight {
     /// Radiance arriving from world direction `d` (unit): the value of the texel it falls in.
     #[inline]
     pub fn radiance(&self, d: Vec3) -> Vec3 {
-        self.cube.lookup_nearest(self.to_local(d)) * self.scale
+        self.radiance_pdf(d).0
+    }
+
+    /// [`Self::radiance`] and [`Self::pdf`] of direction `d` (unit) together, from one texel
+    /// record.
+    #[inline]
+    pub fn radiance_pdf(&self, d: Vec3) -> (Vec3, f32) {
+        let (face, a, b) = cube_dir_to_face(self.to_local(d));
+        let nf = self.n as f32;
+        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let t = self.texels[(face * self.n + y) * self.n + x];
+        let q = 1.0 + a * a + b * b;
+        let pdf = if self.is_black() { 0.0 } else { t.w * 0.25 * nf * nf * q * q.sqrt() };
+        (t.truncate() * self.scale, pdf)
     }
 
     /// Bilinearly filtered radiance from `d`, for display (camera rays that miss); lighting
@@ -357,7 +384,7 @@ impl EnvLight {
         let inside = |t: f32| (1e-3..=1.0 - 1e-3).contains(&t);
         let (jac, pmf, rgb) = if self.rot_deg == 0.0 && inside(r.x) && inside(r.y) {
             let q = 1.0 + a * a + b * b;
-            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.texels[row * n + x].truncate()))
         } else {
             let local = self.to_local(dir);
             let (f2, a2, b2) = cube_dir_to_face(local);
@@ -366,9 +393,10 @@ impl EnvLight {
             let q = 1.0 + a2 * a2 + b2 * b2;
             let jac = 0.25 * nf * nf * q * q.sqrt();
             if (f2, x2, y2) == (face, x, y) {
-                (jac, pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+                (jac, pmf, rgb.unwrap_or_else(|| self.texels[row * n + x].truncate()))
             } else {
-                (jac, self.sampler.pmf(x2, f2 * n + y2), self.cube.texel(f2, x2, y2))
+                let t = self.texels[(f2 * n + y2) * n + x2];
+                (jac, t.w, t.truncate())
             }
         };
         let pdf = pmf * jac;
@@ -394,6 +422,6 @@ impl EnvLight {
         let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
         let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
         let q = 1.0 + a * a + b * b;
-        self.sampler.pmf(x, face * self.n + y) * 0.25 * nf * nf * q * q.sqrt()
+        self.texels[(face * self.n + y) * self.n + x].w * 0.25 * nf * nf * q * q.sqrt()
     }
 }

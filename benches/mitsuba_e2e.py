@@ -1,0 +1,169 @@
+#!/usr/bin/env python3
+"""End to end against Mitsuba 3 (issue 8): time to reach the same relative MSE.
+
+    python3 benches/mitsuba_e2e.py [--threads 1|all] [--scenes a,b] [--spp 4,16,64]
+                                   [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
+
+Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
+`../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
+Builds nothing: run `cargo build --release` first.
+
+For each scene of `../shared/refs/scenes.py` (256x256, box filter, max depth 8, the forest
+probe with its DWAB-ringing negatives clamped by `prep_env.py`):
+1. References: relight and Mitsuba `llvm_ad_rgb`, each at high spp with all threads. Their
+   agreement is the relative MSE (imgdiff's definition, mean((a-b)^2/(b^2+0.01))) over the
+   object's pixels: the mask is where a black-background relight render is non-zero, eroded
+   by 2 pixels (Mitsuba's sphere is analytic, relight's a 192x96 mesh, so silhouettes differ;
+   the visible background is the probe resampled to a cube in relight and the lat-long itself
+   in Mitsuba, which is display only).
+2. Convergence: each renderer at each of `--spp`, timed (Mitsuba: `mi.render()` only, after a
+   warm-up run so the LLVM kernels are cached; relight: its own "render N s", which excludes
+   loading), relative MSE over the whole image against its own reference.
+3. Time to equal relative MSE: the target is Mitsuba's error at the middle spp; relight's spp for
+   that error comes from a log-log fit of its own error curve, its time from its measured time
+   per spp. Reported as the ratio relight time / Mitsuba time (below 1: relight is faster).
+
+Single-threaded means one core: `taskset -c 0` for both, relight `--threads 1`, Mitsuba
+`--threads 2` (drjit 1.5's one-thread mode hangs here at 0% CPU; two threads on one core is
+the closest). "all" uses every core for both.
+"""
+import argparse
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+
+
+def run(cmd, **kw):
+    p = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if p.returncode != 0:
+        sys.exit("command failed (%d): %s\n%s%s" % (p.returncode, " ".join(cmd), p.stdout, p.stderr))
+    return p.stdout + p.stderr
+
+
+def relmse(a, b, mask=None):
+    e = (a - b) ** 2 / (b * b + 1e-2)
+    if mask is not None:
+        e = e[mask]
+    return float(np.mean(e))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--relight", default=os.path.join(REPO, "target/release/relight"))
+    ap.add_argument("--refs", default=os.path.join(REPO, "../shared/refs"))
+    ap.add_argument("--data", default=os.path.join(REPO, "../shared/data"))
+    ap.add_argument("--threads", default="1", help="1 (one core) or all")
+    ap.add_argument("--scenes", default="sphere_diffuse,sphere_rough_metal,plane_and_sphere")
+    ap.add_argument("--spp", default="4,16,64")
+    ap.add_argument("--ref-spp-relight", type=int, default=2048)
+    ap.add_argument("--ref-spp-mitsuba", type=int, default=8192)
+    ap.add_argument("--keep", help="write the work folder here instead of a temporary one")
+    a = ap.parse_args()
+    for need in (a.relight, a.refs, os.path.join(a.data, "probes/latlong/forest_half_zip.exr")):
+        if not os.path.exists(need):
+            sys.exit("missing: %s" % need)
+
+    work = a.keep or tempfile.mkdtemp(prefix="relight-e2e-")
+    refs = os.path.join(work, "refs")
+    if not os.path.exists(refs):
+        shutil.copytree(a.refs, refs)
+        for root, dirs, files in os.walk(refs):
+            for n in dirs + files:
+                os.chmod(os.path.join(root, n), 0o755)
+    out = os.path.join(refs, "out")
+    os.makedirs(out, exist_ok=True)
+    sys.path.insert(0, refs)
+    import exrio  # noqa: E402  (from ../shared/refs)
+
+    env = os.path.join(out, "forest.exr")
+    if not os.path.exists(env):
+        run([sys.executable, os.path.join(refs, "prep_env.py"),
+             os.path.join(a.data, "probes/latlong/forest_half_zip.exr"), env])
+
+    one = a.threads == "1"
+    pin = ["taskset", "-c", "0"] if one else []
+    mi_threads = "2" if one else str(os.cpu_count())
+    rl_threads = ["--threads", "1"] if one else []
+    spps = [int(s) for s in a.spp.split(",")]
+
+    def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin):
+        o = run(pinned + [sys.executable, os.path.join(refs, "mitsuba_render.py"), "--env", env, "--scene", scene,
+                          "--spp", str(spp), "--res", "256x256", "--out", path, "--variant", "llvm_ad_rgb",
+                          "--threads", threads, "--max-depth", "8"])
+        return float(re.search(r"render_s=([0-9.]+)", o).group(1))
+
+    def relight(glb, spp, path, extra=(), pinned=pin, threads=rl_threads):
+        o = run(pinned + [a.relight, "render", glb, "--probe", env, "--size", "256x256", "--spp", str(spp),
+                          "--max-depth", "8", "-o", path, "--quiet"] + list(threads) + list(extra))
+        return float(re.search(r"render ([0-9.]+) s", o).group(1))
+
+    print("| scene | refs agree (relMSE, object) | spp | Mitsuba s | relight s | Mitsuba relMSE | relight relMSE |")
+    print("|---|---|---|---|---|---|---|")
+    summary = []
+    for scene in a.scenes.split(","):
+        glb = os.path.join(out, scene + ".glb")
+        run([sys.executable, os.path.join(refs, "scenes.py"), "--scene", scene, "--out", glb])
+        ref_rl = os.path.join(out, scene + ".relight_ref.exr")
+        ref_mi = os.path.join(out, scene + ".mitsuba_ref.exr")
+        if not os.path.exists(ref_rl):
+            relight(glb, a.ref_spp_relight, ref_rl, pinned=[], threads=[])
+        if not os.path.exists(ref_mi):
+            mitsuba(scene, a.ref_spp_mitsuba, ref_mi, threads=str(os.cpu_count()), pinned=[])
+        black = os.path.join(out, scene + ".black.exr")
+        relight(glb, 16, black, extra=["--background", "black"], pinned=[], threads=[])
+        R, M, B = exrio.read_rgb(ref_rl), exrio.read_rgb(ref_mi), exrio.read_rgb(black)
+        obj = B.sum(-1) > 0
+        for _ in range(2):  # erode by one pixel, twice
+            e = obj.copy()
+            e[1:, :] &= obj[:-1, :]
+            e[:-1, :] &= obj[1:, :]
+            e[:, 1:] &= obj[:, :-1]
+            e[:, :-1] &= obj[:, 1:]
+            obj = e
+        agree = relmse(R, M, np.repeat(obj[..., None], 3, -1))
+        lum_ratio = float((R[obj] @ [0.2126, 0.7152, 0.0722]).mean() / (M[obj] @ [0.2126, 0.7152, 0.0722]).mean())
+        mitsuba(scene, 1, os.path.join(out, "warm.exr"))  # LLVM kernel cache
+        rows = []
+        for spp in spps:
+            p_mi = os.path.join(out, "%s.mi%d.exr" % (scene, spp))
+            p_rl = os.path.join(out, "%s.rl%d.exr" % (scene, spp))
+            t_mi = mitsuba(scene, spp, p_mi)
+            t_rl = relight(glb, spp, p_rl)
+            e_mi = relmse(exrio.read_rgb(p_mi), M)
+            e_rl = relmse(exrio.read_rgb(p_rl), R)
+            rows.append((spp, t_mi, t_rl, e_mi, e_rl))
+            print("| %s | %.2e (lum %.4f) | %d | %.3f | %.3f | %.3e | %.3e |"
+                  % (scene, agree, lum_ratio, spp, t_mi, t_rl, e_mi, e_rl), flush=True)
+        # log-log fit of relight's error curve: log e = c + s log spp
+        xs = np.log([r[0] for r in rows])
+        ys = np.log([r[4] for r in rows])
+        s, c = np.polyfit(xs, ys, 1)
+        mid = rows[len(rows) // 2]
+        target = mid[3]
+        spp_rl = math.exp((math.log(target) - c) / s)
+        t_per_spp_rl = sum(r[2] for r in rows) / sum(r[0] for r in rows)
+        t_rl = spp_rl * t_per_spp_rl
+        summary.append((scene, agree, mid[0], mid[1], target, spp_rl, t_rl, t_rl / mid[1], s,
+                        t_per_spp_rl / (sum(r[1] for r in rows) / sum(r[0] for r in rows))))
+    print()
+    print("threads=%s; target = Mitsuba's relMSE at %d spp" % (a.threads, spps[len(spps) // 2]))
+    print("| scene | refs agree | Mitsuba s | target relMSE | relight spp for it | relight s | **time ratio** "
+          "| relight error slope | time per spp ratio |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in summary:
+        print("| %s | %.2e | %.3f | %.3e | %.1f | %.3f | **%.2f** | %.2f | %.2f |"
+              % (r[0], r[1], r[3], r[4], r[5], r[6], r[7], r[8], r[9]))
+    print("RESULT work=%s" % work)
+
+
+if __name__ == "__main__":
+    main()
