@@ -59,13 +59,15 @@ pub struct EnvSample {
 }
 
 /// One texel of the flat alias table: Walker's threshold and alias (a column of the same
-/// row), plus the texel's joint pmf, so that the discrete choice touches one or two bins.
+/// row), plus the texel's joint pmf and radiance, so that choosing a texel touches one or two
+/// bins and a lookup of radiance and pdf together touches one (24 bytes).
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 struct EnvBin {
     q: f32,
     alias: u32,
     pmf: f32,
+    rgb: [f32; 3],
 }
 
 /// Alias tables over the `6n × n` texel grid: one over rows, one per row, all rows in one
@@ -75,29 +77,25 @@ struct FlatAlias {
     n: usize,
     rows: AliasTable,
     bins: Vec<EnvBin>,
-    /// The joint pmf again, 4 bytes a texel, for `pdf` lookups (cache-friendlier than the bins).
-    pmf: Vec<f32>,
 }
 
 impl FlatAlias {
-    fn new(weights: &[f32], n: usize) -> FlatAlias {
+    fn new(weights: &[f32], texels: &[Vec3], n: usize) -> FlatAlias {
         use rayon::prelude::*;
         let row_sums: Vec<f32> =
             weights.par_chunks(n).map(|r| r.iter().map(|&w| w as f64).sum::<f64>() as f32).collect();
         let rows = AliasTable::new(&row_sums);
         let mut bins = vec![EnvBin::default(); weights.len()];
-        let mut pmf = vec![0f32; weights.len()];
         // One row per task: Vose's method with two index stacks in one scratch buffer (small
         // indices from the front, large from the back), scaled weights in f32.
-        bins.par_chunks_mut(n).zip(pmf.par_chunks_mut(n)).zip(weights.par_chunks(n)).enumerate().for_each_init(
+        bins.par_chunks_mut(n).zip(texels.par_chunks(n)).zip(weights.par_chunks(n)).enumerate().for_each_init(
             || (vec![0f32; n], vec![0u32; n]),
-            |(scaled, stack), (r, ((b, pm), w))| {
+            |(scaled, stack), (r, ((b, t), w))| {
                 let sum = row_sums[r] as f64;
                 let pr = rows.pmf(r);
                 if sum <= 0.0 {
                     for i in 0..n {
-                        b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0 };
-                        pm[i] = 0.0;
+                        b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0, rgb: t[i].to_array() };
                     }
                     return;
                 }
@@ -107,8 +105,7 @@ impl FlatAlias {
                 for i in 0..n {
                     scaled[i] = w[i] * k;
                     let p = pr * (w[i] * inv);
-                    pm[i] = p;
-                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: p };
+                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: p, rgb: t[i].to_array() };
                     if scaled[i] < 1.0 {
                         stack[ns] = i as u32;
                         ns += 1;
@@ -135,7 +132,7 @@ impl FlatAlias {
                 // Leftovers (rounding) keep q = 1 and themselves, as initialised.
             },
         );
-        FlatAlias { n, rows, bins, pmf }
+        FlatAlias { n, rows, bins }
     }
 
     /// Chooses a texel: `(col, row, bin, remapped u)`.
@@ -167,7 +164,7 @@ impl TexelSampler {
     fn pmf(&self, col: usize, row: usize) -> f32 {
         match self {
             TexelSampler::Cdf(d) => d.pmf(col, row),
-            TexelSampler::Alias(a) => a.pmf[row * a.n + col],
+            TexelSampler::Alias(a) => a.bins[row * a.n + col].pmf,
         }
     }
     fn is_zero(&self) -> bool {
@@ -182,9 +179,10 @@ impl TexelSampler {
 #[derive(Clone, Debug)]
 pub struct EnvLight {
     cube: std::sync::Arc<CubeMap>,
-    /// Per texel, in cube order (`(face · n + y) · n + x`): radiance and the sampling pmf in
-    /// one 16-byte record, so that a lookup of both (a BSDF-sampled ray escaping, weighed by
-    /// MIS) costs one cache miss rather than two.
+    /// With the inverse-CDF sampler, per texel in cube order (`(face · n + y) · n + x`):
+    /// radiance and the sampling pmf in one 16-byte record, so that a lookup of both (a
+    /// BSDF-sampled ray escaping, weighed by MIS) costs one cache miss rather than two. The
+    /// alias sampler keeps both in its bins instead, and this is empty.
     texels: Vec<Vec4>,
     n: usize,
     sampler: TexelSampler,
@@ -230,19 +228,22 @@ impl EnvLight {
             }
         }
         let sampler = if opts.alias {
-            TexelSampler::Alias(FlatAlias::new(&weights, n))
+            TexelSampler::Alias(FlatAlias::new(&weights, texels, n))
         } else {
             TexelSampler::Cdf(Distribution2D::from_weights(weights, n, 6 * n))
         };
         let black = sampler.is_zero();
-        let texels = texels
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let (row, col) = (i / n, i % n);
-                t.extend(sampler.pmf(col, row))
-            })
-            .collect();
+        let texels = match &sampler {
+            TexelSampler::Alias(_) => Vec::new(),
+            TexelSampler::Cdf(_) => texels
+                .iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    let (row, col) = (i / n, i % n);
+                    t.extend(sampler.pmf(col, row))
+                })
+                .collect(),
+        };
         EnvLight {
             cube,
             texels,
@@ -335,10 +336,25 @@ impl EnvLight {
         let nf = self.n as f32;
         let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
         let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let t = self.texels[(face * self.n + y) * self.n + x];
+        let (rgb, pmf) = self.record((face * self.n + y) * self.n + x);
         let q = 1.0 + a * a + b * b;
-        let pdf = if self.is_black() { 0.0 } else { t.w * 0.25 * nf * nf * q * q.sqrt() };
-        (t.truncate() * self.scale, pdf)
+        let pdf = if self.is_black() { 0.0 } else { pmf * 0.25 * nf * nf * q * q.sqrt() };
+        (rgb * self.scale, pdf)
+    }
+
+    /// Radiance (before the intensity scale) and pmf of texel `i` in cube order.
+    #[inline(always)]
+    fn record(&self, i: usize) -> (Vec3, f32) {
+        match &self.sampler {
+            TexelSampler::Alias(a) => {
+                let b = &a.bins[i];
+                (Vec3::from(b.rgb), b.pmf)
+            }
+            TexelSampler::Cdf(_) => {
+                let t = self.texels[i];
+                (t.truncate(), t.w)
+            }
+        }
     }
 
     /// Bilinearly filtered radiance from `d`, for display (camera rays that miss); lighting
@@ -362,7 +378,7 @@ impl EnvLight {
             }
             TexelSampler::Alias(a) => {
                 let (x, row, b, r) = a.sample(u);
-                (x, row, b.pmf, None, r)
+                (x, row, b.pmf, Some(Vec3::from(b.rgb)), r)
             }
         };
         if pmf <= 0.0 {
@@ -384,7 +400,7 @@ impl EnvLight {
         let inside = |t: f32| (1e-3..=1.0 - 1e-3).contains(&t);
         let (jac, pmf, rgb) = if self.rot_deg == 0.0 && inside(r.x) && inside(r.y) {
             let q = 1.0 + a * a + b * b;
-            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.texels[row * n + x].truncate()))
+            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.record(row * n + x).0))
         } else {
             let local = self.to_local(dir);
             let (f2, a2, b2) = cube_dir_to_face(local);
@@ -393,10 +409,10 @@ impl EnvLight {
             let q = 1.0 + a2 * a2 + b2 * b2;
             let jac = 0.25 * nf * nf * q * q.sqrt();
             if (f2, x2, y2) == (face, x, y) {
-                (jac, pmf, rgb.unwrap_or_else(|| self.texels[row * n + x].truncate()))
+                (jac, pmf, rgb.unwrap_or_else(|| self.record(row * n + x).0))
             } else {
-                let t = self.texels[(f2 * n + y2) * n + x2];
-                (jac, t.w, t.truncate())
+                let (rgb2, pmf2) = self.record((f2 * n + y2) * n + x2);
+                (jac, pmf2, rgb2)
             }
         };
         let pdf = pmf * jac;
@@ -422,6 +438,6 @@ impl EnvLight {
         let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
         let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
         let q = 1.0 + a * a + b * b;
-        self.texels[(face * self.n + y) * self.n + x].w * 0.25 * nf * nf * q * q.sqrt()
+        self.record((face * self.n + y) * self.n + x).1 * 0.25 * nf * nf * q * q.sqrt()
     }
 }
