@@ -6,6 +6,9 @@
 # Needs ../shared/refs (the Embree script and its ray recipe) and `pip install embreex numpy`.
 # Writes the displaced level-8 icosphere (1,310,720 triangles) with the script, runs Embree,
 # then examples/raybench on the same PLY, and prints both RESULT lines and the ratios.
+# Then the same for the demo scene and, when ../shared/data is there, its largest model
+# (FlightHelmet): raybench exports the scene's triangles and rays, benches/embree_scene.py
+# runs Embree on them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads=${1:-1}
@@ -17,14 +20,15 @@ mkdir -p "$work/refs/out"
 cargo build --release -q --example raybench
 python3 "$work/refs/embree_bench.py" --level 8 --threads "$threads" --write-mesh | tee "$work/embree.txt"
 ./target/release/examples/raybench "$work/refs/out/bench_mesh.ply.gz" --threads "$threads" | tee "$work/relight.txt"
-python3 - "$work/embree.txt" "$work/relight.txt" <<'PY'
+table() {
+  python3 - "$1" "$2" "$3" <<'PY'
 import re, sys
 emb = {}
 for l in open(sys.argv[1]):
     m = re.match(r"RESULT (\S+) threads=\d+ rays=\d+ best_of_3=\S+\s+([\d.]+) Mrays/s\s+hits=(\d+).*net ([\d.]+) Mrays/s", l)
     if m:
         emb[m[1]] = (float(m[2]), int(m[3]), float(m[4]))
-print("\n| ray set | Embree Mrays/s (net of binding) | relight closest / occlusion Mrays/s | ratio closest (vs net) | hits Embree / relight |")
+print("\n%s\n\n| ray set" % sys.argv[3] + " | Embree Mrays/s (net of binding) | relight closest / occlusion Mrays/s | ratio closest (vs net) | hits Embree / relight |")
 print("|---|---|---|---|---|")
 for l in open(sys.argv[2]):
     m = re.match(r"RESULT (\S+) threads=\d+ rays=\d+ closest \S+ ([\d.]+) Mrays/s hits=(\d+).*occlusion \S+ ([\d.]+) Mrays/s", l)
@@ -33,3 +37,18 @@ for l in open(sys.argv[2]):
         r = float(m[2])
         print(f"| {m[1]} | {e[0]:.2f} ({e[2]:.2f}) | {r:.2f} / {float(m[4]):.2f} | {r/e[0]:.2f} ({r/e[2]:.2f}) | {e[1]} / {m[3]} |")
 PY
+}
+scenes=("icosphere:")
+for s in demo ../shared/data/models/FlightHelmet/FlightHelmet.gltf; do
+  if [ "$s" = demo ] || [ -f "$s" ]; then
+    name=$(basename "$s" | sed 's/\..*//')
+    ./target/release/examples/raybench "$s" --threads "$threads" --export "$work/$name" | tee "$work/$name.relight.txt"
+    python3 benches/embree_scene.py "$work/$name" --threads "$threads" --refs "$work/refs" | tee "$work/$name.embree.txt"
+    scenes+=("$name:$work/$name.embree.txt:$work/$name.relight.txt")
+  fi
+done
+table "$work/embree.txt" "$work/relight.txt" "icosphere (1,310,720 triangles)"
+for e in "${scenes[@]:1}"; do
+  IFS=: read -r name emb rel <<<"$e"
+  table "$emb" "$rel" "$name"
+done

@@ -10,6 +10,14 @@
 //! bounding box, direction uniform on the sphere, splitmix64 streams), float64 arithmetic cast
 //! to float32. Prints best-of-3 closest-hit and occlusion rates, hit counts and Σt (the
 //! script's checksums), one `RESULT` line per set.
+//!
+//!     cargo run --release --example raybench -- SCENE.glb|demo [--threads N] [--export DIR]
+//!
+//! A glTF scene (or the built-in demo) instead: its world-space triangles, 1024×1024 primary
+//! rays with the same 40° recipe from a camera on +Z that frames the scene's bounding sphere,
+//! and 2^20 random rays in its bounding box. `--export DIR` writes the triangles
+//! (`mesh.f32`, 9 floats each) and the rays (`NAME.f32`, origin and direction, 6 floats each)
+//! so that `benches/embree_scene.py DIR` runs Embree on exactly the same input.
 
 use glam::Vec3;
 use relight::accel::Accel;
@@ -64,7 +72,7 @@ fn uniform(stream: u64, i: u64) -> f64 {
     (z >> 11) as f64 * (2f64).powi(-53)
 }
 
-fn primary_rays() -> Vec<(Vec3, Vec3)> {
+fn primary_rays(eye: Vec3) -> Vec<(Vec3, Vec3)> {
     let (w, h) = (1024usize, 1024usize);
     let t = 20f64.to_radians().tan();
     (0..w * h)
@@ -76,7 +84,7 @@ fn primary_rays() -> Vec<(Vec3, Vec3)> {
                 -1.0,
             ];
             let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            (Vec3::new(0.0, 0.0, 3.5), Vec3::new((d[0] / n) as f32, (d[1] / n) as f32, (d[2] / n) as f32))
+            (eye, Vec3::new((d[0] / n) as f32, (d[1] / n) as f32, (d[2] / n) as f32))
         })
         .collect()
 }
@@ -94,6 +102,35 @@ fn random_rays(n: usize, lo: Vec3, hi: Vec3) -> Vec<(Vec3, Vec3)> {
         .collect()
 }
 
+/// The world-space triangles of a glTF scene, or of the built-in demo.
+fn read_scene(path: &str) -> Result<Vec<[Vec3; 3]>, String> {
+    use relight::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
+    let opts = ImportOptions::default();
+    let scene = if path == "demo" {
+        import_gltf_bytes(relight::scene::demo::DEMO_GLB, std::path::Path::new("demo.glb"), &opts)
+    } else {
+        import_gltf(std::path::Path::new(path), &opts)
+    };
+    Ok(scene.map_err(|e| e.to_string())?.positions)
+}
+
+/// Writes the triangles and ray sets as little-endian f32 arrays for `benches/embree_scene.py`.
+fn export(dir: &str, tris: &[[Vec3; 3]], sets: &[(&str, Vec<(Vec3, Vec3)>)]) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let f32s = |v: Vec<f32>| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    std::fs::write(
+        format!("{dir}/mesh.f32"),
+        f32s(tris.iter().flat_map(|t| t.iter().flat_map(|p| p.to_array())).collect()),
+    )?;
+    for (name, rays) in sets {
+        std::fs::write(
+            format!("{dir}/{name}.f32"),
+            f32s(rays.iter().flat_map(|(o, d)| o.to_array().into_iter().chain(d.to_array())).collect()),
+        )?;
+    }
+    Ok(())
+}
+
 fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     let mut out = None;
     let mut b = f64::INFINITY;
@@ -109,12 +146,13 @@ fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(path) = args.first() else {
-        eprintln!("usage: raybench MESH.ply[.gz] [--threads N]");
+        eprintln!("usage: raybench MESH.ply[.gz]|SCENE.glb|demo [--threads N] [--export DIR]");
         std::process::exit(2);
     };
     let threads: usize =
         args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)?.parse().ok()).unwrap_or(1);
-    let tris = match read_ply(path) {
+    let is_scene = path == "demo" || path.ends_with(".glb") || path.ends_with(".gltf");
+    let tris = match if is_scene { read_scene(path) } else { read_ply(path) } {
         Ok(t) => t,
         Err(e) => {
             eprintln!("error: {e}");
@@ -137,7 +175,20 @@ fn main() {
         "bvh4: {nodes} nodes, {blocks} blocks of up to 4 triangles ({:.2} triangles per block), {depth} levels",
         tris.len() as f64 / blocks as f64
     );
-    let sets = [("primary_1024x1024", primary_rays()), ("random_1048576", random_rays(1 << 20, lo, hi))];
+    let eye = if is_scene {
+        // Frame the bounding sphere with the 40° field of view, from +Z.
+        let r = (hi - lo).length() * 0.5;
+        (lo + hi) * 0.5 + Vec3::new(0.0, 0.0, 1.05 * r / 20f32.to_radians().sin())
+    } else {
+        Vec3::new(0.0, 0.0, 3.5)
+    };
+    let sets = [("primary_1024x1024", primary_rays(eye)), ("random_1048576", random_rays(1 << 20, lo, hi))];
+    if let Some(dir) = args.iter().position(|a| a == "--export").and_then(|i| args.get(i + 1)) {
+        if let Err(e) = export(dir, &tris, &sets) {
+            eprintln!("error: {dir}: {e}");
+            std::process::exit(1);
+        }
+    }
     use rayon::prelude::*;
     // Cracks: a random ray whose origin is inside the closed mesh must hit it. The displaced
     // icosphere is star-shaped about the origin, so a point p is inside when the mesh along
@@ -150,7 +201,7 @@ fn main() {
                 .is_some_and(|h| h.t > n * (1.0 + 1e-5))
     };
     let cracks: Vec<usize> = pool.install(|| {
-        (0..sets[1].1.len())
+        (0..if is_scene { 0 } else { sets[1].1.len() })
             .into_par_iter()
             .filter(|&i| {
                 let (o, d) = sets[1].1[i];
@@ -158,11 +209,13 @@ fn main() {
             })
             .collect()
     });
-    println!(
-        "random rays from inside the closed mesh that miss it (cracks): {} {:?}",
-        cracks.len(),
-        &cracks[..cracks.len().min(8)]
-    );
+    if !is_scene {
+        println!(
+            "random rays from inside the closed mesh that miss it (cracks): {} {:?}",
+            cracks.len(),
+            &cracks[..cracks.len().min(8)]
+        );
+    }
     for &i in cracks.iter().take(3) {
         let (o, d) = sets[1].1[i];
         let n = o.length();

@@ -17,6 +17,7 @@ pub mod cli;
 pub mod compare;
 pub mod integrator;
 pub mod light;
+pub mod mem;
 pub mod probe;
 pub mod render;
 pub mod sampling;

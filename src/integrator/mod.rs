@@ -360,6 +360,21 @@ impl World {
         let strategy = st.strategy;
         let occluded =
             |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v));
+        // The numbers of each bounce's light sample are drawn before the ray that reaches the
+        // bounce is traced (the same draws in the same order as drawing them at their use:
+        // nothing is drawn in between), so that the environment bin they select is on its way
+        // from memory during traversal.
+        let draw_nee = |rng: &mut Sampler| {
+            strategy.nee().then(|| {
+                let u_sel = rng.next_1d();
+                let u = rng.next_2d();
+                if u_sel < self.p_env {
+                    self.env.prefetch_sample(u);
+                }
+                (u_sel, u)
+            })
+        };
+        let mut nee_u = draw_nee(rng);
         for depth in 1..=st.max_depth {
             *rays += 1;
             let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v));
@@ -433,9 +448,7 @@ impl World {
                 }
             }
             // Next-event estimation.
-            if strategy.nee() {
-                let u_sel = rng.next_1d();
-                let u = rng.next_2d();
+            if let Some((u_sel, u)) = nee_u {
                 let mis = strategy != Strategy::Env;
                 if u_sel < self.p_env {
                     if let Some(s) = self.env.sample(u) {
@@ -535,6 +548,10 @@ impl World {
             prev_p = sf.p;
             o = self.offset(sf.p, sf.ng, wi);
             d = wi;
+            // If the ray escapes, its radiance and pdf are read from here: start loading them
+            // while the ray is traced; and the same for the next light sample's bin.
+            self.env.prefetch(d);
+            nee_u = draw_nee(rng);
         }
         l
     }

@@ -342,6 +342,32 @@ impl EnvLight {
         (rgb * self.scale, pdf)
     }
 
+    /// Starts loading what [`Self::radiance_pdf`] of `d` will read (a cache hint, issued
+    /// before tracing a ray that may escape towards `d`).
+    #[inline]
+    pub fn prefetch(&self, d: Vec3) {
+        let (face, a, b) = cube_dir_to_face(self.to_local(d));
+        let nf = self.n as f32;
+        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let i = (face * self.n + y) * self.n + x;
+        match &self.sampler {
+            TexelSampler::Alias(al) => crate::mem::prefetch(al.bins.as_ptr().wrapping_add(i)),
+            TexelSampler::Cdf(_) => crate::mem::prefetch(self.texels.as_ptr().wrapping_add(i)),
+        }
+    }
+
+    /// Starts loading the alias bin that [`Self::sample`] of `u` will read first (a cache hint,
+    /// issued while the surface is being set up).
+    #[inline]
+    pub fn prefetch_sample(&self, u: Vec2) {
+        if let TexelSampler::Alias(al) = &self.sampler {
+            let (row, _, _) = al.rows.sample(u.y);
+            let col = ((u.x * self.n as f32) as usize).min(self.n - 1);
+            crate::mem::prefetch(al.bins.as_ptr().wrapping_add(row * self.n + col));
+        }
+    }
+
     /// Radiance (before the intensity scale) and pmf of texel `i` in cube order.
     #[inline(always)]
     fn record(&self, i: usize) -> (Vec3, f32) {
