@@ -25,7 +25,7 @@ use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
 use crate::probe::CubeMap;
 use crate::sampling::alias::AliasTable;
 use crate::sampling::distrib::Distribution2D;
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec3};
 
 /// How the environment light is built.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -59,15 +59,13 @@ pub struct EnvSample {
 }
 
 /// One texel of the flat alias table: Walker's threshold and alias (a column of the same
-/// row), plus the texel's joint pmf and radiance, so that choosing a texel touches one or two
-/// bins and a lookup of radiance and pdf together touches one (24 bytes).
+/// row), plus the texel's joint pmf, so that the discrete choice touches one or two bins.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 struct EnvBin {
     q: f32,
     alias: u32,
     pmf: f32,
-    rgb: [f32; 3],
 }
 
 /// Alias tables over the `6n × n` texel grid: one over rows, one per row, all rows in one
@@ -77,25 +75,29 @@ struct FlatAlias {
     n: usize,
     rows: AliasTable,
     bins: Vec<EnvBin>,
+    /// The joint pmf again, 4 bytes a texel, for `pdf` lookups (cache-friendlier than the bins).
+    pmf: Vec<f32>,
 }
 
 impl FlatAlias {
-    fn new(weights: &[f32], texels: &[Vec3], n: usize) -> FlatAlias {
+    fn new(weights: &[f32], n: usize) -> FlatAlias {
         use rayon::prelude::*;
         let row_sums: Vec<f32> =
             weights.par_chunks(n).map(|r| r.iter().map(|&w| w as f64).sum::<f64>() as f32).collect();
         let rows = AliasTable::new(&row_sums);
         let mut bins = vec![EnvBin::default(); weights.len()];
+        let mut pmf = vec![0f32; weights.len()];
         // One row per task: Vose's method with two index stacks in one scratch buffer (small
         // indices from the front, large from the back), scaled weights in f32.
-        bins.par_chunks_mut(n).zip(texels.par_chunks(n)).zip(weights.par_chunks(n)).enumerate().for_each_init(
+        bins.par_chunks_mut(n).zip(pmf.par_chunks_mut(n)).zip(weights.par_chunks(n)).enumerate().for_each_init(
             || (vec![0f32; n], vec![0u32; n]),
-            |(scaled, stack), (r, ((b, t), w))| {
+            |(scaled, stack), (r, ((b, pm), w))| {
                 let sum = row_sums[r] as f64;
                 let pr = rows.pmf(r);
                 if sum <= 0.0 {
                     for i in 0..n {
-                        b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0, rgb: t[i].to_array() };
+                        b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: 0.0 };
+                        pm[i] = 0.0;
                     }
                     return;
                 }
@@ -105,7 +107,8 @@ impl FlatAlias {
                 for i in 0..n {
                     scaled[i] = w[i] * k;
                     let p = pr * (w[i] * inv);
-                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: p, rgb: t[i].to_array() };
+                    pm[i] = p;
+                    b[i] = EnvBin { q: 1.0, alias: i as u32, pmf: p };
                     if scaled[i] < 1.0 {
                         stack[ns] = i as u32;
                         ns += 1;
@@ -132,7 +135,7 @@ impl FlatAlias {
                 // Leftovers (rounding) keep q = 1 and themselves, as initialised.
             },
         );
-        FlatAlias { n, rows, bins }
+        FlatAlias { n, rows, bins, pmf }
     }
 
     /// Chooses a texel: `(col, row, bin, remapped u)`.
@@ -164,7 +167,7 @@ impl TexelSampler {
     fn pmf(&self, col: usize, row: usize) -> f32 {
         match self {
             TexelSampler::Cdf(d) => d.pmf(col, row),
-            TexelSampler::Alias(a) => a.bins[row * a.n + col].pmf,
+            TexelSampler::Alias(a) => a.pmf[row * a.n + col],
         }
     }
     fn is_zero(&self) -> bool {
@@ -179,11 +182,6 @@ impl TexelSampler {
 #[derive(Clone, Debug)]
 pub struct EnvLight {
     cube: std::sync::Arc<CubeMap>,
-    /// With the inverse-CDF sampler, per texel in cube order (`(face · n + y) · n + x`):
-    /// radiance and the sampling pmf in one 16-byte record, so that a lookup of both (a
-    /// BSDF-sampled ray escaping, weighed by MIS) costs one cache miss rather than two. The
-    /// alias sampler keeps both in its bins instead, and this is empty.
-    texels: Vec<Vec4>,
     n: usize,
     sampler: TexelSampler,
     rot_deg: f32,
@@ -228,25 +226,13 @@ impl EnvLight {
             }
         }
         let sampler = if opts.alias {
-            TexelSampler::Alias(FlatAlias::new(&weights, texels, n))
+            TexelSampler::Alias(FlatAlias::new(&weights, n))
         } else {
             TexelSampler::Cdf(Distribution2D::from_weights(weights, n, 6 * n))
         };
         let black = sampler.is_zero();
-        let texels = match &sampler {
-            TexelSampler::Alias(_) => Vec::new(),
-            TexelSampler::Cdf(_) => texels
-                .iter()
-                .enumerate()
-                .map(|(i, t)| {
-                    let (row, col) = (i / n, i % n);
-                    t.extend(sampler.pmf(col, row))
-                })
-                .collect(),
-        };
         EnvLight {
             cube,
-            texels,
             n,
             sampler,
             rot_deg: opts.rotate_y_deg,
@@ -325,62 +311,55 @@ impl EnvLight {
     /// Radiance arriving from world direction `d` (unit): the value of the texel it falls in.
     #[inline]
     pub fn radiance(&self, d: Vec3) -> Vec3 {
-        self.radiance_pdf(d).0
+        self.cube.lookup_nearest(self.to_local(d)) * self.scale
     }
 
-    /// [`Self::radiance`] and [`Self::pdf`] of direction `d` (unit) together, from one texel
-    /// record.
+    /// [`Self::radiance`] and [`Self::pdf`] of direction `d` (unit) together, locating the
+    /// texel once.
     #[inline]
     pub fn radiance_pdf(&self, d: Vec3) -> (Vec3, f32) {
-        let (face, a, b) = cube_dir_to_face(self.to_local(d));
-        let nf = self.n as f32;
-        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let (rgb, pmf) = self.record((face * self.n + y) * self.n + x);
-        let q = 1.0 + a * a + b * b;
-        let pdf = if self.is_black() { 0.0 } else { pmf * 0.25 * nf * nf * q * q.sqrt() };
-        (rgb * self.scale, pdf)
+        let (face, x, y, jac) = self.texel_of(self.to_local(d));
+        let rgb = self.cube.texel(face, x, y) * self.scale;
+        let pdf = if self.is_black() { 0.0 } else { self.sampler.pmf(x, face * self.n + y) * jac };
+        (rgb, pdf)
     }
 
-    /// Starts loading what [`Self::radiance_pdf`] of `d` will read (a cache hint, issued
-    /// before tracing a ray that may escape towards `d`).
+    /// Starts loading what [`Self::radiance_pdf`] of `d` will read, the texel's radiance and
+    /// pmf (a cache hint, issued before tracing a ray that may escape towards `d`, so that the
+    /// two cache misses overlap with traversal).
     #[inline]
     pub fn prefetch(&self, d: Vec3) {
-        let (face, a, b) = cube_dir_to_face(self.to_local(d));
-        let nf = self.n as f32;
-        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let (face, x, y, _) = self.texel_of(self.to_local(d));
         let i = (face * self.n + y) * self.n + x;
+        crate::mem::prefetch(self.cube.texels().as_ptr().wrapping_add(i));
         match &self.sampler {
-            TexelSampler::Alias(al) => crate::mem::prefetch(al.bins.as_ptr().wrapping_add(i)),
-            TexelSampler::Cdf(_) => crate::mem::prefetch(self.texels.as_ptr().wrapping_add(i)),
+            TexelSampler::Alias(a) => crate::mem::prefetch(a.pmf.as_ptr().wrapping_add(i)),
+            TexelSampler::Cdf(_) => {}
         }
     }
 
     /// Starts loading the alias bin that [`Self::sample`] of `u` will read first (a cache hint,
-    /// issued while the surface is being set up).
+    /// issued a ray's traversal ahead of the light sample).
     #[inline]
     pub fn prefetch_sample(&self, u: Vec2) {
-        if let TexelSampler::Alias(al) = &self.sampler {
-            let (row, _, _) = al.rows.sample(u.y);
+        if let TexelSampler::Alias(a) = &self.sampler {
+            let (row, _, _) = a.rows.sample(u.y);
             let col = ((u.x * self.n as f32) as usize).min(self.n - 1);
-            crate::mem::prefetch(al.bins.as_ptr().wrapping_add(row * self.n + col));
+            crate::mem::prefetch(a.bins.as_ptr().wrapping_add(row * self.n + col));
         }
     }
 
-    /// Radiance (before the intensity scale) and pmf of texel `i` in cube order.
+    /// The texel containing local direction `d` and the Jacobian `dω → texel-area` factor
+    /// that turns its pmf into a solid-angle pdf: `(n²/4)·(1 + a² + b²)^{3/2}` at face
+    /// coordinates `(a, b)` (the cube-face solid-angle element, pbrt-v4 §12.5.3).
     #[inline(always)]
-    fn record(&self, i: usize) -> (Vec3, f32) {
-        match &self.sampler {
-            TexelSampler::Alias(a) => {
-                let b = &a.bins[i];
-                (Vec3::from(b.rgb), b.pmf)
-            }
-            TexelSampler::Cdf(_) => {
-                let t = self.texels[i];
-                (t.truncate(), t.w)
-            }
-        }
+    fn texel_of(&self, d: Vec3) -> (usize, usize, usize, f32) {
+        let (face, a, b) = cube_dir_to_face(d);
+        let nf = self.n as f32;
+        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
+        let q = 1.0 + a * a + b * b;
+        (face, x, y, 0.25 * nf * nf * q * q.sqrt())
     }
 
     /// Bilinearly filtered radiance from `d`, for display (camera rays that miss); lighting
@@ -404,7 +383,7 @@ impl EnvLight {
             }
             TexelSampler::Alias(a) => {
                 let (x, row, b, r) = a.sample(u);
-                (x, row, b.pmf, Some(Vec3::from(b.rgb)), r)
+                (x, row, b.pmf, None, r)
             }
         };
         if pmf <= 0.0 {
@@ -426,7 +405,7 @@ impl EnvLight {
         let inside = |t: f32| (1e-3..=1.0 - 1e-3).contains(&t);
         let (jac, pmf, rgb) = if self.rot_deg == 0.0 && inside(r.x) && inside(r.y) {
             let q = 1.0 + a * a + b * b;
-            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.record(row * n + x).0))
+            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
         } else {
             let local = self.to_local(dir);
             let (f2, a2, b2) = cube_dir_to_face(local);
@@ -435,10 +414,9 @@ impl EnvLight {
             let q = 1.0 + a2 * a2 + b2 * b2;
             let jac = 0.25 * nf * nf * q * q.sqrt();
             if (f2, x2, y2) == (face, x, y) {
-                (jac, pmf, rgb.unwrap_or_else(|| self.record(row * n + x).0))
+                (jac, pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
             } else {
-                let (rgb2, pmf2) = self.record((f2 * n + y2) * n + x2);
-                (jac, pmf2, rgb2)
+                (jac, self.sampler.pmf(x2, f2 * n + y2), self.cube.texel(f2, x2, y2))
             }
         };
         let pdf = pmf * jac;
@@ -459,11 +437,7 @@ impl EnvLight {
 
     #[inline]
     fn pdf_local(&self, local: Vec3) -> f32 {
-        let (face, a, b) = cube_dir_to_face(local);
-        let nf = self.n as f32;
-        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let q = 1.0 + a * a + b * b;
-        self.record((face * self.n + y) * self.n + x).1 * 0.25 * nf * nf * q * q.sqrt()
+        let (face, x, y, jac) = self.texel_of(local);
+        self.sampler.pmf(x, face * self.n + y) * jac
     }
 }
