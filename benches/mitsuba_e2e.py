@@ -18,7 +18,8 @@ probe with its DWAB-ringing negatives clamped by `prep_env.py`):
    in Mitsuba, which is display only).
 2. Convergence: each renderer at each of `--spp`, timed (Mitsuba: `mi.render()` only, after a
    warm-up run so the LLVM kernels are cached; relight: its own "render N s", which excludes
-   loading), relative MSE over the whole image against its own reference.
+   loading; the fastest of `--repeat` alternating runs), relative MSE over the whole image
+   against its own reference.
 3. Time to equal relative MSE: the target is Mitsuba's error at the middle spp; relight's spp for
    that error comes from a log-log fit of its own error curve, its time from its measured time
    per spp. Reported as the ratio relight time / Mitsuba time (below 1: relight is faster).
@@ -67,6 +68,7 @@ def main():
     ap.add_argument("--ref-spp-relight", type=int, default=2048)
     ap.add_argument("--ref-spp-mitsuba", type=int, default=8192)
     ap.add_argument("--keep", help="write the work folder here instead of a temporary one")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per point; the fastest counts")
     a = ap.parse_args()
     for need in (a.relight, a.refs, os.path.join(a.data, "probes/latlong/forest_half_zip.exr")):
         if not os.path.exists(need):
@@ -136,8 +138,11 @@ def main():
         for spp in spps:
             p_mi = os.path.join(out, "%s.mi%d.exr" % (scene, spp))
             p_rl = os.path.join(out, "%s.rl%d.exr" % (scene, spp))
-            t_mi = mitsuba(scene, spp, p_mi)
-            t_rl = relight(glb, spp, p_rl)
+            # Alternating, fastest of --repeat: the machine is shared and noisy.
+            t_mi, t_rl = math.inf, math.inf
+            for _ in range(a.repeat):
+                t_mi = min(t_mi, mitsuba(scene, spp, p_mi))
+                t_rl = min(t_rl, relight(glb, spp, p_rl))
             e_mi = relmse(exrio.read_rgb(p_mi), M)
             e_rl = relmse(exrio.read_rgb(p_rl), R)
             rows.append((spp, t_mi, t_rl, e_mi, e_rl))
