@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """End to end against Mitsuba 3 (issue 8): time to reach the same relative MSE.
 
-    python3 benches/mitsuba_e2e.py [--threads 1|all] [--scenes a,b] [--spp 4,16,64]
+    python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
+                                   [--scenes a,b] [--spp 4,16,64] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
@@ -69,6 +70,8 @@ def main():
     ap.add_argument("--ref-spp-mitsuba", type=int, default=8192)
     ap.add_argument("--keep", help="write the work folder here instead of a temporary one")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per point; the fastest counts")
+    ap.add_argument("--variant", default="llvm_ad_rgb",
+                    help="Mitsuba variant timed (llvm_ad_rgb or scalar_rgb); the reference is always llvm_ad_rgb")
     a = ap.parse_args()
     for need in (a.relight, a.refs, os.path.join(a.data, "probes/latlong/forest_half_zip.exr")):
         if not os.path.exists(need):
@@ -97,9 +100,9 @@ def main():
     rl_threads = ["--threads", "1"] if one else []
     spps = [int(s) for s in a.spp.split(",")]
 
-    def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin):
+    def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin, variant=a.variant):
         o = run(pinned + [sys.executable, os.path.join(refs, "mitsuba_render.py"), "--env", env, "--scene", scene,
-                          "--spp", str(spp), "--res", "256x256", "--out", path, "--variant", "llvm_ad_rgb",
+                          "--spp", str(spp), "--res", "256x256", "--out", path, "--variant", variant,
                           "--threads", threads, "--max-depth", "8"])
         return float(re.search(r"render_s=([0-9.]+)", o).group(1))
 
@@ -119,7 +122,7 @@ def main():
         if not os.path.exists(ref_rl):
             relight(glb, a.ref_spp_relight, ref_rl, pinned=[], threads=[])
         if not os.path.exists(ref_mi):
-            mitsuba(scene, a.ref_spp_mitsuba, ref_mi, threads=str(os.cpu_count()), pinned=[])
+            mitsuba(scene, a.ref_spp_mitsuba, ref_mi, threads=str(os.cpu_count()), pinned=[], variant="llvm_ad_rgb")
         black = os.path.join(out, scene + ".black.exr")
         relight(glb, 16, black, extra=["--background", "black"], pinned=[], threads=[])
         R, M, B = exrio.read_rgb(ref_rl), exrio.read_rgb(ref_mi), exrio.read_rgb(black)
@@ -160,7 +163,7 @@ def main():
         summary.append((scene, agree, mid[0], mid[1], target, spp_rl, t_rl, t_rl / mid[1], s,
                         t_per_spp_rl / (sum(r[1] for r in rows) / sum(r[0] for r in rows))))
     print()
-    print("threads=%s; target = Mitsuba's relMSE at %d spp" % (a.threads, spps[len(spps) // 2]))
+    print("threads=%s variant=%s; target = Mitsuba's relMSE at %d spp" % (a.threads, a.variant, spps[len(spps) // 2]))
     print("| scene | refs agree | Mitsuba s | target relMSE | relight spp for it | relight s | **time ratio** "
           "| relight error slope | time per spp ratio |")
     print("|---|---|---|---|---|---|---|---|---|")
