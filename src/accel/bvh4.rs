@@ -26,7 +26,7 @@ const LEAF_SIZE: u32 = 4;
 const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// Entries of the traversal stack kept on the machine stack; deeper trees use the heap.
-pub(crate) const INLINE_STACK: usize = 96;
+pub(crate) const INLINE_STACK: usize = 48;
 
 /// A node: the boxes of four children, one per lane (`b[0..6]` = min x, max x, min y, max y,
 /// min z, max z), and their references (node index, or [`LEAF`] | block index). Empty slots
@@ -238,27 +238,20 @@ impl Bvh4 {
     /// the ones visited later overlaps with the work on the first.
     #[inline(always)]
     fn prefetch(&self, node: &Node4, mask: u32) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            let mut m = mask;
-            while m != 0 {
-                let c = node.child[m.trailing_zeros() as usize];
-                m &= m - 1;
-                let (p, lines) = if c & LEAF == 0 {
-                    (self.nodes.as_ptr().wrapping_add(c as usize) as *const i8, 2)
-                } else {
-                    (self.blocks.as_ptr().wrapping_add((c & !LEAF) as usize) as *const i8, 3)
-                };
-                for l in 0..lines {
-                    // SAFETY: prefetching has no effect on memory and never faults, whatever
-                    // the address.
-                    unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * l)) };
-                }
+        let mut m = mask;
+        while m != 0 {
+            let c = node.child[m.trailing_zeros() as usize];
+            m &= m - 1;
+            // A node is two cache lines; a triangle block (160 B) touches up to three.
+            let (p, lines) = if c & LEAF == 0 {
+                (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 2)
+            } else {
+                (self.blocks.as_ptr().wrapping_add((c & !LEAF) as usize) as *const u8, 3)
+            };
+            for l in 0..lines {
+                crate::mem::prefetch(p.wrapping_add(64 * l));
             }
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = (node, mask);
     }
 
     /// True if an accepted hit lies in `(tmin, tmax)`.
