@@ -201,9 +201,7 @@ impl Bvh4 {
                     continue;
                 }
             } else {
-                let mut b = (cur & !LEAF) as usize;
-                loop {
-                    let block = &self.blocks[b];
+                for block in self.leaf_blocks(cur) {
                     let (mut mask, t, u, v) = block.intersect(&sr, tmin, tmax);
                     while mask != 0 {
                         let lane = mask.trailing_zeros() as usize;
@@ -213,10 +211,6 @@ impl Bvh4 {
                             best = Some((t[lane], block.id(lane), u[lane], v[lane]));
                         }
                     }
-                    if !block.more() {
-                        break;
-                    }
-                    b += 1;
                 }
             }
             // Pop the nearest pending child that can still hold a closer hit.
@@ -232,6 +226,14 @@ impl Bvh4 {
                 }
             }
         }
+    }
+
+    /// The blocks of leaf reference `leaf`: consecutive, up to the first without the
+    /// [`Tri4::more`] mark.
+    #[inline(always)]
+    fn leaf_blocks(&self, leaf: u32) -> impl Iterator<Item = &Tri4> {
+        let mut go = true;
+        self.blocks[(leaf & !LEAF) as usize..].iter().take_while(move |b| std::mem::replace(&mut go, b.more()))
     }
 
     /// Starts loading the children in `mask` into the cache, so that the memory latency of
@@ -299,9 +301,7 @@ impl Bvh4 {
                     continue;
                 }
             } else {
-                let mut b = (cur & !LEAF) as usize;
-                loop {
-                    let block = &self.blocks[b];
+                for block in self.leaf_blocks(cur) {
                     let (mut mask, _, u, v) = block.intersect(&sr, tmin, tmax);
                     while mask != 0 {
                         let lane = mask.trailing_zeros() as usize;
@@ -310,10 +310,6 @@ impl Bvh4 {
                             return true;
                         }
                     }
-                    if !block.more() {
-                        break;
-                    }
-                    b += 1;
                 }
             }
             if sp == 0 {
