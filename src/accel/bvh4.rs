@@ -87,6 +87,18 @@ impl BoxRay {
     }
 }
 
+/// The indices of the set bits of `mask`, lowest first.
+#[inline(always)]
+fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let i = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            i
+        })
+    })
+}
+
 /// The BVH: nodes, triangle blocks and the root reference.
 pub struct Bvh4 {
     nodes: Vec<Node4>,
@@ -182,10 +194,7 @@ impl Bvh4 {
                     // first so they pop nearest first.
                     let mut items = [(0u32, 0f32); 4];
                     let mut n = 0;
-                    let mut m = mask;
-                    while m != 0 {
-                        let i = m.trailing_zeros() as usize;
-                        m &= m - 1;
+                    for i in lanes(mask) {
                         let item = (node.child[i], tn[i]);
                         let mut j = n;
                         while j > 0 && items[j - 1].1 < item.1 {
@@ -202,10 +211,8 @@ impl Bvh4 {
                 }
             } else {
                 for block in self.leaf_blocks(cur) {
-                    let (mut mask, t, u, v) = block.intersect(&sr, tmin, tmax);
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
+                    let (mask, t, u, v) = block.intersect(&sr, tmin, tmax);
+                    for lane in lanes(mask) {
                         if t[lane] < tmax && accept(block.id(lane), u[lane], v[lane]) {
                             tmax = t[lane];
                             best = Some((t[lane], block.id(lane), u[lane], v[lane]));
@@ -240,10 +247,8 @@ impl Bvh4 {
     /// the ones visited later overlaps with the work on the first.
     #[inline(always)]
     fn prefetch(&self, node: &Node4, mask: u32) {
-        let mut m = mask;
-        while m != 0 {
-            let c = node.child[m.trailing_zeros() as usize];
-            m &= m - 1;
+        for i in lanes(mask) {
+            let c = node.child[i];
             // A node is two cache lines; a triangle block (160 B) touches up to three.
             let (p, lines) = if c & LEAF == 0 {
                 (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 2)
@@ -285,27 +290,23 @@ impl Bvh4 {
         loop {
             if cur & LEAF == 0 {
                 let node = &self.nodes[cur as usize];
-                let (mut mask, _) = br.test(node, tmin, tmax);
+                let (mask, _) = br.test(node, tmin, tmax);
                 if mask != 0 {
                     if mask & (mask - 1) != 0 {
                         self.prefetch(node, mask);
                     }
                     let first = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    while mask != 0 {
-                        stack[sp] = node.child[mask.trailing_zeros() as usize];
+                    for i in lanes(mask & (mask - 1)) {
+                        stack[sp] = node.child[i];
                         sp += 1;
-                        mask &= mask - 1;
                     }
                     cur = node.child[first];
                     continue;
                 }
             } else {
                 for block in self.leaf_blocks(cur) {
-                    let (mut mask, _, u, v) = block.intersect(&sr, tmin, tmax);
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
+                    let (mask, _, u, v) = block.intersect(&sr, tmin, tmax);
+                    for lane in lanes(mask) {
                         if accept(block.id(lane), u[lane], v[lane]) {
                             return true;
                         }
