@@ -138,13 +138,21 @@ impl FlatAlias {
         FlatAlias { n, rows, bins, pmf }
     }
 
-    /// Chooses a texel: `(col, row, bin, remapped u)`.
-    #[inline]
-    fn sample(&self, u: Vec2) -> (usize, usize, &EnvBin, Vec2) {
+    /// The row, its remapped `u.y`, the column and `u.x`'s fraction within it: the bin that
+    /// [`Self::sample`] reads first.
+    #[inline(always)]
+    fn first_bin(&self, u: Vec2) -> (usize, f32, usize, f32) {
         let (row, _, ry) = self.rows.sample(u.y);
         let x = u.x * self.n as f32;
         let col = (x as usize).min(self.n - 1);
-        let f = (x - col as f32).clamp(0.0, crate::sampling::rng::ONE_MINUS_EPSILON);
+        (row, ry, col, x - col as f32)
+    }
+
+    /// Chooses a texel: `(col, row, bin, remapped u)`.
+    #[inline]
+    fn sample(&self, u: Vec2) -> (usize, usize, &EnvBin, Vec2) {
+        let (row, ry, col, f) = self.first_bin(u);
+        let f = f.clamp(0.0, crate::sampling::rng::ONE_MINUS_EPSILON);
         let b = &self.bins[row * self.n + col];
         if f < b.q {
             (col, row, b, Vec2::new((f / b.q).min(crate::sampling::rng::ONE_MINUS_EPSILON), ry))
@@ -343,8 +351,7 @@ impl EnvLight {
     #[inline]
     pub fn prefetch_sample(&self, u: Vec2) {
         if let TexelSampler::Alias(a) = &self.sampler {
-            let (row, _, _) = a.rows.sample(u.y);
-            let col = ((u.x * self.n as f32) as usize).min(self.n - 1);
+            let (row, _, col, _) = a.first_bin(u);
             crate::mem::prefetch(a.bins.as_ptr().wrapping_add(row * self.n + col));
         }
     }
@@ -407,12 +414,7 @@ impl EnvLight {
             let q = 1.0 + a * a + b * b;
             (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
         } else {
-            let local = self.to_local(dir);
-            let (f2, a2, b2) = cube_dir_to_face(local);
-            let x2 = (((a2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
-            let y2 = (((b2 + 1.0) * 0.5 * nf) as usize).min(n - 1);
-            let q = 1.0 + a2 * a2 + b2 * b2;
-            let jac = 0.25 * nf * nf * q * q.sqrt();
+            let (f2, x2, y2, jac) = self.texel_of(self.to_local(dir));
             if (f2, x2, y2) == (face, x, y) {
                 (jac, pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
             } else {
