@@ -8,7 +8,9 @@
 # then examples/raybench on the same PLY, and prints both RESULT lines and the ratios.
 # Then the same for the demo scene and, when ../shared/data is there, its largest model
 # (FlightHelmet): raybench exports the scene's triangles and rays, benches/embree_scene.py
-# runs Embree on them.
+# runs Embree on them. Last, a memory table: relight's BVH and mesh per triangle (raybench's
+# MEMORY line) against the bytes Embree itself reports holding after its build
+# (benches/embree_memory.py) plus the scene's glTF vertex and index data.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads=${1:-1}
@@ -20,6 +22,7 @@ mkdir -p "$work/refs/out"
 cargo build --release -q --example raybench
 python3 "$work/refs/embree_bench.py" --level 8 --threads "$threads" --write-mesh | tee "$work/embree.txt"
 ./target/release/examples/raybench "$work/refs/out/bench_mesh.ply.gz" --threads "$threads" | tee "$work/relight.txt"
+python3 benches/embree_memory.py "$work/refs/out/bench_mesh.ply.gz" | tee -a "$work/embree.txt"
 table() {
   python3 - "$1" "$2" "$3" <<'PY'
 import re, sys
@@ -44,6 +47,7 @@ for s in demo ../shared/data/models/FlightHelmet/FlightHelmet.gltf; do
     name=$(basename "$s" | sed 's/\..*//')
     ./target/release/examples/raybench "$s" --threads "$threads" --export "$work/$name" | tee "$work/$name.relight.txt"
     python3 benches/embree_scene.py "$work/$name" --threads "$threads" --refs "$work/refs" | tee "$work/$name.embree.txt"
+    python3 benches/embree_memory.py "$work/$name" | tee -a "$work/$name.embree.txt"
     scenes+=("$name:$work/$name.embree.txt:$work/$name.relight.txt")
   fi
 done
@@ -52,3 +56,24 @@ for e in "${scenes[@]:1}"; do
   IFS=: read -r name emb rel <<<"$e"
   table "$emb" "$rel" "$name"
 done
+memory() {
+  python3 - "$@" <<'PY'
+import re, sys
+print("\nmemory, bytes per triangle\n")
+print("| scene | relight BVH + mesh = total | Embree (its own count) + glTF data = total | ratio |")
+print("|---|---|---|---|")
+args = sys.argv[1:]
+for name, emb, rel in zip(args[::3], args[1::3], args[2::3]):
+    e = next(re.search(r"embree_bytes=\d+\s+([\d.]+) B/triangle", l) for l in open(emb) if l.startswith("MEMORY"))
+    r = next(re.search(r"bvh=([\d.]+) mesh=([\d.]+) total=([\d.]+) B/triangle \| glTF data ([\d.]+)", l)
+             for l in open(rel) if l.startswith("MEMORY"))
+    eb, g = float(e[1]), float(r[4])
+    print(f"| {name} | {r[1]} + {r[2]} = {r[3]} | {eb:.1f} + {g:.1f} = {eb + g:.1f} | {float(r[3]) / (eb + g):.2f} |")
+PY
+}
+margs=(icosphere "$work/embree.txt" "$work/relight.txt")
+for e in "${scenes[@]:1}"; do
+  IFS=: read -r name emb rel <<<"$e"
+  margs+=("$name" "$emb" "$rel")
+done
+memory "${margs[@]}"

@@ -33,14 +33,13 @@ struct Rates {
 }
 
 fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap) -> Rates {
-    let ntris = scene.positions.len();
+    let ntris = scene.mesh.len();
     let light = EnvLight::from_shared(
         std::sync::Arc::new(env.clone()),
         EnvLightOptions { alias: true, ..EnvLightOptions::new() },
     );
     let world = build_world(scene, light.clone(), LightSelect::Power, Background::Probe);
-    let scene_bytes = world.scene.positions.len() * std::mem::size_of::<[Vec3; 3]>()
-        + world.scene.shading.len() * std::mem::size_of::<relight::scene::TriShading>();
+    let scene_bytes = world.scene.mesh.memory_bytes();
     let accel_bytes = world.accel.memory_bytes();
     println!(
         "{name}: memory per triangle: BVH + intersection data {:.0} B, shading data {:.0} B, {:.0} B in all (flattened instances)",
@@ -65,7 +64,7 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
     let sec: Vec<(Vec3, Vec3)> = hits
         .iter()
         .map(|&(p, tri)| {
-            let q = world.scene.positions[tri as usize];
+            let q = world.scene.mesh.positions(tri);
             let n = (q[1] - q[0]).cross(q[2] - q[0]).normalize();
             let (t, b) = orthonormal_basis(n);
             let l = cosine_hemisphere(rng.next_vec2());

@@ -21,10 +21,19 @@
 
 use glam::Vec3;
 use relight::accel::Accel;
+use relight::scene::{Mesh, Vertex};
 use std::io::Read;
 use std::time::Instant;
 
-fn read_ply(path: &str) -> Result<Vec<[Vec3; 3]>, String> {
+/// A mesh's triangles, and the bytes of its data in relight's [`Mesh`] and as glTF stores it.
+struct Input {
+    tris: Vec<[Vec3; 3]>,
+    mesh_bytes: usize,
+    gltf_bytes: usize,
+}
+
+/// The PLY's indexed triangles. As glTF it would be positions and 32-bit indices.
+fn read_ply(path: &str) -> Result<Input, String> {
     let raw = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
     let bytes = if path.ends_with(".gz") {
         let mut out = Vec::new();
@@ -49,17 +58,19 @@ fn read_ply(path: &str) -> Result<Vec<[Vec3; 3]>, String> {
     let f32_at = |o: usize| f32::from_le_bytes([body[o], body[o + 1], body[o + 2], body[o + 3]]);
     let v: Vec<Vec3> = (0..nv).map(|i| Vec3::new(f32_at(i * 12), f32_at(i * 12 + 4), f32_at(i * 12 + 8))).collect();
     let fb = &body[nv * 12..];
-    let u32_at = |o: usize| u32::from_le_bytes([fb[o], fb[o + 1], fb[o + 2], fb[o + 3]]) as usize;
-    (0..nf)
-        .map(|i| {
-            let o = i * 13;
-            let idx = [u32_at(o + 1), u32_at(o + 5), u32_at(o + 9)];
-            if fb[o] != 3 || idx.iter().any(|&k| k >= nv) {
-                return Err(format!("face {i} is not a valid triangle"));
-            }
-            Ok(idx.map(|k| v[k]))
-        })
-        .collect()
+    let u32_at = |o: usize| u32::from_le_bytes([fb[o], fb[o + 1], fb[o + 2], fb[o + 3]]);
+    let mut mesh = Mesh::default();
+    for p in &v {
+        mesh.push_vertex(&Vertex { p: *p, ..Default::default() });
+    }
+    for i in 0..nf {
+        let o = i * 13;
+        let idx = [u32_at(o + 1), u32_at(o + 5), u32_at(o + 9)];
+        if fb[o] != 3 || !mesh.push_tri(idx, 0) {
+            return Err(format!("face {i} is not a valid triangle"));
+        }
+    }
+    Ok(Input { tris: mesh.triangles().collect(), mesh_bytes: mesh.memory_bytes(), gltf_bytes: nv * 12 + nf * 12 })
 }
 
 /// The script's splitmix64 uniform in [0, 1): stream `s`, index `i`.
@@ -102,16 +113,27 @@ fn random_rays(n: usize, lo: Vec3, hi: Vec3) -> Vec<(Vec3, Vec3)> {
         .collect()
 }
 
-/// The world-space triangles of a glTF scene, or of the built-in demo.
-fn read_scene(path: &str) -> Result<Vec<[Vec3; 3]>, String> {
-    use relight::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
-    let opts = ImportOptions::default();
-    let scene = if path == "demo" {
-        import_gltf_bytes(relight::scene::demo::DEMO_GLB, std::path::Path::new("demo.glb"), &opts)
+/// The world-space triangles of a glTF scene, or of the built-in demo. Its glTF data is the
+/// bytes of the accessors its mesh primitives use (indices and vertex attributes), each mesh
+/// counted once however many nodes instance it.
+fn read_scene(path: &str) -> Result<Input, String> {
+    use relight::scene::gltf_import::{import_gltf_bytes, ImportOptions};
+    let bytes = if path == "demo" {
+        relight::scene::demo::DEMO_GLB.to_vec()
     } else {
-        import_gltf(std::path::Path::new(path), &opts)
+        std::fs::read(path).map_err(|e| format!("{path}: {e}"))?
     };
-    Ok(scene.map_err(|e| e.to_string())?.positions)
+    let name = if path == "demo" { "demo.glb" } else { path };
+    let scene =
+        import_gltf_bytes(&bytes, std::path::Path::new(name), &ImportOptions::default()).map_err(|e| e.to_string())?;
+    let doc = gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| format!("{path}: {e}"))?;
+    let size = |a: gltf::Accessor| a.count() * a.size();
+    let gltf_bytes = doc
+        .meshes()
+        .flat_map(|m| m.primitives().collect::<Vec<_>>())
+        .map(|p| p.indices().map_or(0, size) + p.attributes().map(|(_, a)| size(a)).sum::<usize>())
+        .sum();
+    Ok(Input { tris: scene.mesh.triangles().collect(), mesh_bytes: scene.mesh.memory_bytes(), gltf_bytes })
 }
 
 /// Writes the triangles and ray sets as little-endian f32 arrays for `benches/embree_scene.py`.
@@ -152,28 +174,40 @@ fn main() {
     let threads: usize =
         args.iter().position(|a| a == "--threads").and_then(|i| args.get(i + 1)?.parse().ok()).unwrap_or(1);
     let is_scene = path == "demo" || path.ends_with(".glb") || path.ends_with(".gltf");
-    let tris = match if is_scene { read_scene(path) } else { read_ply(path) } {
+    let input = match if is_scene { read_scene(path) } else { read_ply(path) } {
         Ok(t) => t,
         Err(e) => {
             eprintln!("error: {e}");
             std::process::exit(1);
         }
     };
+    let tris = &input.tris;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
     let (lo, hi) =
         tris.iter().flatten().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
     let t0 = Instant::now();
-    let accel = pool.install(|| Accel::build(&tris));
+    let (accel, _) = pool.install(|| Accel::build(tris));
+    let per_tri = |b: usize| b as f64 / tris.len() as f64;
     println!(
         "mesh: {} triangles; BVH build {:.2} s; BVH + triangles {:.1} B/triangle",
         tris.len(),
         t0.elapsed().as_secs_f64(),
-        accel.memory_bytes() as f64 / tris.len() as f64
+        per_tri(accel.memory_bytes())
+    );
+    println!(
+        "MEMORY relight bvh={:.1} mesh={:.1} total={:.1} B/triangle | glTF data {:.1} B/triangle",
+        per_tri(accel.memory_bytes()),
+        per_tri(input.mesh_bytes),
+        per_tri(accel.memory_bytes() + input.mesh_bytes),
+        per_tri(input.gltf_bytes)
     );
     let (nodes, blocks, depth) = accel.shape();
+    let (leaves, spanning) = accel.leaves();
     println!(
-        "bvh4: {nodes} nodes, {blocks} blocks of up to 4 triangles ({:.2} triangles per block), {depth} levels",
-        tris.len() as f64 / blocks as f64
+        "bvh4: {nodes} nodes, {blocks} blocks of up to 4 triangles ({:.2} triangles per block), {depth} levels; \
+         {leaves} leaves, {:.1}% of them running into a second block",
+        tris.len() as f64 / blocks as f64,
+        100.0 * spanning as f64 / leaves as f64
     );
     let eye = if is_scene {
         // Frame the bounding sphere with the 40° field of view, from +Z.
@@ -184,7 +218,7 @@ fn main() {
     };
     let sets = [("primary_1024x1024", primary_rays(eye)), ("random_1048576", random_rays(1 << 20, lo, hi))];
     if let Some(dir) = args.iter().position(|a| a == "--export").and_then(|i| args.get(i + 1)) {
-        if let Err(e) = export(dir, &tris, &sets) {
+        if let Err(e) = export(dir, tris, &sets) {
             eprintln!("error: {dir}: {e}");
             std::process::exit(1);
         }

@@ -89,7 +89,7 @@ fn no_ray_from_inside_a_closed_mesh_escapes() {
     // midpoint (where Möller–Trumbore's independent per-triangle tests can both reject), and
     // rays along the surface from just inside it. Any miss is a crack.
     let (tris, verts) = icosphere(5);
-    let accel = Accel::build(&tris);
+    let (accel, _) = Accel::build(&tris);
     let mut rng = Rng::new(1);
     let mut misses = 0;
     for _ in 0..300_000 {
@@ -117,7 +117,7 @@ fn surfaces_very_close_to_the_origin_are_found() {
     // 45–80° from that outward normal: the surface is 1e-6 … 6e-5 away, closer than the 1e-4
     // that obvhs's own box test clamps entry distances to. Each must hit within 1e-3.
     let (tris, _) = icosphere(4);
-    let accel = Accel::build(&tris);
+    let (accel, order) = Accel::build(&tris);
     let mut rng = Rng::new(2);
     let mut n = 0;
     for _ in 0..20_000 {
@@ -125,7 +125,7 @@ fn surfaces_very_close_to_the_origin_are_found() {
         let Some(h) = accel.closest(Vec3::ZERO, dir, 0.0, f32::INFINITY, |_, _, _| true) else {
             panic!("centre ray missed");
         };
-        let t = tris[h.tri as usize];
+        let t = tris[order[h.tri as usize] as usize];
         let nrm = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
         let nrm = if nrm.dot(dir) < 0.0 { -nrm } else { nrm };
         let depth = 1e-6 + 9e-6 * rng.next_f32();

@@ -58,7 +58,7 @@ fn gltf_accessors_of_types_the_spec_forbids_are_skipped() {
     // From the second `gltf` fuzz crash: FLOAT indices reached `unreachable!()` in gltf 1.4.1.
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions/gltf_float_indices.gltf");
     let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
-    assert!(s.positions.is_empty());
+    assert!(s.mesh.is_empty());
     assert!(s.warnings.iter().any(|w| w.contains("indices accessor")), "{:?}", s.warnings);
 }
 

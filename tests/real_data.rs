@@ -259,7 +259,7 @@ fn gltf_models_import_with_expected_counts() {
     for &(p, nodes, tris, mats, texs, cams) in cases {
         let s = import_gltf(&data.join(p), &Default::default()).unwrap_or_else(|e| panic!("{p}: {e}"));
         assert_eq!(
-            (s.node_count, s.positions.len(), s.materials.len(), s.textures.len(), s.cameras.len()),
+            (s.node_count, s.mesh.len(), s.materials.len(), s.textures.len(), s.cameras.len()),
             (nodes, tris, mats, texs, cams),
             "{p}"
         );

@@ -503,9 +503,8 @@ fn node_hierarchy_renders_like_the_same_model_with_transforms_baked_in() {
     let tree = imp(&a);
     let mut flat = imp(&b1);
     let f2 = imp(&b2);
-    flat.positions.extend(f2.positions);
-    flat.shading.extend(f2.shading);
-    assert_eq!(tree.positions.len(), 4, "two instances of a two-triangle mesh");
+    flat.mesh.append(&f2.mesh);
+    assert_eq!(tree.mesh.len(), 4, "two instances of a two-triangle mesh");
     assert_eq!(tree.node_count, 3);
     // Same triangles as sets of vertices (the mirrored instance has its winding flipped, so
     // compare sorted vertex lists).
@@ -514,8 +513,8 @@ fn node_hierarchy_renders_like_the_same_model_with_transforms_baked_in() {
         v.sort_by(|x, y| x.partial_cmp(y).unwrap());
         v
     };
-    for (t, f) in tree.positions.iter().zip(&flat.positions) {
-        for (p, q) in key(t).iter().zip(key(f).iter()) {
+    for (t, f) in tree.mesh.triangles().zip(flat.mesh.triangles()) {
+        for (p, q) in key(&t).iter().zip(key(&f).iter()) {
             assert!((Vec3::from_array(*p) - Vec3::from_array(*q)).length() < 1e-5, "{p:?} vs {q:?}");
         }
     }
@@ -544,7 +543,7 @@ fn nan_positions_and_undecodable_textures_are_skipped_with_warnings() {
     let json = quad_gltf(&quad, r#"[{"mesh":0}]"#, "[0]").replace("NaN", "0");
     std::fs::write(&p, json).unwrap();
     let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
-    assert_eq!(s.positions.len(), 0, "both triangles share vertex 0");
+    assert_eq!(s.mesh.len(), 0, "both triangles share vertex 0");
     assert!(s.warnings.iter().any(|w| w.contains("NaN")), "{:?}", s.warnings);
     // A material whose base-colour texture is not an image the decoder knows: a warning, the
     // factor alone is used, and the render still works.
@@ -559,7 +558,7 @@ fn nan_positions_and_undecodable_textures_are_skipped_with_warnings() {
     let p = dir.path().join("tex.gltf");
     std::fs::write(&p, json).unwrap();
     let s = relight::scene::gltf_import::import_gltf(&p, &Default::default()).unwrap();
-    assert_eq!(s.positions.len(), 2);
+    assert_eq!(s.mesh.len(), 2);
     assert!(s.materials.iter().all(|m| m.base_color_tex.is_none()));
     assert!(s.warnings.iter().any(|w| w.contains("texture is ignored")), "{:?}", s.warnings);
     let out = dir.path().join("o.png");
@@ -606,7 +605,7 @@ fn scene_caps_are_clear_errors_before_any_build() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o.png");
     let o = out.to_str().unwrap();
-    // The demo has 11,232 triangles, about 3.5 MiB at 330 B each.
+    // The demo's 11,232 triangles need more than 1 MiB at 110 B each (plus 72 B per vertex).
     let r = relight(&["render", "--max-triangles", "1000", "--size", "8x8", "--spp", "1", "--quiet", "-o", o]);
     assert_clean_error(&r, "--max-triangles");
     assert!(r.2.contains("limit: 1000"), "{}", r.2);

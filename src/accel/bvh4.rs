@@ -16,11 +16,24 @@ use super::triangle::{ShearedRay, Tri4};
 use glam::{Vec3, Vec3A, Vec4};
 use obvhs::bvh2::Bvh2;
 
-/// Leaf flag in a child reference; the rest is the index of its first [`Tri4`] block.
+/// Leaf flag in a child reference. A leaf reference is `LEAF | first << 4 | (count - 1)`: the
+/// leaf's triangles are `first .. first + count` in the BVH's triangle order, which is the
+/// order of the [`Tri4`] lanes (triangle `i` is lane `i % 4` of block `i / 4`). A leaf may
+/// start anywhere in a block and run into the next one, so that blocks are full.
 const LEAF: u32 = 1 << 31;
 
-/// Triangles per leaf, at most: one SIMD block.
+/// Most triangles in a BVH: 27 bits of a leaf reference.
+pub const MAX_TRIANGLES: usize = 1 << 27;
+
+/// Triangles per leaf made from the binary BVH, at most: one SIMD block's worth.
 const LEAF_SIZE: u32 = 4;
+
+/// Triangles per leaf reference, at most (4 bits of count). Binary-BVH leaves holding more are
+/// split under extra nodes.
+const LEAF_MAX: usize = 16;
+
+/// Leaves considered at a time when laying triangles out in blocks (see `Collapse::place`).
+const PLACE_WINDOW: usize = 8;
 
 /// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, `ε = 2⁻²⁴` (pbrt-v4 eq. 6.26 and §6.8.2).
 const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
@@ -30,10 +43,10 @@ pub(crate) const INLINE_STACK: usize = 48;
 
 /// A node: the boxes of four children, one per lane (`b[0..6]` = min x, max x, min y, max y,
 /// min z, max z), and their references (node index, or [`LEAF`] | block index). Empty slots
-/// have inverted boxes (min = +∞, max = −∞), which no ray enters. 112 bytes, aligned to 128
-/// so a node is always two whole cache lines.
+/// have inverted boxes (min = +∞, max = −∞), which no ray enters. 112 bytes, aligned to 16
+/// (aligning to 64 would pad each node to 128 B for no measured gain).
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
+#[repr(C, align(16))]
 pub struct Node4 {
     b: [Vec4; 6],
     child: [u32; 4],
@@ -44,6 +57,14 @@ impl Node4 {
         b: [Vec4::INFINITY, Vec4::NEG_INFINITY, Vec4::INFINITY, Vec4::NEG_INFINITY, Vec4::INFINITY, Vec4::NEG_INFINITY],
         child: [LEAF; 4],
     };
+
+    /// Sets the box of child `lane`.
+    fn set_box(&mut self, lane: usize, lo: Vec3, hi: Vec3) {
+        for a in 0..3 {
+            self.b[2 * a][lane] = lo[a];
+            self.b[2 * a + 1][lane] = hi[a];
+        }
+    }
 }
 
 /// A ray prepared for box tests: splatted origin and reciprocal direction, and which of each
@@ -99,7 +120,7 @@ fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
     })
 }
 
-/// The BVH: nodes, triangle blocks and the root reference.
+/// The BVH: nodes, triangle blocks (in the BVH's triangle order) and the root reference.
 pub struct Bvh4 {
     nodes: Vec<Node4>,
     blocks: Vec<Tri4>,
@@ -114,8 +135,11 @@ fn half_area(min: Vec3, max: Vec3) -> f32 {
 }
 
 impl Bvh4 {
-    /// Builds over `tris` (one `[v0, v1, v2]` per triangle; none may be empty).
-    pub fn build(tris: &[[Vec3; 3]]) -> Bvh4 {
+    /// Builds over `tris` (one `[v0, v1, v2]` per triangle; at least one, at most
+    /// [`MAX_TRIANGLES`]). Returns the BVH and its triangle order: hits name triangle `i`, which
+    /// is `tris[order[i]]`.
+    pub fn build(tris: &[[Vec3; 3]]) -> (Bvh4, Vec<u32>) {
+        assert!(!tris.is_empty() && tris.len() <= MAX_TRIANGLES, "{} triangles", tris.len());
         let boxes: Vec<obvhs::aabb::Aabb> = tris
             .iter()
             .map(|p| {
@@ -139,6 +163,15 @@ impl Bvh4 {
     /// Nodes, triangle blocks and node levels.
     pub fn shape(&self) -> (usize, usize, usize) {
         (self.nodes.len(), self.blocks.len(), self.depth)
+    }
+
+    /// Leaves, and how many of them run from one block into the next (a leaf reference in
+    /// every node lane that is not empty, plus the root when it is a leaf).
+    pub fn leaves(&self) -> (usize, usize) {
+        let refs = self.nodes.iter().flat_map(|n| (0..4).filter(|&l| n.b[0][l] <= n.b[1][l]).map(|l| n.child[l]));
+        let leaves: Vec<u32> = refs.chain(std::iter::once(self.root)).filter(|r| r & LEAF != 0).collect();
+        let spanning = leaves.iter().filter(|&&r| self.leaf_blocks(r).count() > 1).count();
+        (leaves.len(), spanning)
     }
 
     /// Bytes held by nodes and triangle blocks.
@@ -210,12 +243,13 @@ impl Bvh4 {
                     continue;
                 }
             } else {
-                for block in self.leaf_blocks(cur) {
+                for (base, block, own) in self.leaf_blocks(cur) {
                     let (mask, t, u, v) = block.intersect(&sr, tmin, tmax);
-                    for lane in lanes(mask) {
-                        if t[lane] < tmax && accept(block.id(lane), u[lane], v[lane]) {
+                    for lane in lanes(mask & own) {
+                        let id = base + lane as u32;
+                        if t[lane] < tmax && accept(id, u[lane], v[lane]) {
                             tmax = t[lane];
-                            best = Some((t[lane], block.id(lane), u[lane], v[lane]));
+                            best = Some((t[lane], id, u[lane], v[lane]));
                         }
                     }
                 }
@@ -235,12 +269,17 @@ impl Bvh4 {
         }
     }
 
-    /// The blocks of leaf reference `leaf`: consecutive, up to the first without the
-    /// [`Tri4::more`] mark.
+    /// The blocks that leaf reference `leaf` covers: for each, the index of its lane 0's
+    /// triangle, the block, and the mask of the lanes that belong to the leaf.
     #[inline(always)]
-    fn leaf_blocks(&self, leaf: u32) -> impl Iterator<Item = &Tri4> {
-        let mut go = true;
-        self.blocks[(leaf & !LEAF) as usize..].iter().take_while(move |b| std::mem::replace(&mut go, b.more()))
+    fn leaf_blocks(&self, leaf: u32) -> impl Iterator<Item = (u32, &Tri4, u32)> {
+        let first = (leaf & !LEAF) >> 4;
+        let end = first + (leaf & 15) + 1;
+        (first / 4..end.div_ceil(4)).map(move |b| {
+            let base = 4 * b;
+            let (lo, hi) = (first.max(base) - base, end.min(base + 4) - base);
+            (base, &self.blocks[b as usize], (1 << hi) - (1 << lo))
+        })
     }
 
     /// Starts loading the children in `mask` into the cache, so that the memory latency of
@@ -249,14 +288,15 @@ impl Bvh4 {
     fn prefetch(&self, node: &Node4, mask: u32) {
         for i in lanes(mask) {
             let c = node.child[i];
-            // A node is two cache lines; a triangle block (160 B) touches up to three.
-            let (p, lines) = if c & LEAF == 0 {
-                (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 2)
+            // A node (112 B) and a triangle block (144 B) each touch up to three cache lines:
+            // the lines of its first, middle and last bytes.
+            let (p, last) = if c & LEAF == 0 {
+                (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 111)
             } else {
-                (self.blocks.as_ptr().wrapping_add((c & !LEAF) as usize) as *const u8, 3)
+                (self.blocks.as_ptr().wrapping_add(((c & !LEAF) >> 6) as usize) as *const u8, 143)
             };
-            for l in 0..lines {
-                crate::mem::prefetch(p.wrapping_add(64 * l));
+            for off in [0, last / 2, last] {
+                crate::mem::prefetch(p.wrapping_add(off));
             }
         }
     }
@@ -304,10 +344,10 @@ impl Bvh4 {
                     continue;
                 }
             } else {
-                for block in self.leaf_blocks(cur) {
+                for (base, block, own) in self.leaf_blocks(cur) {
                     let (mask, _, u, v) = block.intersect(&sr, tmin, tmax);
-                    for lane in lanes(mask) {
-                        if accept(block.id(lane), u[lane], v[lane]) {
+                    for lane in lanes(mask & own) {
+                        if accept(base + lane as u32, u[lane], v[lane]) {
                             return true;
                         }
                     }
@@ -322,12 +362,22 @@ impl Bvh4 {
     }
 }
 
+/// A leaf waiting for its place in the triangle order: where its reference goes (node index
+/// and lane, or `None` for the root) and its triangles (a range of `Collapse::ids`).
+struct PendingLeaf {
+    slot: Option<(usize, usize)>,
+    ids: std::ops::Range<usize>,
+}
+
 /// The collapse of a binary BVH into [`Bvh4`].
 struct Collapse<'a> {
     bvh2: &'a Bvh2,
     tris: &'a [[Vec3; 3]],
     /// Triangles under each binary node.
     count: Vec<u32>,
+    /// The triangles of all leaves, leaf after leaf.
+    ids: Vec<u32>,
+    leaves: Vec<PendingLeaf>,
     out: Bvh4,
 }
 
@@ -350,16 +400,26 @@ impl<'a> Collapse<'a> {
                 walk.extend([(i, true), (c, false), (c + 1, false)]);
             }
         }
-        Collapse { bvh2, tris, count, out: Bvh4 { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0 } }
+        let out = Bvh4 { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0 };
+        Collapse { bvh2, tris, count, ids: Vec::with_capacity(tris.len()), leaves: Vec::new(), out }
     }
 
     fn is_leaf(&self, i: usize) -> bool {
         self.bvh2.nodes[i].prim_count > 0
     }
 
-    /// The triangles under binary node `i`, as one leaf of consecutive blocks; returns its
-    /// reference and exact box.
-    fn leaf(&mut self, i: usize) -> (u32, Vec3, Vec3) {
+    /// Exact box of triangles `ids`.
+    fn bounds(&self, ids: &[u32]) -> (Vec3, Vec3) {
+        ids.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &t| {
+            let p = self.tris[t as usize];
+            (lo.min(p[0]).min(p[1]).min(p[2]), hi.max(p[0]).max(p[1]).max(p[2]))
+        })
+    }
+
+    /// The triangles under binary node `i` as one leaf whose reference goes to `slot`; returns
+    /// the leaf's exact box. More than [`LEAF_MAX`] triangles (a binary leaf holding many) are
+    /// split under extra nodes.
+    fn leaf(&mut self, i: usize, slot: Option<(usize, usize)>, depth: usize) -> (Vec3, Vec3) {
         let mut ids = Vec::with_capacity(self.count[i] as usize);
         let mut walk = vec![i];
         while let Some(j) = walk.pop() {
@@ -371,25 +431,48 @@ impl<'a> Collapse<'a> {
                 walk.extend([node.first_index as usize, node.first_index as usize + 1]);
             }
         }
-        let first = self.out.blocks.len() as u32;
-        let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
-        let chunks = ids.len().div_ceil(LEAF_SIZE as usize);
-        for (k, chunk) in ids.chunks(LEAF_SIZE as usize).enumerate() {
-            let lanes: Vec<(u32, [Vec3; 3])> = chunk.iter().map(|&t| (t, self.tris[t as usize])).collect();
-            for (_, p) in &lanes {
-                lo = lo.min(p[0]).min(p[1]).min(p[2]);
-                hi = hi.max(p[0]).max(p[1]).max(p[2]);
-            }
-            self.out.blocks.push(Tri4::new(&lanes, k + 1 < chunks));
-        }
-        (LEAF | first, lo, hi)
+        self.leaf_of(ids, slot, depth)
     }
 
-    fn run(mut self) -> Bvh4 {
+    fn leaf_of(&mut self, mut ids: Vec<u32>, slot: Option<(usize, usize)>, depth: usize) -> (Vec3, Vec3) {
+        let (lo, hi) = self.bounds(&ids);
+        if ids.len() <= LEAF_MAX {
+            let start = self.ids.len();
+            self.ids.extend_from_slice(&ids);
+            self.leaves.push(PendingLeaf { slot, ids: start..self.ids.len() });
+            return (lo, hi);
+        }
+        // Four groups along the box's longest axis, each a leaf or split again.
+        let axis = (hi - lo).max_position();
+        let key = |t: &u32| {
+            let p = self.tris[*t as usize];
+            p[0][axis] + p[1][axis] + p[2][axis]
+        };
+        ids.sort_by(|a, b| key(a).total_cmp(&key(b)));
+        let j = self.out.nodes.len();
+        self.out.nodes.push(Node4::EMPTY);
+        self.set_child(slot, j as u32);
+        self.out.depth = self.out.depth.max(depth + 1);
+        let group = ids.len().div_ceil(4);
+        for (lane, chunk) in ids.chunks(group).enumerate() {
+            let (clo, chi) = self.leaf_of(chunk.to_vec(), Some((j, lane)), depth + 1);
+            self.out.nodes[j].set_box(lane, clo, chi);
+        }
+        (lo, hi)
+    }
+
+    /// Writes reference `r` to `slot` (a node's lane, or the root).
+    fn set_child(&mut self, slot: Option<(usize, usize)>, r: u32) {
+        match slot {
+            Some((n, lane)) => self.out.nodes[n].child[lane] = r,
+            None => self.out.root = r,
+        }
+    }
+
+    fn run(mut self) -> (Bvh4, Vec<u32>) {
         if self.count[0] <= LEAF_SIZE || self.is_leaf(0) {
-            let (r, _, _) = self.leaf(0);
-            self.out.root = r;
-            return self.out;
+            self.leaf(0, None, 0);
+            return self.place();
         }
         self.out.nodes.push(Node4::EMPTY);
         let mut work = vec![(0usize, 0usize, 1usize)];
@@ -416,25 +499,123 @@ impl<'a> Collapse<'a> {
                 let f = self.bvh2.nodes[k].first_index as usize;
                 kids.extend([f, f + 1]);
             }
-            let mut node = Node4::EMPTY;
             for (lane, &k) in kids.iter().enumerate() {
-                let (r, lo, hi) = if self.count[k] <= LEAF_SIZE || self.is_leaf(k) {
-                    self.leaf(k)
+                let (lo, hi) = if self.count[k] <= LEAF_SIZE || self.is_leaf(k) {
+                    self.leaf(k, Some((slot, lane)), depth)
                 } else {
                     let j = self.out.nodes.len();
                     self.out.nodes.push(Node4::EMPTY);
                     work.push((k, j, depth + 1));
+                    self.out.nodes[slot].child[lane] = j as u32;
                     let n = &self.bvh2.nodes[k];
-                    (j as u32, n.aabb.min.into(), n.aabb.max.into())
+                    (n.aabb.min.into(), n.aabb.max.into())
                 };
-                node.child[lane] = r;
-                for a in 0..3 {
-                    node.b[2 * a][lane] = lo[a];
-                    node.b[2 * a + 1][lane] = hi[a];
-                }
+                self.out.nodes[slot].set_box(lane, lo, hi);
             }
-            self.out.nodes[slot] = node;
         }
-        self.out
+        self.place()
+    }
+
+    /// Lays the leaves' triangles out in one sequence, cut into blocks of four, and writes the
+    /// leaf references. Leaves are taken in the order they were made (depth first, so near
+    /// leaves stay near), except that among the next [`PLACE_WINDOW`] the one that exactly fills
+    /// the current block goes first, else the largest that fits in it; only when none fits
+    /// does a leaf run into the next block. Every block but the last is full.
+    fn place(mut self) -> (Bvh4, Vec<u32>) {
+        let mut order: Vec<u32> = Vec::with_capacity(self.ids.len());
+        let mut window: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+        let mut next = 0;
+        loop {
+            while window.len() < PLACE_WINDOW && next < self.leaves.len() {
+                window.push_back(next);
+                next += 1;
+            }
+            if window.is_empty() {
+                break;
+            }
+            let room = 4 - order.len() % 4;
+            let len = |l: usize| self.leaves[l].ids.len();
+            let pick = window
+                .iter()
+                .position(|&l| len(l) == room)
+                .or_else(|| {
+                    let fits = window.iter().enumerate().filter(|(_, &l)| len(l) < room);
+                    fits.max_by_key(|(_, &l)| len(l)).map(|(k, _)| k)
+                })
+                .unwrap_or(0);
+            let Some(l) = window.remove(pick) else { break };
+            let first = order.len() as u32;
+            let leaf = &self.leaves[l];
+            order.extend_from_slice(&self.ids[leaf.ids.clone()]);
+            let r = LEAF | first << 4 | (leaf.ids.len() as u32 - 1);
+            self.set_child(self.leaves[l].slot, r);
+        }
+        self.out.blocks = order
+            .chunks(4)
+            .map(|c| {
+                let mut lanes = [[Vec3::ZERO; 3]; 4];
+                for (lane, &t) in lanes.iter_mut().zip(c) {
+                    *lane = self.tris[t as usize];
+                }
+                Tri4::new(&lanes[..c.len()])
+            })
+            .collect();
+        (self.out, order)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::accel::TriGeom;
+    use crate::sampling::rng::Rng;
+
+    /// A binary BVH whose only node is a leaf of 100 triangles (obvhs's builders make leaves of
+    /// one, but a binary BVH may hold up to 255): the collapse splits it under extra nodes into
+    /// leaves of at most [`LEAF_MAX`], some of which cross block boundaries, and closest hits
+    /// still equal brute force.
+    #[test]
+    fn an_oversized_binary_leaf_is_split() {
+        let mut rng = Rng::new(5);
+        let mut p = || Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0 - 2.0;
+        let tris: Vec<[Vec3; 3]> = (0..100)
+            .map(|_| {
+                let c = p();
+                [c, c + p() * 0.2, c + p() * 0.2]
+            })
+            .collect();
+        let (lo, hi) =
+            tris.iter().flatten().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(a, b), q| (a.min(*q), b.max(*q)));
+        let bvh2 = Bvh2 {
+            nodes: vec![obvhs::bvh2::node::Bvh2Node::new(obvhs::aabb::Aabb::new(lo.into(), hi.into()), 100, 0)],
+            primitive_indices: (0..100).collect(),
+            ..Default::default()
+        };
+        let (bvh, order) = Collapse::new(&bvh2, &tris).run();
+        assert_eq!(bvh.blocks.len(), 25, "full blocks");
+        assert!(bvh.nodes.len() >= 5 && bvh.depth >= 2, "{} nodes, depth {}", bvh.nodes.len(), bvh.depth);
+        let (leaves, spanning) = bvh.leaves();
+        assert_eq!(leaves, 16, "100 → 4 × 25 → 16 leaves of 6 or 7");
+        assert!(spanning > 0);
+        let mut hits = 0;
+        for _ in 0..2000 {
+            let o = p() * 2.0;
+            let d = (p() - o).normalize();
+            let sr = ShearedRay::new(o.into(), d.into());
+            let brute = tris
+                .iter()
+                .filter_map(|t| TriGeom::new(*t).intersect(&sr, 0.0, f32::INFINITY).map(|h| h.0))
+                .min_by(f32::total_cmp);
+            let got = bvh.closest(o.into(), d.into(), 0.0, f32::INFINITY, &|_, _, _| true);
+            assert_eq!(got.map(|h| h.0), brute);
+            if let Some((t, i, _, _)) = got {
+                assert_eq!(
+                    TriGeom::new(tris[order[i as usize] as usize]).intersect(&sr, 0.0, f32::INFINITY).map(|h| h.0),
+                    Some(t)
+                );
+                hits += 1;
+            }
+        }
+        assert!(hits > 200, "the test must exercise hits: {hits}");
     }
 }

@@ -6,6 +6,7 @@
 pub mod bvh4;
 pub mod triangle;
 
+pub use bvh4::MAX_TRIANGLES;
 use glam::{Vec2, Vec3};
 pub use triangle::{ShearedRay, Tri4, TriGeom};
 
@@ -14,7 +15,7 @@ pub use triangle::{ShearedRay, Tri4, TriGeom};
 pub struct Hit {
     /// Distance along the ray.
     pub t: f32,
-    /// Triangle index in the original scene order.
+    /// Triangle index, in the order [`Accel::build`] returns.
     pub tri: u32,
     /// Barycentrics of vertices 1 and 2.
     pub uv: Vec2,
@@ -27,15 +28,30 @@ pub struct Accel {
 }
 
 impl Accel {
-    /// Builds the BVH over `positions` (one `[v0, v1, v2]` per triangle).
-    pub fn build(positions: &[[Vec3; 3]]) -> Accel {
-        let bvh = (!positions.is_empty()).then(|| bvh4::Bvh4::build(positions));
-        Accel { bvh, len: positions.len() }
+    /// Builds the BVH over `positions` (one `[v0, v1, v2]` per triangle, at most
+    /// [`MAX_TRIANGLES`]). The BVH numbers the triangles in its own order, the one that lays
+    /// them out in memory: it returns that order too, `order[i]` being the index in
+    /// `positions` of the triangle that hits call `i`. Callers reorder their per-triangle data
+    /// by it, so that no table maps one numbering to the other.
+    ///
+    /// # Panics
+    /// With more than [`MAX_TRIANGLES`] triangles (scene import caps the count below it).
+    pub fn build(positions: &[[Vec3; 3]]) -> (Accel, Vec<u32>) {
+        if positions.is_empty() {
+            return (Accel { bvh: None, len: 0 }, Vec::new());
+        }
+        let (bvh, order) = bvh4::Bvh4::build(positions);
+        (Accel { bvh: Some(bvh), len: positions.len() }, order)
     }
 
     /// Bytes held by the BVH nodes and the intersection triangles.
     pub fn memory_bytes(&self) -> usize {
         self.bvh.as_ref().map_or(0, |b| b.memory_bytes())
+    }
+
+    /// Leaves, and how many of them run from one triangle block into the next.
+    pub fn leaves(&self) -> (usize, usize) {
+        self.bvh.as_ref().map_or((0, 0), |b| b.leaves())
     }
 
     /// Nodes, triangle blocks (four triangles each, at most) and node levels of the BVH.
@@ -130,10 +146,8 @@ mod tests {
                 dir(&mut rng)
             };
             let sr = ShearedRay::new(Vec3A::from(o), Vec3A::from(d));
-            for (k, chunk) in tris.chunks(4).enumerate() {
-                let lanes: Vec<(u32, [Vec3; 3])> =
-                    chunk.iter().enumerate().map(|(i, p)| ((4 * k + i) as u32, *p)).collect();
-                let block = Tri4::new(&lanes, false);
+            for chunk in tris.chunks(4) {
+                let block = Tri4::new(chunk);
                 let (mask, t, u, v) = block.intersect(&sr, 0.0, f32::INFINITY);
                 for (lane, p) in chunk.iter().enumerate() {
                     let reference = TriGeom::new(*p).intersect(&sr, 0.0, f32::INFINITY);
@@ -156,10 +170,16 @@ mod tests {
     fn bvh_agrees_with_brute_force() {
         let mut rng = Rng::new(11);
         let tris = soup(&mut rng, 3000);
-        let accel = Accel::build(&tris);
+        let (accel, order) = Accel::build(&tris);
         assert_eq!(accel.len(), 3000);
+        let mut seen = vec![false; tris.len()];
+        order.iter().for_each(|&i| seen[i as usize] = true);
+        assert!(seen.iter().all(|&s| s), "the BVH's order is a permutation");
         let (nodes, blocks, depth) = accel.shape();
-        assert!(nodes > 100 && blocks >= 750 && depth >= 4, "{nodes} {blocks} {depth}");
+        assert_eq!(blocks, 750, "every block is full");
+        assert!(nodes > 100 && depth >= 4, "{nodes} {depth}");
+        let (leaves, spanning) = accel.leaves();
+        assert!(spanning > 0 && spanning < leaves / 2, "{spanning} of {leaves} leaves run into a second block");
         let geoms: Vec<TriGeom> = tris.iter().map(|p| TriGeom::new(*p)).collect();
         let mut hits = 0;
         for i in 0..2000 {
@@ -175,7 +195,9 @@ mod tests {
                     .filter_map(|(k, g)| g.intersect(&sr, 0.0, tmax).map(|h| (k as u32, h)))
                     .filter(|(k, h)| accept(*k, h.1, h.2))
                     .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
-                let got = accel.closest(o, d, 0.0, tmax, accept);
+                // The BVH names triangles in its own order.
+                let accept_bvh = |t: u32, u: f32, v: f32| accept(order[t as usize], u, v);
+                let got = accel.closest(o, d, 0.0, tmax, accept_bvh).map(|h| Hit { tri: order[h.tri as usize], ..h });
                 match (got, brute) {
                     (None, None) => {}
                     (Some(h), Some((k, (t, _, _)))) => {
@@ -189,7 +211,7 @@ mod tests {
                     }
                     (g, b) => panic!("ray {i} ({o}, {d}, tmax {tmax}): bvh {g:?}, brute force {b:?}"),
                 }
-                assert_eq!(accel.occluded(o, d, 0.0, tmax, accept), brute.is_some(), "ray {i} occlusion");
+                assert_eq!(accel.occluded(o, d, 0.0, tmax, accept_bvh), brute.is_some(), "ray {i} occlusion");
             }
         }
         assert!(hits > 200, "the test must exercise hits: {hits}");
@@ -198,7 +220,8 @@ mod tests {
     /// No triangles: nothing is hit, nothing occludes.
     #[test]
     fn empty_scene() {
-        let accel = Accel::build(&[]);
+        let (accel, order) = Accel::build(&[]);
+        assert!(order.is_empty());
         assert!(accel.is_empty());
         assert!(accel.closest(Vec3::ZERO, Vec3::X, 0.0, f32::INFINITY, |_, _, _| true).is_none());
         assert!(!accel.occluded(Vec3::ZERO, Vec3::X, 0.0, f32::INFINITY, |_, _, _| true));
@@ -207,7 +230,8 @@ mod tests {
     /// A single triangle is a root leaf.
     #[test]
     fn one_triangle() {
-        let accel = Accel::build(&[[Vec3::new(-1.0, -1.0, 2.0), Vec3::new(1.0, -1.0, 2.0), Vec3::new(0.0, 1.0, 2.0)]]);
+        let (accel, _) =
+            Accel::build(&[[Vec3::new(-1.0, -1.0, 2.0), Vec3::new(1.0, -1.0, 2.0), Vec3::new(0.0, 1.0, 2.0)]]);
         let h = accel.closest(Vec3::ZERO, Vec3::Z, 0.0, f32::INFINITY, |_, _, _| true).map(|h| h.t);
         assert_eq!(h, Some(2.0));
         assert!(!accel.occluded(Vec3::ZERO, Vec3::Z, 0.0, 1.5, |_, _, _| true));
@@ -229,11 +253,11 @@ mod deep_tests {
                 [Vec3::new(x, -0.5, -0.5), Vec3::new(x, 0.5, -0.5), Vec3::new(x, 0.0, 0.5)]
             })
             .collect();
-        let accel = Accel::build(&tris);
+        let (accel, order) = Accel::build(&tris);
         let (_, _, depth) = accel.shape();
         assert!(depth * 3 > bvh4::INLINE_STACK, "depth {depth}");
         let h = accel.closest(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, f32::INFINITY, |_, _, _| true);
-        assert_eq!(h.map(|h| h.tri), Some(15)); // 1.05^15 = 2.08 is the first past x = 2
+        assert_eq!(h.map(|h| order[h.tri as usize]), Some(15)); // 1.05^15 = 2.08 is the first past x = 2
         assert!(accel.occluded(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, 0.1, |_, _, _| true));
         assert!(!accel.occluded(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, 0.05, |_, _, _| true));
     }

@@ -121,49 +121,28 @@ impl TriGeom {
 }
 
 /// Four triangles in SIMD lanes: `v[3 j + a]` holds axis `a` of vertex `j` of the four
-/// triangles, `id` their scene indices. Unused lanes hold NaN vertices, which every comparison
-/// rejects. The high bit of `id[0]` says that the next block belongs to the same leaf.
+/// triangles. Unused lanes hold NaN vertices, which every comparison rejects. A block does not
+/// store which triangles it holds: the BVH numbers the triangles in block order (lane `l` of
+/// block `b` is triangle `4 b + l`). 144 bytes.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(16))]
 pub struct Tri4 {
     v: [Vec4; 9],
-    id: [u32; 4],
 }
 
-/// The high bit of `Tri4::id[0]`: another block of the same leaf follows.
-pub(crate) const MORE: u32 = 1 << 31;
-
 impl Tri4 {
-    /// Up to four triangles `(scene index, vertices)`; `more` marks a following block of the
-    /// same leaf.
-    pub fn new(tris: &[(u32, [Vec3; 3])], more: bool) -> Tri4 {
+    /// Up to four triangles, in lanes 0, 1, ….
+    pub fn new(tris: &[[Vec3; 3]]) -> Tri4 {
         debug_assert!(!tris.is_empty() && tris.len() <= 4);
         let mut v = [Vec4::NAN; 9];
-        let mut id = [u32::MAX; 4];
-        for (lane, (i, p)) in tris.iter().enumerate() {
-            id[lane] = *i;
+        for (lane, p) in tris.iter().enumerate() {
             for (j, q) in p.iter().enumerate() {
                 for a in 0..3 {
                     v[3 * j + a][lane] = q[a];
                 }
             }
         }
-        if more {
-            id[0] |= MORE;
-        }
-        Tri4 { v, id }
-    }
-
-    /// True if the next block belongs to the same leaf.
-    #[inline(always)]
-    pub fn more(&self) -> bool {
-        self.id[0] & MORE != 0
-    }
-
-    /// Scene index of the triangle in `lane`.
-    #[inline(always)]
-    pub fn id(&self, lane: usize) -> u32 {
-        self.id[lane] & !MORE
+        Tri4 { v }
     }
 
     /// The watertight test for the four lanes, with the same per-lane float operations as

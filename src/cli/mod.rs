@@ -101,11 +101,12 @@ pub struct LimitArgs {
     /// [default: 134217728, or RELIGHT_MAX_PIXELS].
     #[arg(long, value_name = "PIXELS")]
     pub max_pixels: Option<u64>,
-    /// Most triangles a scene may have [default: 67108864, or RELIGHT_MAX_TRIANGLES].
+    /// Most triangles a scene may have, up to 134217728 (2^27, the BVH's ceiling)
+    /// [default: 67108864, or RELIGHT_MAX_TRIANGLES].
     #[arg(long, value_name = "N")]
     pub max_triangles: Option<u64>,
-    /// Most memory the scene may need, in MiB, estimated at 330 B per triangle before it is
-    /// built [default: 16384, or RELIGHT_MAX_MEMORY_MB].
+    /// Most memory the scene may need, in MiB, estimated at 110 B per triangle and 72 B per
+    /// vertex before it is built [default: 16384, or RELIGHT_MAX_MEMORY_MB].
     #[arg(long, value_name = "MIB")]
     pub max_memory: Option<u64>,
 }

@@ -206,7 +206,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     };
     let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
-    let ntris = scene.positions.len();
+    let ntris = scene.mesh.len();
     let t0 = std::time::Instant::now();
     let world = build_world(scene, env, a.light_select, background);
     let build = t0.elapsed();

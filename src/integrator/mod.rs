@@ -174,14 +174,16 @@ impl World {
     /// Alpha of the material at a hit (base colour alpha × texture alpha × vertex alpha).
     #[inline]
     fn alpha_at(&self, tri: u32, u: f32, v: f32) -> f32 {
-        let s = &self.scene.shading[tri as usize];
-        let m = &self.scene.materials[s.material as usize];
+        let mesh = &self.scene.mesh;
+        let t = mesh.tri(tri);
+        let m = &self.scene.materials[t.material as usize];
         let w = Vec3::new(1.0 - u - v, u, v);
-        let mut a = m.base_color.w * (s.color[0].w * w.x + s.color[1].w * w.y + s.color[2].w * w.z);
-        if let Some(t) = m.base_color_tex {
-            let set = if t.texcoord == 1 { &s.uv1 } else { &s.uv };
+        let c = t.v.map(|k| mesh.color(k).w);
+        let mut a = m.base_color.w * (c[0] * w.x + c[1] * w.y + c[2] * w.z);
+        if let Some(tx) = m.base_color_tex {
+            let set = t.v.map(|k| mesh.uv_set(tx.texcoord, k));
             let uv = set[0] * w.x + set[1] * w.y + set[2] * w.z;
-            a *= self.scene.textures[t.texture as usize].sample(t.uv(uv)).w;
+            a *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).w;
         }
         a
     }
@@ -189,7 +191,7 @@ impl World {
     /// Whether a hit counts (alpha MASK and BLEND; opaque always).
     #[inline]
     pub fn accept(&self, tri: u32, u: f32, v: f32) -> bool {
-        let m = &self.scene.materials[self.scene.shading[tri as usize].material as usize];
+        let m = &self.scene.materials[self.scene.mesh.material(tri) as usize];
         match m.alpha {
             AlphaMode::Opaque => true,
             AlphaMode::Mask(c) => self.alpha_at(tri, u, v) >= c,
@@ -198,22 +200,27 @@ impl World {
     }
 
     fn material(&self, tri: u32) -> &Material {
-        &self.scene.materials[self.scene.shading[tri as usize].material as usize]
+        &self.scene.materials[self.scene.mesh.material(tri) as usize]
     }
 
     /// Evaluates the material at a hit, with normals turned towards `wo`.
     fn surface(&self, tri: u32, uv: Vec2, wo: Vec3) -> Surface {
-        let pos = self.scene.positions[tri as usize];
-        let s = &self.scene.shading[tri as usize];
+        let mesh = &self.scene.mesh;
+        let vi = mesh.tri(tri).v;
+        let pos = vi.map(|k| mesh.position(k));
         let m = self.material(tri);
         let w = Vec3::new(1.0 - uv.x - uv.y, uv.x, uv.y);
         let p = pos[0] * w.x + pos[1] * w.y + pos[2] * w.z;
         let mut ng = (pos[1] - pos[0]).cross(pos[2] - pos[0]).normalize();
         let front = ng.dot(wo) >= 0.0;
-        let n_vertex = (s.n[0] * w.x + s.n[1] * w.y + s.n[2] * w.z).normalize_or(ng);
-        let tuv = s.uv[0] * w.x + s.uv[1] * w.y + s.uv[2] * w.z;
-        let tuv1 = s.uv1[0] * w.x + s.uv1[1] * w.y + s.uv1[2] * w.z;
-        let col: Vec4 = s.color[0] * w.x + s.color[1] * w.y + s.color[2] * w.z;
+        let lerp3 = |a: [Vec3; 3]| a[0] * w.x + a[1] * w.y + a[2] * w.z;
+        let lerp2 = |a: [Vec2; 3]| a[0] * w.x + a[1] * w.y + a[2] * w.z;
+        let lerp4 = |a: [Vec4; 3]| a[0] * w.x + a[1] * w.y + a[2] * w.z;
+        let n_vertex = lerp3(vi.map(|k| mesh.normal(k))).normalize_or(ng);
+        let uv0 = vi.map(|k| mesh.uv(k));
+        let tuv = lerp2(uv0);
+        let tuv1 = lerp2(vi.map(|k| mesh.uv_set(1, k)));
+        let col: Vec4 = lerp4(vi.map(|k| mesh.color(k)));
         let tex = |t: &crate::scene::TexRef| {
             self.scene.textures[t.texture as usize].sample(t.uv(if t.texcoord == 1 { tuv1 } else { tuv }))
         };
@@ -222,13 +229,13 @@ impl World {
         // gradients (T = ∂p/∂u, B = -∂p/∂v, since glTF's V grows downwards while the normal
         // map's +Y points up the texture).
         let map_normal = |n: Vec3, t: &crate::scene::TexRef, scale: f32| -> Vec3 {
-            let tw: Vec4 = s.tangent[0] * w.x + s.tangent[1] * w.y + s.tangent[2] * w.z;
+            let tw: Vec4 = lerp4(vi.map(|k| mesh.tangent(k)));
             let frame = if tw.truncate().length_squared() > 1e-12 {
                 let tg = (tw.truncate() - n * n.dot(tw.truncate())).normalize_or_zero();
                 Some((tg, n.cross(tg) * if tw.w < 0.0 { -1.0 } else { 1.0 }))
             } else {
                 let (e1, e2) = (pos[1] - pos[0], pos[2] - pos[0]);
-                let (d1, d2) = (s.uv[1] - s.uv[0], s.uv[2] - s.uv[0]);
+                let (d1, d2) = (uv0[1] - uv0[0], uv0[2] - uv0[0]);
                 let det = d1.x * d2.y - d2.x * d1.y;
                 (det.abs() > 1e-12).then(|| {
                     let tg = ((e1 * d2.y - e2 * d1.y) / det).normalize_or_zero();
@@ -478,8 +485,8 @@ impl World {
                     if facing && sf.side_ok(dir, wi_l) {
                         let mut le = m.emissive;
                         if let Some(tx) = &m.emissive_tex {
-                            let sh = &self.scene.shading[s.tri as usize];
-                            let set = if tx.texcoord == 1 { &sh.uv1 } else { &sh.uv };
+                            let mesh = &self.scene.mesh;
+                            let set = mesh.tri(s.tri).v.map(|k| mesh.uv_set(tx.texcoord, k));
                             let uv = set[0] * (1.0 - s.uv.x - s.uv.y) + set[1] * s.uv.x + set[2] * s.uv.y;
                             le *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).truncate();
                         }

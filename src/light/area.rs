@@ -41,11 +41,11 @@ impl AreaLights {
         let mut tris = Vec::new();
         let mut weights = Vec::new();
         let mut area = Vec::new();
-        let mut light_of = vec![u32::MAX; scene.positions.len()];
+        let mut light_of = vec![u32::MAX; scene.mesh.len()];
         // Mean of each texture, computed once (a texture may serve thousands of triangles).
         let mut means: Vec<Option<glam::Vec3>> = vec![None; scene.textures.len()];
-        for (i, (p, s)) in scene.positions.iter().zip(&scene.shading).enumerate() {
-            let m = &scene.materials[s.material as usize];
+        for (i, (p, t)) in scene.mesh.triangles().zip(scene.mesh.tris()).enumerate() {
+            let m = &scene.materials[t.material as usize];
             if !m.is_emissive() {
                 continue;
             }
@@ -80,7 +80,7 @@ impl AreaLights {
         let table = self.table.as_ref()?;
         let (li, pmf, _) = table.sample(u_sel);
         let tri = self.tris[li];
-        let p = scene.positions[tri as usize];
+        let p = scene.mesh.positions(tri);
         let b = uniform_triangle(u);
         let (b1, b2) = (b.y, 1.0 - b.x - b.y);
         let pt = p[0] * b.x + p[1] * b.y + p[2] * (1.0 - b.x - b.y);

@@ -17,8 +17,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// Builds the world: BVH, area lights, light-selection probability.
-pub fn build_world(scene: Scene, env: EnvLight, select: LightSelect, background: Background) -> World {
-    let accel = Accel::build(&scene.positions);
+pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, background: Background) -> World {
+    let (accel, order) = Accel::build(&scene.mesh.triangles().collect::<Vec<_>>());
+    // The BVH's triangle order becomes the scene's, so that hit indices need no mapping.
+    scene.mesh.reorder_tris(&order);
     let area = AreaLights::new(&scene);
     let (radius, size) = match scene.bounds() {
         Some((lo, hi)) => (0.5 * (hi - lo).length(), (hi - lo).abs().max_element()),

@@ -257,19 +257,15 @@ fn build_glb(
 impl MeshData {
     /// Adds the mesh's triangles to a scene with material `material`.
     pub fn add_to(&self, scene: &mut super::Scene, material: u32) {
+        let mesh = &mut scene.mesh;
+        let base = mesh.vertex_count() as u32;
+        for k in 0..self.pos.len() {
+            let v = super::Vertex { p: self.pos[k], n: self.nrm[k], uv: self.uv[k], ..Default::default() };
+            // The demo's meshes are a few thousand vertices: far from the u32 limit.
+            let _ = mesh.push_vertex(&v);
+        }
         for t in self.idx.chunks_exact(3) {
-            let i = [t[0] as usize, t[1] as usize, t[2] as usize];
-            scene.push(
-                i.map(|k| self.pos[k]),
-                super::TriShading {
-                    n: i.map(|k| self.nrm[k]),
-                    uv: i.map(|k| self.uv[k]),
-                    uv1: i.map(|k| self.uv[k]),
-                    color: [glam::Vec4::ONE; 3],
-                    tangent: [glam::Vec4::ZERO; 3],
-                    material,
-                },
-            );
+            mesh.push_tri([t[0], t[1], t[2]].map(|i| base + i), material);
         }
     }
 }

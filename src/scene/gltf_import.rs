@@ -8,7 +8,7 @@
 //! error naming them; optional ones get one warning each.
 
 use super::texture::{TexRef, Texture, Wrap};
-use super::{AlphaMode, Camera, Material, Scene, TriShading};
+use super::{AlphaMode, Camera, Material, Mesh, Scene, Vertex};
 use crate::image::tonemap::srgb_decode;
 use crate::{Error, Result};
 use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
@@ -77,14 +77,20 @@ pub struct SceneLimits {
     /// Most triangles (after instancing). Default 2^26 (67 million); `--max-triangles` or
     /// `RELIGHT_MAX_TRIANGLES`.
     pub max_triangles: u64,
-    /// Most bytes of the estimated scene memory (triangles × [`BYTES_PER_TRIANGLE`]).
+    /// Most bytes of the estimated scene memory (triangles × [`BYTES_PER_TRIANGLE`] + vertices
+    /// × [`BYTES_PER_VERTEX`]).
     /// Default 16 GiB; `--max-memory` (in MiB) or `RELIGHT_MAX_MEMORY_MB`.
     pub max_bytes: u64,
 }
 
-/// Memory per triangle of the flattened scene: BVH and intersection data (64 B), shading
-/// data (228 B) and positions (36 B), as measured by `benches/render.rs`.
-pub const BYTES_PER_TRIANGLE: u64 = 330;
+/// Memory per triangle of the flattened scene: BVH and intersection data (54 B measured by
+/// `examples/raybench.rs`), the triangle record (16 B) and the corner positions handed to the
+/// BVH build (36 B, freed after it), rounded up.
+pub const BYTES_PER_TRIANGLE: u64 = 110;
+
+/// Memory per vertex at most: every attribute stream of [`Mesh`](super::Mesh) present
+/// (position, normal, two UV sets, colour, tangent).
+pub const BYTES_PER_VERTEX: u64 = 72;
 
 impl SceneLimits {
     /// The defaults, or the environment's overrides.
@@ -269,6 +275,8 @@ struct Importer<'a> {
     caps: SceneLimits,
     /// Total triangles claimed so far (from accessor counts).
     claimed: u64,
+    /// Total vertices claimed so far.
+    claimed_vertices: u64,
     /// The first limit exceeded: import stops with this error.
     error: Option<Error>,
 }
@@ -613,21 +621,29 @@ impl Importer<'_> {
             None => prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64 / 3),
         };
         self.claimed = self.claimed.saturating_add(claim);
-        let bytes = self.claimed.saturating_mul(BYTES_PER_TRIANGLE);
-        if self.claimed > self.caps.max_triangles || bytes > self.caps.max_bytes {
+        let vertices = prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64);
+        self.claimed_vertices = self.claimed_vertices.saturating_add(vertices);
+        let bytes = self
+            .claimed
+            .saturating_mul(BYTES_PER_TRIANGLE)
+            .saturating_add(self.claimed_vertices.saturating_mul(BYTES_PER_VERTEX));
+        // The BVH's own ceiling holds whatever the caps say.
+        let max_triangles = self.caps.max_triangles.min(crate::accel::MAX_TRIANGLES as u64);
+        if self.claimed > max_triangles || bytes > self.caps.max_bytes {
             if self.error.is_none() {
-                let (msg, limit, flag) = if self.claimed > self.caps.max_triangles {
+                let (msg, limit, flag) = if self.claimed > max_triangles {
                     (
                         format!("the scene has at least {} triangles", self.claimed),
-                        self.caps.max_triangles,
+                        max_triangles,
                         "--max-triangles or RELIGHT_MAX_TRIANGLES",
                     )
                 } else {
                     (
                         format!(
-                            "the scene needs about {} MiB ({} triangles × {BYTES_PER_TRIANGLE} B)",
-                            bytes >> 20,
-                            self.claimed
+                            "the scene needs at least {:.1} MiB ({} triangles × {BYTES_PER_TRIANGLE} B + {} vertices × {BYTES_PER_VERTEX} B)",
+                            bytes as f64 / (1u64 << 20) as f64,
+                            self.claimed,
+                            self.claimed_vertices
                         ),
                         self.caps.max_bytes >> 20,
                         "--max-memory (MiB) or RELIGHT_MAX_MEMORY_MB",
@@ -696,8 +712,26 @@ impl Importer<'_> {
             self.warn(format!("mesh {mesh_name:?}: index out of range ({} vertices); primitive skipped", nv));
             return;
         }
+        // The primitive's vertices, in world space, then its triangles over them.
+        let base = self.scene.mesh.vertex_count();
+        if base + nv > u32::MAX as usize {
+            self.warn(format!("mesh {mesh_name:?}: the scene passes 2^32 vertices; primitive skipped"));
+            return;
+        }
+        for i in 0..nv {
+            let v = Vertex {
+                p: pos[i],
+                n: normals.as_ref().map_or(Vec3::ZERO, |n| n[i]),
+                uv: uvs.as_ref().map_or(Vec2::ZERO, |u| u[i]),
+                uv1: uvs1.as_ref().map(|u| u[i]),
+                color: colors.as_ref().map_or(Vec4::ONE, |c| c[i]),
+                tangent: tangents.as_ref().map_or(Vec4::ZERO, |t| t[i]),
+            };
+            // Within u32 range: checked above.
+            let _ = self.scene.mesh.push_vertex(&v);
+        }
         let mut bad = 0usize;
-        let start = self.scene.positions.len();
+        let start = self.scene.mesh.len();
         for t in indices.chunks_exact(3) {
             let mut ids = [t[0] as usize, t[1] as usize, t[2] as usize];
             if flip {
@@ -712,28 +746,7 @@ impl Importer<'_> {
             if ng.length_squared() == 0.0 || !ng.is_finite() {
                 continue; // degenerate: invisible, skip silently
             }
-            let ng = ng.normalize();
-            let n = match &normals {
-                Some(ns) => ids.map(|i| if ns[i].length_squared() > 0.0 { ns[i] } else { ng }),
-                None => [ng; 3],
-            };
-            let uv = match &uvs {
-                Some(u) => ids.map(|i| u[i]),
-                None => [Vec2::ZERO; 3],
-            };
-            let uv1 = match &uvs1 {
-                Some(u) => ids.map(|i| u[i]),
-                None => uv,
-            };
-            let color = match &colors {
-                Some(c) => ids.map(|i| c[i]),
-                None => [Vec4::ONE; 3],
-            };
-            let tangent = match &tangents {
-                Some(tg) => ids.map(|i| tg[i]),
-                None => [Vec4::ZERO; 3],
-            };
-            self.scene.push(p, TriShading { n, uv, uv1, color, tangent, material: mat });
+            self.scene.mesh.push_tri(ids.map(|i| (base + i) as u32), mat);
         }
         if bad > 0 {
             self.warn(format!("mesh {mesh_name:?}: {bad} triangles with NaN or infinite positions skipped"));
@@ -741,8 +754,7 @@ impl Importer<'_> {
         // A normal map without tangents: MikkTSpace tangents, as the glTF spec asks.
         let normal_set = self.scene.materials.get(mat as usize).and_then(|m| m.normal_tex.map(|(t, _)| t.texcoord));
         if let (Some(set), None) = (normal_set, &tangents) {
-            let mut g = MikkGeometry { scene: &mut self.scene, start, set };
-            if !mikktspace::generate_tangents(&mut g) {
+            if !generate_tangents(&mut self.scene.mesh, start, set) {
                 self.warn(format!(
                     "mesh {mesh_name:?}: MikkTSpace could not build tangents; per-triangle ones are used"
                 ));
@@ -751,35 +763,84 @@ impl Importer<'_> {
     }
 }
 
-/// The triangles of one primitive, seen by MikkTSpace (Mikkelsen 2008) as faces of three
-/// vertices. UVs are given as (u, 1 - v), so that the bitangent points up the image, which is
-/// glTF's +Y for normal textures.
+/// MikkTSpace tangents (Mikkelsen 2008) for the triangles of `mesh` from `start` on, with UV
+/// set `set`. MikkTSpace gives a tangent per triangle corner; a vertex whose corners get
+/// different tangents is split, so each corner reads its own. Returns `false` if MikkTSpace
+/// failed (the tangents are then left at zero).
+fn generate_tangents(mesh: &mut Mesh, start: usize, set: u32) -> bool {
+    let faces = mesh.len() - start;
+    let mut g = MikkGeometry { mesh: &*mesh, start, set, corners: vec![[Vec4::ZERO; 3]; faces] };
+    if !mikktspace::generate_tangents(&mut g) {
+        return false;
+    }
+    let corners = g.corners;
+    // (vertex, tangent bits) → the vertex that carries that tangent.
+    let mut carrier: HashMap<(u32, [u32; 4]), u32> = HashMap::new();
+    let mut claimed = std::collections::HashSet::new();
+    for (k, tri_corners) in corners.iter().enumerate() {
+        let tri = start + k;
+        for (c, &tg) in tri_corners.iter().enumerate() {
+            let v = mesh.tri(tri as u32).v[c];
+            let key = (v, tg.to_array().map(f32::to_bits));
+            let target = match carrier.get(&key) {
+                Some(&w) => w,
+                None if claimed.insert(v) => {
+                    mesh.set_tangent(v, tg);
+                    v
+                }
+                None => match mesh.push_vertex(&Vertex { tangent: tg, ..mesh.vertex(v) }) {
+                    Some(w) => w,
+                    None => return false,
+                },
+            };
+            carrier.insert(key, target);
+            mesh.set_corner(tri, c, target);
+        }
+    }
+    true
+}
+
+/// The triangles of one primitive, seen by MikkTSpace as faces of three vertices. UVs are
+/// given as (u, 1 - v), so that the bitangent points up the image, which is glTF's +Y for
+/// normal textures. Zero normals (none in the file) are given as the geometric normal.
 struct MikkGeometry<'a> {
-    scene: &'a mut Scene,
+    mesh: &'a Mesh,
     start: usize,
     set: u32,
+    /// The tangents MikkTSpace returns, per triangle corner.
+    corners: Vec<[Vec4; 3]>,
+}
+
+impl MikkGeometry<'_> {
+    fn vertex(&self, face: usize, vert: usize) -> u32 {
+        self.mesh.tri((self.start + face) as u32).v[vert]
+    }
 }
 
 impl mikktspace::Geometry for MikkGeometry<'_> {
     fn num_faces(&self) -> usize {
-        self.scene.positions.len() - self.start
+        self.corners.len()
     }
     fn num_vertices_of_face(&self, _face: usize) -> usize {
         3
     }
     fn position(&self, face: usize, vert: usize) -> [f32; 3] {
-        self.scene.positions[self.start + face][vert].to_array()
+        self.mesh.position(self.vertex(face, vert)).to_array()
     }
     fn normal(&self, face: usize, vert: usize) -> [f32; 3] {
-        self.scene.shading[self.start + face].n[vert].to_array()
+        let n = self.mesh.normal(self.vertex(face, vert));
+        if n != Vec3::ZERO {
+            return n.to_array();
+        }
+        let p = self.mesh.positions((self.start + face) as u32);
+        (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero().to_array()
     }
     fn tex_coord(&self, face: usize, vert: usize) -> [f32; 2] {
-        let s = &self.scene.shading[self.start + face];
-        let uv = if self.set == 1 { s.uv1[vert] } else { s.uv[vert] };
+        let uv = self.mesh.uv_set(self.set, self.vertex(face, vert));
         [uv.x, 1.0 - uv.y]
     }
     fn set_tangent_encoded(&mut self, tangent: [f32; 4], face: usize, vert: usize) {
-        self.scene.shading[self.start + face].tangent[vert] = Vec4::from_array(tangent);
+        self.corners[face][vert] = Vec4::from_array(tangent);
     }
 }
 
@@ -821,6 +882,7 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
         limits: crate::image::Limits::from_env(),
         caps: opts.limits.unwrap_or_else(SceneLimits::from_env),
         claimed: 0,
+        claimed_vertices: 0,
         error: None,
     };
     for w in warnings {
@@ -856,7 +918,7 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
             }
         }
     }
-    if imp.scene.positions.is_empty() {
+    if imp.scene.mesh.is_empty() {
         imp.warn("the scene has no triangles".into());
     }
     if let Some(e) = imp.error {
@@ -873,28 +935,46 @@ mod tests {
     fn mikktspace_tangents_follow_the_gltf_convention() {
         // A quad in the XZ plane facing +Y, U along +X and V along +Z (V grows down the image).
         // glTF: T = ∂p/∂u = +X and B = (N × T)·w must point up the image, i.e. to -Z.
-        let mut scene = Scene::default();
         let p =
             [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, 1.0)];
         let uv = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
-        for t in [[0usize, 2, 1], [0, 3, 2]] {
-            let sh = TriShading {
-                n: [Vec3::Y; 3],
-                uv: t.map(|i| uv[i]),
-                uv1: t.map(|i| uv[i]),
-                color: [Vec4::ONE; 3],
-                tangent: [Vec4::ZERO; 3],
-                material: 0,
-            };
-            scene.push(t.map(|i| p[i]), sh);
+        let mut mesh = Mesh::default();
+        for k in 0..4 {
+            mesh.push_vertex(&Vertex { p: p[k], n: Vec3::Y, uv: uv[k], ..Vertex::default() });
         }
-        let mut g = MikkGeometry { scene: &mut scene, start: 0, set: 0 };
-        assert!(mikktspace::generate_tangents(&mut g));
-        for s in &scene.shading {
-            for t in s.tangent {
-                assert!((t.truncate() - Vec3::X).length() < 1e-4, "tangent {t}");
-                let b = Vec3::Y.cross(t.truncate()) * t.w;
-                assert!((b - Vec3::NEG_Z).length() < 1e-4, "bitangent {b}");
+        mesh.push_tri([0, 2, 1], 0);
+        mesh.push_tri([0, 3, 2], 0);
+        assert!(generate_tangents(&mut mesh, 0, 0));
+        assert_eq!(mesh.vertex_count(), 4, "one smooth UV chart: no vertex is split");
+        for i in 0..4 {
+            let t = mesh.tangent(i);
+            assert!((t.truncate() - Vec3::X).length() < 1e-4, "tangent {t}");
+            let b = Vec3::Y.cross(t.truncate()) * t.w;
+            assert!((b - Vec3::NEG_Z).length() < 1e-4, "bitangent {b}");
+        }
+    }
+
+    #[test]
+    fn mikktspace_splits_vertices_whose_corners_get_different_tangents() {
+        // Two triangles sharing the edge 0–2, the second with its UVs mirrored in U (a mirror
+        // seam, as on a symmetric model): T = +X on the first, -X on the second. The two shared
+        // vertices must be split so that each triangle reads its own tangent.
+        let p =
+            [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(-1.0, 0.0, 0.0)];
+        let uv = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, 0.0)];
+        let mut mesh = Mesh::default();
+        for k in 0..4 {
+            mesh.push_vertex(&Vertex { p: p[k], n: Vec3::Y, uv: uv[k], ..Vertex::default() });
+        }
+        mesh.push_tri([0, 2, 1], 0);
+        mesh.push_tri([0, 3, 2], 0);
+        assert!(generate_tangents(&mut mesh, 0, 0));
+        assert_eq!(mesh.vertex_count(), 6, "vertices 0 and 2 are split");
+        for (tri, want) in [(0u32, Vec3::X), (1, Vec3::NEG_X)] {
+            for v in mesh.tri(tri).v {
+                let t = mesh.tangent(v);
+                assert!((t.truncate() - want).length() < 1e-4, "triangle {tri}: tangent {t}, want {want}");
+                assert_eq!(mesh.position(v), p[[0, 1, 2, 3, 0, 2][v as usize]], "a split vertex keeps its position");
             }
         }
     }

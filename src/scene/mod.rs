@@ -5,10 +5,12 @@
 pub mod camera;
 pub mod demo;
 pub mod gltf_import;
+pub mod mesh;
 pub mod texture;
 
 pub use camera::Camera;
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec3, Vec4};
+pub use mesh::{Mesh, Tri, Vertex};
 pub use texture::{TexRef, Texture};
 
 /// How a material's alpha is used (glTF `alphaMode`).
@@ -156,23 +158,6 @@ impl Material {
     }
 }
 
-/// Per-triangle shading data, kept apart from the intersection data.
-#[derive(Clone, Copy, Debug)]
-pub struct TriShading {
-    /// Vertex normals (world space, unit).
-    pub n: [Vec3; 3],
-    /// Vertex UVs (TEXCOORD_0).
-    pub uv: [Vec2; 3],
-    /// Vertex UVs (TEXCOORD_1; TEXCOORD_0 when absent).
-    pub uv1: [Vec2; 3],
-    /// Vertex colours (COLOR_0; 1 when absent).
-    pub color: [Vec4; 3],
-    /// Tangents (xyz world, w = handedness), when the mesh has them or they were generated.
-    pub tangent: [Vec4; 3],
-    /// Index into [`Scene::materials`].
-    pub material: u32,
-}
-
 /// The kind of a KHR_lights_punctual light.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PunctualKind {
@@ -226,13 +211,11 @@ impl PunctualLight {
     }
 }
 
-/// A triangle soup in world space, with materials, textures and cameras.
+/// Indexed triangles in world space, with materials, textures and cameras.
 #[derive(Clone, Debug, Default)]
 pub struct Scene {
-    /// Vertex positions per triangle (world space).
-    pub positions: Vec<[Vec3; 3]>,
-    /// Shading data per triangle.
-    pub shading: Vec<TriShading>,
+    /// Triangles and their vertex attributes.
+    pub mesh: Mesh,
     /// Materials.
     pub materials: Vec<Material>,
     /// Decoded textures.
@@ -250,14 +233,8 @@ pub struct Scene {
 impl Scene {
     /// Axis-aligned bounds of all triangles, or `None` for an empty scene.
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
-        let mut it = self.positions.iter().flatten();
-        let first = *it.next()?;
-        Some(it.fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))))
-    }
-
-    /// Adds a triangle.
-    pub fn push(&mut self, p: [Vec3; 3], s: TriShading) {
-        self.positions.push(p);
-        self.shading.push(s);
+        let mut it = self.mesh.triangles().flatten();
+        let first = it.next()?;
+        Some(it.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
     }
 }
