@@ -10,7 +10,9 @@ Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `
 Builds nothing: run `cargo build --release` first.
 
 For each scene of `../shared/refs/scenes.py` (256x256, box filter, max depth 8, the forest
-probe with its DWAB-ringing negatives clamped by `prep_env.py`):
+probe with its DWAB-ringing negatives clamped by `prep_env.py`), and for relight's demo scene
+(`scenes/demo.glb` at 256x144, its own camera, rendered in Mitsuba by `benches/mitsuba_demo.py`
+with the same conventions):
 1. References: relight and Mitsuba `llvm_ad_rgb`, each at high spp with all threads. Their
    agreement is the relative MSE (imgdiff's definition, mean((a-b)^2/(b^2+0.01))) over the
    object's pixels: the mask is where a black-background relight render is non-zero, eroded
@@ -64,7 +66,7 @@ def main():
     ap.add_argument("--refs", default=os.path.join(REPO, "../shared/refs"))
     ap.add_argument("--data", default=os.path.join(REPO, "../shared/data"))
     ap.add_argument("--threads", default="1", help="1 (one core) or all")
-    ap.add_argument("--scenes", default="sphere_diffuse,sphere_rough_metal,plane_and_sphere")
+    ap.add_argument("--scenes", default="sphere_diffuse,sphere_rough_metal,plane_and_sphere,demo")
     ap.add_argument("--spp", default="4,16,64")
     ap.add_argument("--ref-spp-relight", type=int, default=2048)
     ap.add_argument("--ref-spp-mitsuba", type=int, default=8192)
@@ -100,14 +102,22 @@ def main():
     rl_threads = ["--threads", "1"] if one else []
     spps = [int(s) for s in a.spp.split(",")]
 
+    def res(scene):
+        return "256x144" if scene == "demo" else "256x256"
+
     def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin, variant=a.variant):
-        o = run(pinned + [sys.executable, os.path.join(refs, "mitsuba_render.py"), "--env", env, "--scene", scene,
-                          "--spp", str(spp), "--res", "256x256", "--out", path, "--variant", variant,
-                          "--threads", threads, "--max-depth", "8"])
+        if scene == "demo":
+            driver = [os.path.join(HERE, "mitsuba_demo.py"), "--glb", os.path.join(REPO, "scenes/demo.glb")]
+        else:
+            driver = [os.path.join(refs, "mitsuba_render.py"), "--scene", scene]
+        o = run(pinned + [sys.executable] + driver + ["--env", env, "--spp", str(spp), "--res", res(scene),
+                                                      "--out", path, "--variant", variant, "--threads", threads,
+                                                      "--max-depth", "8"])
         return float(re.search(r"render_s=([0-9.]+)", o).group(1))
 
     def relight(glb, spp, path, extra=(), pinned=pin, threads=rl_threads):
-        o = run(pinned + [a.relight, "render", glb, "--probe", env, "--size", "256x256", "--spp", str(spp),
+        size = "256x144" if glb.endswith("scenes/demo.glb") else "256x256"
+        o = run(pinned + [a.relight, "render", glb, "--probe", env, "--size", size, "--spp", str(spp),
                           "--max-depth", "8", "-o", path, "--quiet"] + list(threads) + list(extra))
         return float(re.search(r"render ([0-9.]+) s", o).group(1))
 
@@ -115,8 +125,11 @@ def main():
     print("|---|---|---|---|---|---|---|")
     summary = []
     for scene in a.scenes.split(","):
-        glb = os.path.join(out, scene + ".glb")
-        run([sys.executable, os.path.join(refs, "scenes.py"), "--scene", scene, "--out", glb])
+        if scene == "demo":
+            glb = os.path.join(REPO, "scenes/demo.glb")
+        else:
+            glb = os.path.join(out, scene + ".glb")
+            run([sys.executable, os.path.join(refs, "scenes.py"), "--scene", scene, "--out", glb])
         ref_rl = os.path.join(out, scene + ".relight_ref.exr")
         ref_mi = os.path.join(out, scene + ".mitsuba_ref.exr")
         if not os.path.exists(ref_rl):

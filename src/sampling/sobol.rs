@@ -24,9 +24,11 @@ pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
-/// Sobol dimension 1 (generator: the Pascal matrix mod 2), as 32 fraction bits.
-#[inline]
-fn sobol_dim1(mut i: u32) -> u32 {
+/// Sobol dimension 1 (generator: the Pascal matrix mod 2), as 32 fraction bits, one index bit
+/// at a time: bit `k` of `i` XORs in column `v_k`, with `v_0 = 2^31` and `v_{k+1} = v_k ^ (v_k >> 1)`.
+/// The reference for [`sobol_dim1`].
+#[cfg_attr(not(test), allow(dead_code))]
+const fn sobol_dim1_bitwise(mut i: u32) -> u32 {
     let mut v = 1u32 << 31;
     let mut r = 0u32;
     while i != 0 {
@@ -37,6 +39,31 @@ fn sobol_dim1(mut i: u32) -> u32 {
         v ^= v >> 1;
     }
     r
+}
+
+/// [`sobol_dim1_bitwise`] of each byte value at each of the four byte positions: the sum (XOR)
+/// over the set bits of a byte of the generator columns for its bit positions.
+const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
+    let mut t = [[0u32; 256]; 4];
+    let mut k = 0;
+    while k < 4 {
+        let mut b = 0;
+        while b < 256 {
+            t[k][b] = sobol_dim1_bitwise((b as u32) << (8 * k));
+            b += 1;
+        }
+        k += 1;
+    }
+    t
+};
+
+/// Sobol dimension 1 of index `i`: the generator matrix is linear over GF(2), so the result
+/// is the XOR of the four bytes' table entries (four loads instead of a 32-step loop; the
+/// scrambled indices use all 32 bits).
+#[inline]
+fn sobol_dim1(i: u32) -> u32 {
+    let t = &SOBOL_DIM1_BYTES;
+    t[0][(i & 255) as usize] ^ t[1][(i >> 8 & 255) as usize] ^ t[2][(i >> 16 & 255) as usize] ^ t[3][(i >> 24) as usize]
 }
 
 #[inline]
@@ -115,6 +142,14 @@ impl Sampler {
 mod tests {
     use super::*;
     use crate::sampling::chi2::chi2_discrete;
+
+    #[test]
+    fn byte_tables_equal_the_bitwise_generator() {
+        let mut rng = Rng::new(3);
+        for i in (0..4096u32).chain((0..100_000).map(|_| rng.next_u64() as u32)).chain([u32::MAX, 1 << 31]) {
+            assert_eq!(sobol_dim1(i), sobol_dim1_bitwise(i), "index {i:#x}");
+        }
+    }
 
     #[test]
     fn sobol_points_are_uniform_and_stratified() {
