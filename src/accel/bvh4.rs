@@ -25,8 +25,10 @@ const LEAF: u32 = 1 << 31;
 /// Most triangles in a BVH: 27 bits of a leaf reference.
 pub const MAX_TRIANGLES: usize = 1 << 27;
 
-/// Triangles per leaf made from the binary BVH, at most: one SIMD block's worth.
-const LEAF_SIZE: u32 = 4;
+/// Triangles per leaf made from the binary BVH, at most: two blocks' worth. Against four, this
+/// takes 15% less memory (45 against 54 B per triangle) at the same speed (raybench and
+/// renders, alternating runs; `BENCHMARKS.md`).
+const LEAF_SIZE: u32 = 8;
 
 /// Triangles per leaf reference, at most (4 bits of count). Binary-BVH leaves holding more are
 /// split under extra nodes.

@@ -83,7 +83,7 @@ pub struct SceneLimits {
     pub max_bytes: u64,
 }
 
-/// Memory per triangle of the flattened scene: BVH and intersection data (54 B measured by
+/// Memory per triangle of the flattened scene: BVH and intersection data (46 B measured by
 /// `examples/raybench.rs`), the triangle record (16 B) and the corner positions handed to the
 /// BVH build (36 B, freed after it), rounded up.
 pub const BYTES_PER_TRIANGLE: u64 = 110;
