@@ -931,6 +931,17 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
 mod tests {
     use super::*;
 
+    /// Triangles (0, 2, 1) and (0, 3, 2) over four vertices with normal +Y.
+    fn two_triangles(p: [Vec3; 4], uv: [Vec2; 4]) -> Mesh {
+        let mut mesh = Mesh::default();
+        for k in 0..4 {
+            mesh.push_vertex(&Vertex { p: p[k], n: Vec3::Y, uv: uv[k], ..Vertex::default() });
+        }
+        mesh.push_tri([0, 2, 1], 0);
+        mesh.push_tri([0, 3, 2], 0);
+        mesh
+    }
+
     #[test]
     fn mikktspace_tangents_follow_the_gltf_convention() {
         // A quad in the XZ plane facing +Y, U along +X and V along +Z (V grows down the image).
@@ -938,12 +949,7 @@ mod tests {
         let p =
             [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 1.0), Vec3::new(0.0, 0.0, 1.0)];
         let uv = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
-        let mut mesh = Mesh::default();
-        for k in 0..4 {
-            mesh.push_vertex(&Vertex { p: p[k], n: Vec3::Y, uv: uv[k], ..Vertex::default() });
-        }
-        mesh.push_tri([0, 2, 1], 0);
-        mesh.push_tri([0, 3, 2], 0);
+        let mut mesh = two_triangles(p, uv);
         assert!(generate_tangents(&mut mesh, 0, 0));
         assert_eq!(mesh.vertex_count(), 4, "one smooth UV chart: no vertex is split");
         for i in 0..4 {
@@ -962,12 +968,7 @@ mod tests {
         let p =
             [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0), Vec3::new(-1.0, 0.0, 0.0)];
         let uv = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0), Vec2::new(1.0, 0.0)];
-        let mut mesh = Mesh::default();
-        for k in 0..4 {
-            mesh.push_vertex(&Vertex { p: p[k], n: Vec3::Y, uv: uv[k], ..Vertex::default() });
-        }
-        mesh.push_tri([0, 2, 1], 0);
-        mesh.push_tri([0, 3, 2], 0);
+        let mut mesh = two_triangles(p, uv);
         assert!(generate_tangents(&mut mesh, 0, 0));
         assert_eq!(mesh.vertex_count(), 6, "vertices 0 and 2 are split");
         for (tri, want) in [(0u32, Vec3::X), (1, Vec3::NEG_X)] {

@@ -49,26 +49,30 @@ struct Stream<T> {
 }
 
 impl<T: Copy + PartialEq> Stream<T> {
-    /// Appends the value of vertex `len` (the number of vertices before it).
-    fn push(&mut self, value: T, default: T, len: usize) {
+    /// False if the stream can stay empty for `value`; otherwise fills it to `len` vertices
+    /// (with the default) if it was empty, and returns true.
+    fn needs(&mut self, value: T, default: T, len: usize) -> bool {
         if self.data.is_empty() {
             if value == default {
-                return;
+                return false;
             }
             self.data.resize(len, default);
         }
-        self.data.push(value);
+        true
+    }
+
+    /// Appends the value of vertex `len` (the number of vertices before it).
+    fn push(&mut self, value: T, default: T, len: usize) {
+        if self.needs(value, default, len) {
+            self.data.push(value);
+        }
     }
 
     /// Sets the value of vertex `i` of `len`.
     fn set(&mut self, i: usize, value: T, default: T, len: usize) {
-        if self.data.is_empty() {
-            if value == default {
-                return;
-            }
-            self.data.resize(len, default);
+        if self.needs(value, default, len) {
+            self.data[i] = value;
         }
-        self.data[i] = value;
     }
 
     #[inline]
