@@ -503,7 +503,7 @@ fn node_hierarchy_renders_like_the_same_model_with_transforms_baked_in() {
     let tree = imp(&a);
     let mut flat = imp(&b1);
     let f2 = imp(&b2);
-    flat.mesh.append(&f2.mesh);
+    assert!(flat.mesh.append(&f2.mesh));
     assert_eq!(tree.mesh.len(), 4, "two instances of a two-triangle mesh");
     assert_eq!(tree.node_count, 3);
     // Same triangles as sets of vertices (the mirrored instance has its winding flipped, so

@@ -146,14 +146,19 @@ impl Mesh {
         true
     }
 
-    /// Appends another mesh's vertices and triangles (materials are kept as they are).
-    pub fn append(&mut self, other: &Mesh) {
+    /// Appends another mesh's vertices and triangles (materials are kept as they are). Returns
+    /// `false`, and appends nothing, if the vertices together would pass `u32::MAX`.
+    pub fn append(&mut self, other: &Mesh) -> bool {
+        if self.p.len() + other.p.len() >= u32::MAX as usize {
+            return false;
+        }
         let base = self.p.len() as u32;
         for i in 0..other.p.len() as u32 {
-            // Within u32 range: both meshes were, and renders cap the total far below.
+            // Cannot fail: the total was checked above.
             let _ = self.push_vertex(&other.vertex(i));
         }
         self.tris.extend(other.tris.iter().map(|t| Tri { v: t.v.map(|i| i + base), material: t.material }));
+        true
     }
 
     /// Puts the triangles in order `order` (a permutation: new triangle `i` is old triangle
@@ -311,7 +316,7 @@ mod tests {
         // Round trip through `vertex` and `append`.
         let mut copy = Mesh::default();
         copy.push_vertex(&vert(9.0));
-        copy.append(&m);
+        assert!(copy.append(&m));
         for i in 0..3 {
             let (a, b) = (m.vertex(i), copy.vertex(i + 1));
             assert_eq!((a.p, a.n, a.color, a.tangent), (b.p, b.n, b.color, b.tangent));
