@@ -290,16 +290,22 @@ impl Bvh4 {
     fn prefetch(&self, node: &Node4, mask: u32) {
         for i in lanes(mask) {
             let c = node.child[i];
-            // A node (112 B) and a triangle block (144 B) each touch up to three cache lines:
-            // the lines of its first, middle and last bytes.
+            // A node (112 B) touches up to three cache lines: those of its first, middle and
+            // last bytes. A leaf touches its one or two blocks (144 B each): up to five lines.
             let (p, last) = if c & LEAF == 0 {
                 (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 111)
             } else {
-                (self.blocks.as_ptr().wrapping_add(((c & !LEAF) >> 6) as usize) as *const u8, 143)
+                let first = (c & !LEAF) >> 4;
+                let blocks = (first + (c & 15)) / 4 - first / 4 + 1;
+                let p = self.blocks.as_ptr().wrapping_add((first / 4) as usize) as *const u8;
+                (p, 144 * blocks as usize - 1)
             };
-            for off in [0, last / 2, last] {
+            let mut off = 0;
+            while off < last {
                 crate::mem::prefetch(p.wrapping_add(off));
+                off += 64;
             }
+            crate::mem::prefetch(p.wrapping_add(last));
         }
     }
 
