@@ -44,7 +44,7 @@ const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32
 pub(crate) const INLINE_STACK: usize = 48;
 
 /// A node: the boxes of four children, one per lane (`b[0..6]` = min x, max x, min y, max y,
-/// min z, max z), and their references (node index, or [`LEAF`] | block index). Empty slots
+/// min z, max z), and their references (a node index, or a [`LEAF`] reference). Empty slots
 /// have inverted boxes (min = +∞, max = −∞), which no ray enters. 112 bytes, aligned to 16
 /// (aligning to 64 would pad each node to 128 B for no measured gain).
 #[derive(Clone, Copy, Debug)]
@@ -108,6 +108,13 @@ impl BoxRay {
         let tf = tfx.min(tfy).min(tfz.min(Vec4::splat(tmax))) * Vec4::splat(FAR_SCALE);
         (tn.cmple(tf).bitmask(), tn)
     }
+}
+
+/// The triangles `first .. end` of leaf reference `leaf`.
+#[inline(always)]
+fn leaf_range(leaf: u32) -> (u32, u32) {
+    let first = (leaf & !LEAF) >> 4;
+    (first, first + (leaf & 15) + 1)
 }
 
 /// The indices of the set bits of `mask`, lowest first.
@@ -275,8 +282,7 @@ impl Bvh4 {
     /// triangle, the block, and the mask of the lanes that belong to the leaf.
     #[inline(always)]
     fn leaf_blocks(&self, leaf: u32) -> impl Iterator<Item = (u32, &Tri4, u32)> {
-        let first = (leaf & !LEAF) >> 4;
-        let end = first + (leaf & 15) + 1;
+        let (first, end) = leaf_range(leaf);
         (first / 4..end.div_ceil(4)).map(move |b| {
             let base = 4 * b;
             let (lo, hi) = (first.max(base) - base, end.min(base + 4) - base);
@@ -295,8 +301,8 @@ impl Bvh4 {
             let (p, last) = if c & LEAF == 0 {
                 (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 111)
             } else {
-                let first = (c & !LEAF) >> 4;
-                let blocks = (first + (c & 15)) / 4 - first / 4 + 1;
+                let (first, end) = leaf_range(c);
+                let blocks = end.div_ceil(4) - first / 4;
                 let p = self.blocks.as_ptr().wrapping_add((first / 4) as usize) as *const u8;
                 (p, 144 * blocks as usize - 1)
             };

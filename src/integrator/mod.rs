@@ -163,6 +163,12 @@ fn transmittance(sigma: Vec3, d: f32) -> Vec3 {
     Vec3::new(tr(sigma.x), tr(sigma.y), tr(sigma.z))
 }
 
+/// The value at barycentric weights `w` of per-vertex values `a`: `a₀w₀ + a₁w₁ + a₂w₂`.
+#[inline(always)]
+fn bary<T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>>(a: [T; 3], w: Vec3) -> T {
+    a[0] * w.x + a[1] * w.y + a[2] * w.z
+}
+
 /// A cheap deterministic hash to [0, 1) of a hit (stochastic alpha blending).
 #[inline]
 fn hash01(tri: u32, u: f32, v: f32) -> f32 {
@@ -179,10 +185,10 @@ impl World {
         let m = &self.scene.materials[t.material as usize];
         let w = Vec3::new(1.0 - u - v, u, v);
         let c = t.v.map(|k| mesh.color(k).w);
-        let mut a = m.base_color.w * (c[0] * w.x + c[1] * w.y + c[2] * w.z);
+        let mut a = m.base_color.w * bary(c, w);
         if let Some(tx) = m.base_color_tex {
             let set = t.v.map(|k| mesh.uv_set(tx.texcoord, k));
-            let uv = set[0] * w.x + set[1] * w.y + set[2] * w.z;
+            let uv = bary(set, w);
             a *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).w;
         }
         a
@@ -210,17 +216,14 @@ impl World {
         let pos = vi.map(|k| mesh.position(k));
         let m = self.material(tri);
         let w = Vec3::new(1.0 - uv.x - uv.y, uv.x, uv.y);
-        let p = pos[0] * w.x + pos[1] * w.y + pos[2] * w.z;
+        let p = bary(pos, w);
         let mut ng = (pos[1] - pos[0]).cross(pos[2] - pos[0]).normalize();
         let front = ng.dot(wo) >= 0.0;
-        let lerp3 = |a: [Vec3; 3]| a[0] * w.x + a[1] * w.y + a[2] * w.z;
-        let lerp2 = |a: [Vec2; 3]| a[0] * w.x + a[1] * w.y + a[2] * w.z;
-        let lerp4 = |a: [Vec4; 3]| a[0] * w.x + a[1] * w.y + a[2] * w.z;
-        let n_vertex = lerp3(vi.map(|k| mesh.normal(k))).normalize_or(ng);
+        let n_vertex = bary(vi.map(|k| mesh.normal(k)), w).normalize_or(ng);
         let uv0 = vi.map(|k| mesh.uv(k));
-        let tuv = lerp2(uv0);
-        let tuv1 = lerp2(vi.map(|k| mesh.uv_set(1, k)));
-        let col: Vec4 = lerp4(vi.map(|k| mesh.color(k)));
+        let tuv = bary(uv0, w);
+        let tuv1 = bary(vi.map(|k| mesh.uv_set(1, k)), w);
+        let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
         let tex = |t: &crate::scene::TexRef| {
             self.scene.textures[t.texture as usize].sample(t.uv(if t.texcoord == 1 { tuv1 } else { tuv }))
         };
@@ -229,7 +232,7 @@ impl World {
         // gradients (T = ∂p/∂u, B = -∂p/∂v, since glTF's V grows downwards while the normal
         // map's +Y points up the texture).
         let map_normal = |n: Vec3, t: &crate::scene::TexRef, scale: f32| -> Vec3 {
-            let tw: Vec4 = lerp4(vi.map(|k| mesh.tangent(k)));
+            let tw: Vec4 = bary(vi.map(|k| mesh.tangent(k)), w);
             let frame = if tw.truncate().length_squared() > 1e-12 {
                 let tg = (tw.truncate() - n * n.dot(tw.truncate())).normalize_or_zero();
                 Some((tg, n.cross(tg) * if tw.w < 0.0 { -1.0 } else { 1.0 }))
@@ -487,7 +490,7 @@ impl World {
                         if let Some(tx) = &m.emissive_tex {
                             let mesh = &self.scene.mesh;
                             let set = mesh.tri(s.tri).v.map(|k| mesh.uv_set(tx.texcoord, k));
-                            let uv = set[0] * (1.0 - s.uv.x - s.uv.y) + set[1] * s.uv.x + set[2] * s.uv.y;
+                            let uv = bary(set, Vec3::new(1.0 - s.uv.x - s.uv.y, s.uv.x, s.uv.y));
                             le *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).truncate();
                         }
                         let f = sf.bsdf.eval(wo_l, wi_l);
