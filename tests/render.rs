@@ -621,4 +621,11 @@ fn scene_caps_are_clear_errors_before_any_build() {
     std::fs::write(&p, json).unwrap();
     let r = relight(&["render", p.to_str().unwrap(), "--size", "8x8", "--spp", "1", "--quiet", "-o", o]);
     assert_clean_error(&r, "huge.gltf");
+    // Caps raised past the BVH's ceiling (2^27 triangles) still stop it, with a message that
+    // says why a larger --max-triangles cannot help.
+    let huge = ["render", p.to_str().unwrap(), "--max-triangles", "999999999999", "--max-memory", "999999999999"];
+    let r = relight(&[&huge[..], &["--size", "8x8", "--spp", "1", "--quiet", "-o", o]].concat());
+    assert_clean_error(&r, "huge.gltf");
+    assert!(r.2.contains("relight's BVH can hold"), "{}", r.2);
+    assert!(!out.exists());
 }

@@ -628,8 +628,18 @@ impl Importer<'_> {
             .saturating_mul(BYTES_PER_TRIANGLE)
             .saturating_add(self.claimed_vertices.saturating_mul(BYTES_PER_VERTEX));
         // The BVH's own ceiling holds whatever the caps say.
-        let max_triangles = self.caps.max_triangles.min(crate::accel::MAX_TRIANGLES as u64);
+        let ceiling = crate::accel::MAX_TRIANGLES as u64;
+        let max_triangles = self.caps.max_triangles.min(ceiling);
         if self.claimed > max_triangles || bytes > self.caps.max_bytes {
+            if self.error.is_none() && self.claimed > ceiling && self.caps.max_triangles >= ceiling {
+                self.error = Some(fmt_err(
+                    self.path,
+                    format!(
+                        "the scene has at least {} triangles, more than the {ceiling} (2^27) relight's BVH can hold",
+                        self.claimed
+                    ),
+                ));
+            }
             if self.error.is_none() {
                 let (msg, limit, flag) = if self.claimed > max_triangles {
                     (
