@@ -204,7 +204,7 @@ fn main() {
     let (nodes, blocks, depth) = accel.shape();
     let (leaves, spanning) = accel.leaves();
     println!(
-        "bvh4: {nodes} nodes, {blocks} blocks of up to 4 triangles ({:.2} triangles per block), {depth} levels; \
+        "bvh: {nodes} nodes of 8 children, {blocks} blocks of up to 4 triangles ({:.2} triangles per block), {depth} levels; \
          {leaves} leaves, {:.1}% of them running into a second block",
         tris.len() as f64 / blocks as f64,
         100.0 * spanning as f64 / leaves as f64

@@ -1,12 +1,12 @@
-//! Ray acceleration: a 4-wide BVH over all world-space triangles (topology from obvhs's PLOC
-//! builder, collapsed and traversed here, see [`bvh4`]) with the watertight triangle test of
+//! Ray acceleration: an 8-wide BVH over all world-space triangles (topology from obvhs's PLOC
+//! builder, collapsed and traversed here, see [`bvh`]) with the watertight triangle test of
 //! Woop et al. 2013 ([`triangle`]). Intersection data (vertices in SIMD blocks, in BVH order)
 //! is kept apart from shading data, so traversal touches only what it needs.
 
-pub mod bvh4;
+pub mod bvh;
 pub mod triangle;
 
-pub use bvh4::MAX_TRIANGLES;
+pub use bvh::MAX_TRIANGLES;
 use glam::{Vec2, Vec3};
 pub use triangle::{ShearedRay, Tri4, TriGeom};
 
@@ -23,7 +23,7 @@ pub struct Hit {
 
 /// The BVH and its triangles.
 pub struct Accel {
-    bvh: Option<bvh4::Bvh4>,
+    bvh: Option<bvh::Bvh>,
     len: usize,
 }
 
@@ -40,7 +40,7 @@ impl Accel {
         if positions.is_empty() {
             return (Accel { bvh: None, len: 0 }, Vec::new());
         }
-        let (bvh, order) = bvh4::Bvh4::build(positions);
+        let (bvh, order) = bvh::Bvh::build(positions);
         (Accel { bvh: Some(bvh), len: positions.len() }, order)
     }
 
@@ -256,7 +256,7 @@ mod deep_tests {
             .collect();
         let (accel, order) = Accel::build(&tris);
         let (_, _, depth) = accel.shape();
-        assert!(depth * 3 > bvh4::INLINE_STACK, "depth {depth}");
+        assert!(depth * (bvh::WIDTH - 1) > bvh::INLINE_STACK, "depth {depth}");
         let h = accel.closest(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, f32::INFINITY, |_, _, _| true);
         assert_eq!(h.map(|h| order[h.tri as usize]), Some(15)); // 1.05^15 = 2.08 is the first past x = 2
         assert!(accel.occluded(Vec3::new(2.0, 0.0, 0.0), Vec3::X, 0.0, 0.1, |_, _, _| true));

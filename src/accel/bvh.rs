@@ -1,11 +1,14 @@
-//! A 4-wide BVH with float child boxes in SIMD lanes and leaves of [`Tri4`] blocks, and its
-//! traversal: ordered, stack-based, one ray, four boxes or four triangles per SIMD test (the
-//! layout of Embree's BVH4 with triangle4 leaves; Wald et al. 2014, "Embree: A Kernel
-//! Framework for Efficient CPU Ray Tracing", §4).
+//! An 8-wide BVH with float child boxes in SIMD lanes (two groups of four) and leaves of
+//! [`Tri4`] blocks, and its traversal: ordered, stack-based, one ray, four boxes or four
+//! triangles per SIMD test (the layout of Embree's BVH8 with triangle4 leaves, in SSE; Wald et
+//! al. 2014, "Embree: A Kernel Framework for Efficient CPU Ray Tracing", §4).
 //!
 //! The topology comes from obvhs: a PLOC binary BVH (Meister and Bittner 2018) refined by
-//! reinsertion (Meister and Bittner 2017), which is then collapsed to four children per node
-//! here, expanding the child of largest surface area first.
+//! reinsertion (Meister and Bittner 2017), which is then collapsed to eight children per node
+//! here, expanding the child of largest surface area first, leaf-sized subtrees too while
+//! slots are free. Against four children per node this halves nothing but the depth (12 → 8
+//! levels on the 1.3 M-triangle icosphere), and that is what random rays, which miss the cache
+//! at every level, pay for: +30–40% on them, primary rays equal (`BENCHMARKS.md`).
 //!
 //! The box test is robust (Ize 2013, "Robust BVH Ray Traversal", JCGT 2(2); pbrt-v4 §6.8.2):
 //! slab distances are computed as `(b − o) · (1/d)` and every far distance is enlarged by
@@ -41,31 +44,50 @@ const PLACE_WINDOW: usize = 8;
 const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// Entries of the traversal stack kept on the machine stack; deeper trees use the heap.
-pub(crate) const INLINE_STACK: usize = 48;
+pub(crate) const INLINE_STACK: usize = 64;
 
-/// A node: the boxes of four children, one per lane (`b[0..6]` = min x, max x, min y, max y,
-/// min z, max z), and their references (a node index, or a [`LEAF`] reference). Empty slots
-/// have inverted boxes (min = +∞, max = −∞), which no ray enters. 112 bytes, aligned to 16
-/// (aligning to 64 would pad each node to 128 B for no measured gain).
+/// Groups of four children per node (one SIMD box test each).
+const GROUPS: usize = 2;
+
+/// Children per node.
+pub(crate) const WIDTH: usize = 4 * GROUPS;
+
+/// A node: the boxes of eight children, in two groups of four SIMD lanes (`b[g][0..6]` = min x,
+/// max x, min y, max y, min z, max z of children `4g ..= 4g + 3`), and their references (a node
+/// index, or a [`LEAF`] reference). Empty slots have inverted boxes (min = +∞, max = −∞),
+/// which no ray enters. 224 bytes, aligned to 16.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(16))]
-pub struct Node4 {
-    b: [Vec4; 6],
-    child: [u32; 4],
+pub struct Node {
+    b: [[Vec4; 6]; GROUPS],
+    child: [u32; WIDTH],
 }
 
-impl Node4 {
-    const EMPTY: Node4 = Node4 {
-        b: [Vec4::INFINITY, Vec4::NEG_INFINITY, Vec4::INFINITY, Vec4::NEG_INFINITY, Vec4::INFINITY, Vec4::NEG_INFINITY],
-        child: [LEAF; 4],
+impl Node {
+    const EMPTY: Node = Node {
+        b: [[
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+            Vec4::INFINITY,
+            Vec4::NEG_INFINITY,
+        ]; GROUPS],
+        child: [LEAF; WIDTH],
     };
 
     /// Sets the box of child `lane`.
     fn set_box(&mut self, lane: usize, lo: Vec3, hi: Vec3) {
+        let (g, l) = (lane / 4, lane % 4);
         for a in 0..3 {
-            self.b[2 * a][lane] = lo[a];
-            self.b[2 * a + 1][lane] = hi[a];
+            self.b[g][2 * a][l] = lo[a];
+            self.b[g][2 * a + 1][l] = hi[a];
         }
+    }
+
+    /// True if child `lane` is used (its box is not the empty one).
+    fn used(&self, lane: usize) -> bool {
+        self.b[lane / 4][0][lane % 4] <= self.b[lane / 4][1][lane % 4]
     }
 }
 
@@ -96,17 +118,23 @@ impl BoxRay {
     /// Bitmask of the children whose boxes the ray overlaps within `(tmin, tmax)`, and their
     /// entry distances.
     #[inline(always)]
-    fn test(&self, n: &Node4, tmin: f32, tmax: f32) -> (u32, Vec4) {
+    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
         let [nx, ny, nz] = self.near;
-        let tnx = (n.b[nx] - self.o[0]) * self.inv[0];
-        let tny = (n.b[ny] - self.o[1]) * self.inv[1];
-        let tnz = (n.b[nz] - self.o[2]) * self.inv[2];
-        let tfx = (n.b[nx ^ 1] - self.o[0]) * self.inv[0];
-        let tfy = (n.b[ny ^ 1] - self.o[1]) * self.inv[1];
-        let tfz = (n.b[nz ^ 1] - self.o[2]) * self.inv[2];
-        let tn = tnx.max(tny).max(tnz.max(Vec4::splat(tmin)));
-        let tf = tfx.min(tfy).min(tfz.min(Vec4::splat(tmax))) * Vec4::splat(FAR_SCALE);
-        (tn.cmple(tf).bitmask(), tn)
+        let mut mask = 0;
+        let mut tns = [Vec4::ZERO; GROUPS];
+        for (g, b) in n.b.iter().enumerate() {
+            let tnx = (b[nx] - self.o[0]) * self.inv[0];
+            let tny = (b[ny] - self.o[1]) * self.inv[1];
+            let tnz = (b[nz] - self.o[2]) * self.inv[2];
+            let tfx = (b[nx ^ 1] - self.o[0]) * self.inv[0];
+            let tfy = (b[ny ^ 1] - self.o[1]) * self.inv[1];
+            let tfz = (b[nz ^ 1] - self.o[2]) * self.inv[2];
+            let tn = tnx.max(tny).max(tnz.max(Vec4::splat(tmin)));
+            let tf = tfx.min(tfy).min(tfz.min(Vec4::splat(tmax))) * Vec4::splat(FAR_SCALE);
+            mask |= tn.cmple(tf).bitmask() << (4 * g);
+            tns[g] = tn;
+        }
+        (mask, tns)
     }
 }
 
@@ -130,8 +158,8 @@ fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
 }
 
 /// The BVH: nodes, triangle blocks (in the BVH's triangle order) and the root reference.
-pub struct Bvh4 {
-    nodes: Vec<Node4>,
+pub struct Bvh {
+    nodes: Vec<Node>,
     blocks: Vec<Tri4>,
     root: u32,
     depth: usize,
@@ -143,11 +171,11 @@ fn half_area(min: Vec3, max: Vec3) -> f32 {
     e.x * e.y + e.y * e.z + e.z * e.x
 }
 
-impl Bvh4 {
+impl Bvh {
     /// Builds over `tris` (one `[v0, v1, v2]` per triangle; at least one, at most
     /// [`MAX_TRIANGLES`]). Returns the BVH and its triangle order: hits name triangle `i`, which
     /// is `tris[order[i]]`.
-    pub fn build(tris: &[[Vec3; 3]]) -> (Bvh4, Vec<u32>) {
+    pub fn build(tris: &[[Vec3; 3]]) -> (Bvh, Vec<u32>) {
         assert!(!tris.is_empty() && tris.len() <= MAX_TRIANGLES, "{} triangles", tris.len());
         let boxes: Vec<obvhs::aabb::Aabb> = tris
             .iter()
@@ -177,7 +205,7 @@ impl Bvh4 {
     /// Leaves, and how many of them run from one block into the next (a leaf reference in
     /// every node lane that is not empty, plus the root when it is a leaf).
     pub fn leaves(&self) -> (usize, usize) {
-        let refs = self.nodes.iter().flat_map(|n| (0..4).filter(|&l| n.b[0][l] <= n.b[1][l]).map(|l| n.child[l]));
+        let refs = self.nodes.iter().flat_map(|n| (0..WIDTH).filter(|&l| n.used(l)).map(|l| n.child[l]));
         let leaves: Vec<u32> = refs.chain(std::iter::once(self.root)).filter(|r| r & LEAF != 0).collect();
         let spanning = leaves.iter().filter(|&&r| self.leaf_blocks(r).count() > 1).count();
         (leaves.len(), spanning)
@@ -185,7 +213,7 @@ impl Bvh4 {
 
     /// Bytes held by nodes and triangle blocks.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node4>() + self.blocks.len() * std::mem::size_of::<Tri4>()
+        self.nodes.len() * std::mem::size_of::<Node>() + self.blocks.len() * std::mem::size_of::<Tri4>()
     }
 
     /// Closest accepted hit in `(tmin, tmax)`: `(t, triangle, V/det, W/det)`.
@@ -198,11 +226,11 @@ impl Bvh4 {
         tmax: f32,
         accept: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<(f32, u32, f32, f32)> {
-        if self.depth * 3 <= INLINE_STACK {
+        if self.depth * (WIDTH - 1) <= INLINE_STACK {
             let mut stack = [(0u32, 0f32); INLINE_STACK];
             self.closest_with(&mut stack, o, d, tmin, tmax, accept)
         } else {
-            let mut stack = vec![(0u32, 0f32); self.depth * 3];
+            let mut stack = vec![(0u32, 0f32); self.depth * (WIDTH - 1)];
             self.closest_with(&mut stack, o, d, tmin, tmax, accept)
         }
     }
@@ -232,12 +260,12 @@ impl Bvh4 {
                         continue;
                     }
                     self.prefetch(node, mask);
-                    // Two to four children: visit the nearest next, push the others farthest
+                    // Two or more children: visit the nearest next, push the others farthest
                     // first so they pop nearest first.
-                    let mut items = [(0u32, 0f32); 4];
+                    let mut items = [(0u32, 0f32); WIDTH];
                     let mut n = 0;
                     for i in lanes(mask) {
-                        let item = (node.child[i], tn[i]);
+                        let item = (node.child[i], tn[i / 4][i % 4]);
                         let mut j = n;
                         while j > 0 && items[j - 1].1 < item.1 {
                             items[j] = items[j - 1];
@@ -293,13 +321,12 @@ impl Bvh4 {
     /// Starts loading the children in `mask` into the cache, so that the memory latency of
     /// the ones visited later overlaps with the work on the first.
     #[inline(always)]
-    fn prefetch(&self, node: &Node4, mask: u32) {
+    fn prefetch(&self, node: &Node, mask: u32) {
         for i in lanes(mask) {
             let c = node.child[i];
-            // A node (112 B) touches up to three cache lines: those of its first, middle and
-            // last bytes. A leaf touches its one or two blocks (144 B each): up to five lines.
+            // Every cache line of the child: a node, or a leaf's one or two blocks (144 B each).
             let (p, last) = if c & LEAF == 0 {
-                (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, 111)
+                (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, std::mem::size_of::<Node>() - 1)
             } else {
                 let (first, end) = leaf_range(c);
                 let blocks = end.div_ceil(4) - first / 4;
@@ -318,11 +345,11 @@ impl Bvh4 {
     /// True if an accepted hit lies in `(tmin, tmax)`.
     #[inline]
     pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
-        if self.depth * 3 <= INLINE_STACK {
+        if self.depth * (WIDTH - 1) <= INLINE_STACK {
             let mut stack = [0u32; INLINE_STACK];
             self.occluded_with(&mut stack, o, d, tmin, tmax, accept)
         } else {
-            let mut stack = vec![0u32; self.depth * 3];
+            let mut stack = vec![0u32; self.depth * (WIDTH - 1)];
             self.occluded_with(&mut stack, o, d, tmin, tmax, accept)
         }
     }
@@ -383,7 +410,7 @@ struct PendingLeaf {
     ids: std::ops::Range<usize>,
 }
 
-/// The collapse of a binary BVH into [`Bvh4`].
+/// The collapse of a binary BVH into [`Bvh`].
 struct Collapse<'a> {
     bvh2: &'a Bvh2,
     tris: &'a [[Vec3; 3]],
@@ -392,7 +419,7 @@ struct Collapse<'a> {
     /// The triangles of all leaves, leaf after leaf.
     ids: Vec<u32>,
     leaves: Vec<PendingLeaf>,
-    out: Bvh4,
+    out: Bvh,
 }
 
 impl<'a> Collapse<'a> {
@@ -414,7 +441,7 @@ impl<'a> Collapse<'a> {
                 walk.extend([(i, true), (c, false), (c + 1, false)]);
             }
         }
-        let out = Bvh4 { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0 };
+        let out = Bvh { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0 };
         Collapse { bvh2, tris, count, ids: Vec::with_capacity(tris.len()), leaves: Vec::new(), out }
     }
 
@@ -464,7 +491,7 @@ impl<'a> Collapse<'a> {
         };
         ids.sort_by(|a, b| key(a).total_cmp(&key(b)));
         let j = self.out.nodes.len();
-        self.out.nodes.push(Node4::EMPTY);
+        self.out.nodes.push(Node::EMPTY);
         self.set_child(slot, j as u32);
         self.out.depth = self.out.depth.max(depth + 1);
         let group = ids.len().div_ceil(4);
@@ -483,31 +510,31 @@ impl<'a> Collapse<'a> {
         }
     }
 
-    fn run(mut self) -> (Bvh4, Vec<u32>) {
+    fn run(mut self) -> (Bvh, Vec<u32>) {
         if self.count[0] <= LEAF_SIZE || self.is_leaf(0) {
             self.leaf(0, None, 0);
             return self.place();
         }
-        self.out.nodes.push(Node4::EMPTY);
+        self.out.nodes.push(Node::EMPTY);
         let mut work = vec![(0usize, 0usize, 1usize)];
         while let Some((i, slot, depth)) = work.pop() {
             self.out.depth = self.out.depth.max(depth);
             let c = self.bvh2.nodes[i].first_index as usize;
             let mut kids = vec![c, c + 1];
             // Open the largest child that is too big for a leaf until there are four.
-            while kids.len() < 4 {
-                let open = kids
-                    .iter()
+            let largest = |kids: &[usize], big: bool| {
+                let area = |k: usize| {
+                    let n = &self.bvh2.nodes[k];
+                    half_area(n.aabb.min.into(), n.aabb.max.into())
+                };
+                kids.iter()
                     .enumerate()
-                    .filter(|(_, &k)| !self.is_leaf(k) && self.count[k] > LEAF_SIZE)
-                    .max_by(|a, b| {
-                        let area = |k: usize| {
-                            let n = &self.bvh2.nodes[k];
-                            half_area(n.aabb.min.into(), n.aabb.max.into())
-                        };
-                        area(*a.1).total_cmp(&area(*b.1))
-                    })
-                    .map(|(j, _)| j);
+                    .filter(|(_, &k)| !self.is_leaf(k) && (!big || self.count[k] > LEAF_SIZE))
+                    .max_by(|a, b| area(*a.1).total_cmp(&area(*b.1)))
+                    .map(|(j, _)| j)
+            };
+            while kids.len() < WIDTH {
+                let open = largest(&kids, true).or_else(|| largest(&kids, false));
                 let Some(j) = open else { break };
                 let k = kids.swap_remove(j);
                 let f = self.bvh2.nodes[k].first_index as usize;
@@ -518,7 +545,7 @@ impl<'a> Collapse<'a> {
                     self.leaf(k, Some((slot, lane)), depth)
                 } else {
                     let j = self.out.nodes.len();
-                    self.out.nodes.push(Node4::EMPTY);
+                    self.out.nodes.push(Node::EMPTY);
                     work.push((k, j, depth + 1));
                     self.out.nodes[slot].child[lane] = j as u32;
                     let n = &self.bvh2.nodes[k];
@@ -535,7 +562,7 @@ impl<'a> Collapse<'a> {
     /// leaves stay near), except that among the next [`PLACE_WINDOW`] the one that exactly fills
     /// the current block goes first, else the largest that fits in it; only when none fits
     /// does a leaf run into the next block. Every block but the last is full.
-    fn place(mut self) -> (Bvh4, Vec<u32>) {
+    fn place(mut self) -> (Bvh, Vec<u32>) {
         let mut order: Vec<u32> = Vec::with_capacity(self.ids.len());
         let mut window: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
         let mut next = 0;
