@@ -115,8 +115,7 @@ def main():
                                                       "--max-depth", "8"])
         return float(re.search(r"render_s=([0-9.]+)", o).group(1))
 
-    def relight(glb, spp, path, extra=(), pinned=pin, threads=rl_threads):
-        size = "256x144" if glb.endswith("scenes/demo.glb") else "256x256"
+    def relight(glb, size, spp, path, extra=(), pinned=pin, threads=rl_threads):
         o = run(pinned + [a.relight, "render", glb, "--probe", env, "--size", size, "--spp", str(spp),
                           "--max-depth", "8", "-o", path, "--quiet"] + list(threads) + list(extra))
         return float(re.search(r"render ([0-9.]+) s", o).group(1))
@@ -133,11 +132,11 @@ def main():
         ref_rl = os.path.join(out, scene + ".relight_ref.exr")
         ref_mi = os.path.join(out, scene + ".mitsuba_ref.exr")
         if not os.path.exists(ref_rl):
-            relight(glb, a.ref_spp_relight, ref_rl, pinned=[], threads=[])
+            relight(glb, res(scene), a.ref_spp_relight, ref_rl, pinned=[], threads=[])
         if not os.path.exists(ref_mi):
             mitsuba(scene, a.ref_spp_mitsuba, ref_mi, threads=str(os.cpu_count()), pinned=[], variant="llvm_ad_rgb")
         black = os.path.join(out, scene + ".black.exr")
-        relight(glb, 16, black, extra=["--background", "black"], pinned=[], threads=[])
+        relight(glb, res(scene), 16, black, extra=["--background", "black"], pinned=[], threads=[])
         R, M, B = exrio.read_rgb(ref_rl), exrio.read_rgb(ref_mi), exrio.read_rgb(black)
         obj = B.sum(-1) > 0
         for _ in range(2):  # erode by one pixel, twice
@@ -158,7 +157,7 @@ def main():
             t_mi, t_rl = math.inf, math.inf
             for _ in range(a.repeat):
                 t_mi = min(t_mi, mitsuba(scene, spp, p_mi))
-                t_rl = min(t_rl, relight(glb, spp, p_rl))
+                t_rl = min(t_rl, relight(glb, res(scene), spp, p_rl))
             e_mi = relmse(exrio.read_rgb(p_mi), M)
             e_rl = relmse(exrio.read_rgb(p_rl), R)
             rows.append((spp, t_mi, t_rl, e_mi, e_rl))
