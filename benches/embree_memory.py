@@ -24,11 +24,21 @@ import numpy as np
 
 
 def load(path):
+    if not os.path.exists(path):
+        sys.exit("missing: %s" % path)
     if os.path.isdir(path):
-        tri = np.fromfile(os.path.join(path, "mesh.f32"), "<f4").reshape(-1, 3)
+        mesh = os.path.join(path, "mesh.f32")
+        if not os.path.exists(mesh):
+            sys.exit("missing: %s (write it with examples/raybench.rs --export DIR)" % mesh)
+        tri = np.fromfile(mesh, "<f4")
+        if len(tri) == 0 or len(tri) % 9:
+            sys.exit("%s: not 9 floats per triangle" % mesh)
+        tri = tri.reshape(-1, 3)
         V, F = np.unique(tri, axis=0, return_inverse=True)
         return V.astype(np.float32), F.reshape(-1, 3).astype(np.uint32)
     raw = gzip.open(path).read() if path.endswith(".gz") else open(path, "rb").read()
+    if not raw.startswith(b"ply\n") or b"end_header\n" not in raw:
+        sys.exit("%s: not a PLY file" % path)
     end = raw.index(b"end_header\n") + 11
     head = raw[:end].decode().splitlines()
     count = lambda el: int(next(l for l in head if l.startswith("element " + el)).split()[2])  # noqa: E731
