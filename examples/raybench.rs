@@ -20,7 +20,7 @@
 //! so that `benches/embree_scene.py DIR` runs Embree on exactly the same input.
 
 use glam::Vec3;
-use relight::accel::Accel;
+use relight::accel::{Accel, Simd};
 use relight::scene::{Mesh, Vertex};
 use std::io::Read;
 use std::time::Instant;
@@ -186,7 +186,7 @@ fn main() {
     let (lo, hi) =
         tris.iter().flatten().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
     let t0 = Instant::now();
-    let (accel, _) = pool.install(|| Accel::build(tris));
+    let (mut accel, _) = pool.install(|| Accel::build(tris));
     let per_tri = |b: usize| b as f64 / tris.len() as f64;
     println!(
         "mesh: {} triangles; BVH build {:.2} s; BVH + triangles {:.1} B/triangle",
@@ -268,37 +268,73 @@ fn main() {
             back.map(|b| b.t)
         );
     }
+    // Both box-test instruction sets where the CPU has AVX, alternating round by round (best
+    // of 3 each), so that their ratio is measured in the same run; RESULT reports the one the
+    // renderer uses (`Simd::detect`).
+    let default_simd = accel.simd();
+    let variants: Vec<Simd> = [Simd::Sse, Simd::Avx].into_iter().filter(|s| s.available()).collect();
     for (name, rays) in &sets {
-        let (tc, (hits, sum_t)) = best_of(3, || {
-            pool.install(|| {
-                rays.par_chunks(4096)
-                    .map(|c| {
-                        c.iter().fold((0usize, 0f64), |(n, s), &(o, d)| {
-                            match accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true) {
-                                Some(h) => (n + 1, s + h.t as f64),
-                                None => (n, s),
-                            }
-                        })
+        let mut best = vec![(f64::INFINITY, 0usize, 0f64, f64::INFINITY, 0usize); variants.len()];
+        for _ in 0..3 {
+            for (k, &simd) in variants.iter().enumerate() {
+                accel.set_simd(simd);
+                let accel = &accel;
+                let (tc, (hits, sum_t)) = best_of(1, || {
+                    pool.install(|| {
+                        rays.par_chunks(4096)
+                            .map(|c| {
+                                c.iter().fold((0usize, 0f64), |(n, s), &(o, d)| {
+                                    match accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true) {
+                                        Some(h) => (n + 1, s + h.t as f64),
+                                        None => (n, s),
+                                    }
+                                })
+                            })
+                            .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
                     })
-                    .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
-            })
-        });
-        let (to, occ) = best_of(3, || {
-            pool.install(|| {
-                rays.par_chunks(4096)
-                    .map(|c| {
-                        c.iter().filter(|&&(o, d)| accel.occluded(o, d, 0.0, f32::INFINITY, |_, _, _| true)).count()
+                });
+                let (to, occ) = best_of(1, || {
+                    pool.install(|| {
+                        rays.par_chunks(4096)
+                            .map(|c| {
+                                c.iter()
+                                    .filter(|&&(o, d)| accel.occluded(o, d, 0.0, f32::INFINITY, |_, _, _| true))
+                                    .count()
+                            })
+                            .sum::<usize>()
                     })
-                    .sum::<usize>()
-            })
-        });
+                });
+                let b = &mut best[k];
+                *b = (b.0.min(tc), hits, sum_t, b.3.min(to), occ);
+            }
+        }
+        accel.set_simd(default_simd);
+        let rate = |t: f64| rays.len() as f64 / t / 1e6;
+        for (k, &simd) in variants.iter().enumerate() {
+            let (tc, hits, sum_t, to, occ) = best[k];
+            println!(
+                "SIMD {name} {simd:?}: closest {:.2} Mrays/s hits={hits} sum_t={sum_t:.6} | occlusion {:.2} Mrays/s occluded={occ}",
+                rate(tc),
+                rate(to)
+            );
+        }
+        if variants.len() == 2 {
+            assert_eq!((best[0].1, best[0].2, best[0].4), (best[1].1, best[1].2, best[1].4), "SSE and AVX disagree");
+            println!(
+                "SIMD {name} AVX / SSE speed: closest {:.2}, occlusion {:.2}",
+                best[0].0 / best[1].0,
+                best[0].3 / best[1].3
+            );
+        }
+        let k = variants.iter().position(|&s| s == default_simd).unwrap_or(0);
+        let (tc, hits, sum_t, to, occ) = best[k];
         println!(
             "RESULT {name} threads={threads} rays={} closest {:.3}s {:.2} Mrays/s hits={hits} sum_t={sum_t:.6} | occlusion {:.3}s {:.2} Mrays/s occluded={occ}",
             rays.len(),
             tc,
-            rays.len() as f64 / tc / 1e6,
+            rate(tc),
             to,
-            rays.len() as f64 / to / 1e6
+            rate(to)
         );
     }
 }

@@ -232,6 +232,49 @@ fn same_image_with_one_and_two_threads() {
     assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&c).unwrap());
 }
 
+/// The SSE and AVX box tests give the same image bit for bit (the demo: triangles, textures,
+/// an area light, the probe), so an image does not depend on the CPU it was rendered on
+/// beyond that.
+#[test]
+fn same_image_with_the_sse_and_avx_traversals() {
+    use relight::accel::Simd;
+    use relight::render::RenderOptions;
+    if !Simd::Avx.available() {
+        eprintln!("note: this CPU has no AVX; nothing to compare");
+        return;
+    }
+    let path = std::path::Path::new("demo.glb");
+    let scene =
+        relight::scene::gltf_import::import_gltf_bytes(relight::scene::demo::DEMO_GLB, path, &Default::default())
+            .unwrap();
+    let limits = relight::image::Limits::default();
+    let (img, info) = relight::image::io::decode_image(relight::scene::demo::DEMO_PROBE_HDR, path, &limits).unwrap();
+    let probe = relight::probe::load::probe_from_image(path, img, info, relight::probe::InputMapping::Latlong).unwrap();
+    let env = EnvLight::new(&probe.to_cube(Some(64), 0.0), EnvLightOptions::new());
+    let cam = scene.cameras[0].clone();
+    let mut world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let o = RenderOptions {
+        width: 48,
+        height: 27,
+        spp: 4,
+        spp_per_pass: 4,
+        time_limit: None,
+        seed: 3,
+        settings: Default::default(),
+        sampler: Default::default(),
+        progress: false,
+    };
+    let mut images = Vec::new();
+    for simd in [Simd::Sse, Simd::Avx] {
+        assert!(world.accel.set_simd(simd));
+        images.push(
+            render(&world, &cam, &o).image.pixels.iter().map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>(),
+        );
+    }
+    assert!(mean(&render(&world, &cam, &o).image) > 0.01, "the demo must render something");
+    assert_eq!(images[0], images[1], "SSE and AVX renders differ");
+}
+
 #[test]
 fn render_bad_input_gives_clear_errors() {
     let dir = tempfile::tempdir().unwrap();

@@ -52,27 +52,28 @@ const GROUPS: usize = 2;
 /// Children per node.
 pub(crate) const WIDTH: usize = 4 * GROUPS;
 
-/// A node: the boxes of eight children, in two groups of four SIMD lanes (`b[g][0..6]` = min x,
-/// max x, min y, max y, min z, max z of children `4g ..= 4g + 3`), and their references (a node
-/// index, or a [`LEAF`] reference). Empty slots have inverted boxes (min = +∞, max = −∞),
-/// which no ray enters. 224 bytes, aligned to 16.
+/// A node: the boxes of eight children, plane by plane (`b[k]` holds plane `k` = min x, max x,
+/// min y, max y, min z, max z of all eight children, lanes 0–3 then 4–7, so that one 8-wide
+/// AVX load or two 4-wide SSE loads read it), and their references (a node index, or a
+/// [`LEAF`] reference). Empty slots have inverted boxes (min = +∞, max = −∞), which no ray
+/// enters. 224 bytes, aligned to 32.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(16))]
+#[repr(C, align(32))]
 pub struct Node {
-    b: [[Vec4; 6]; GROUPS],
+    b: [[Vec4; GROUPS]; 6],
     child: [u32; WIDTH],
 }
 
 impl Node {
     const EMPTY: Node = Node {
-        b: [[
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
-            Vec4::INFINITY,
-            Vec4::NEG_INFINITY,
-        ]; GROUPS],
+        b: [
+            [Vec4::INFINITY; GROUPS],
+            [Vec4::NEG_INFINITY; GROUPS],
+            [Vec4::INFINITY; GROUPS],
+            [Vec4::NEG_INFINITY; GROUPS],
+            [Vec4::INFINITY; GROUPS],
+            [Vec4::NEG_INFINITY; GROUPS],
+        ],
         child: [LEAF; WIDTH],
     };
 
@@ -80,60 +81,174 @@ impl Node {
     fn set_box(&mut self, lane: usize, lo: Vec3, hi: Vec3) {
         let (g, l) = (lane / 4, lane % 4);
         for a in 0..3 {
-            self.b[g][2 * a][l] = lo[a];
-            self.b[g][2 * a + 1][l] = hi[a];
+            self.b[2 * a][g][l] = lo[a];
+            self.b[2 * a + 1][g][l] = hi[a];
         }
     }
 
     /// True if child `lane` is used (its box is not the empty one).
     fn used(&self, lane: usize) -> bool {
-        self.b[lane / 4][0][lane % 4] <= self.b[lane / 4][1][lane % 4]
+        self.b[0][lane / 4][lane % 4] <= self.b[1][lane / 4][lane % 4]
     }
 }
 
-/// A ray prepared for box tests: splatted origin and reciprocal direction, and which of each
-/// axis's two planes is entered first.
+/// The instruction set the traversal runs on, chosen at run time: the release binary targets
+/// baseline x86-64 (SSE2), and AVX, where the CPU has it, tests all eight child boxes of a node
+/// in one 8-wide operation instead of two 4-wide ones. Both compute the same IEEE operations
+/// on the same numbers in the same order, so they give the same hits bit for bit (tested).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Simd {
+    /// Two 4-wide SSE box tests per node (any x86-64, and other architectures through glam).
+    Sse,
+    /// One 8-wide AVX box test per node.
+    Avx,
+}
+
+impl Simd {
+    /// The best the running CPU supports.
+    pub fn detect() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            return Simd::Avx;
+        }
+        Simd::Sse
+    }
+
+    /// Whether the running CPU can execute this instruction set.
+    pub fn available(self) -> bool {
+        self == Simd::Sse || Simd::detect() == Simd::Avx
+    }
+}
+
+/// A ray prepared for the box tests of one instruction set.
+trait BoxTest {
+    fn new(o: Vec3A, d: Vec3A) -> Self;
+    /// Bitmask of the children whose boxes the ray overlaps within `(tmin, tmax)`, and their
+    /// entry distances.
+    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]);
+}
+
+/// The reciprocal direction and near-plane indices both box tests use: a zero component
+/// would give 0 · ∞ = NaN for a plane through the origin, so a tiny one of the same sign
+/// gives the limit instead; plane `near[a]` of axis `a` is the one the ray enters first.
+#[inline(always)]
+fn box_setup(d: Vec3A) -> (Vec3A, [usize; 3]) {
+    let fix = |x: f32| if x.abs() < 1e-30 { 1e-30f32.copysign(x) } else { x };
+    let d = Vec3A::new(fix(d.x), fix(d.y), fix(d.z));
+    let near = |x: f32| if x >= 0.0 { 0 } else { 1 };
+    (d.recip(), [near(d.x), 2 + near(d.y), 4 + near(d.z)])
+}
+
+/// A ray prepared for 4-wide box tests: splatted origin and reciprocal direction, and which
+/// of each axis's two planes is entered first.
 struct BoxRay {
     o: [Vec4; 3],
     inv: [Vec4; 3],
     near: [usize; 3],
 }
 
-impl BoxRay {
+impl BoxTest for BoxRay {
     #[inline(always)]
     fn new(o: Vec3A, d: Vec3A) -> BoxRay {
-        // A zero component would give 0 · ∞ = NaN for a plane through the origin; a tiny one
-        // of the same sign gives the limit instead.
-        let fix = |x: f32| if x.abs() < 1e-30 { 1e-30f32.copysign(x) } else { x };
-        let d = Vec3A::new(fix(d.x), fix(d.y), fix(d.z));
-        let inv = d.recip();
-        let near = |x: f32| if x >= 0.0 { 0 } else { 1 };
+        let (inv, near) = box_setup(d);
         BoxRay {
             o: [Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z)],
             inv: [Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z)],
-            near: [near(d.x), 2 + near(d.y), 4 + near(d.z)],
+            near,
         }
     }
 
-    /// Bitmask of the children whose boxes the ray overlaps within `(tmin, tmax)`, and their
-    /// entry distances.
+    /// Slabs (Kay and Kajiya 1986) with the robust far scale of Ize 2013: per axis
+    /// `t = (plane − o) · (1/d)`; entry = max(near planes, tmin), exit = min(far planes, tmax) ·
+    /// (1 + 2γ₃); a child is hit when entry ≤ exit. Both groups of four lanes in turn.
     #[inline(always)]
     fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
         let [nx, ny, nz] = self.near;
+        let b = &n.b;
         let mut mask = 0;
         let mut tns = [Vec4::ZERO; GROUPS];
-        for (g, b) in n.b.iter().enumerate() {
-            let tnx = (b[nx] - self.o[0]) * self.inv[0];
-            let tny = (b[ny] - self.o[1]) * self.inv[1];
-            let tnz = (b[nz] - self.o[2]) * self.inv[2];
-            let tfx = (b[nx ^ 1] - self.o[0]) * self.inv[0];
-            let tfy = (b[ny ^ 1] - self.o[1]) * self.inv[1];
-            let tfz = (b[nz ^ 1] - self.o[2]) * self.inv[2];
+        for (g, tn_g) in tns.iter_mut().enumerate() {
+            let tnx = (b[nx][g] - self.o[0]) * self.inv[0];
+            let tny = (b[ny][g] - self.o[1]) * self.inv[1];
+            let tnz = (b[nz][g] - self.o[2]) * self.inv[2];
+            let tfx = (b[nx ^ 1][g] - self.o[0]) * self.inv[0];
+            let tfy = (b[ny ^ 1][g] - self.o[1]) * self.inv[1];
+            let tfz = (b[nz ^ 1][g] - self.o[2]) * self.inv[2];
             let tn = tnx.max(tny).max(tnz.max(Vec4::splat(tmin)));
             let tf = tfx.min(tfy).min(tfz.min(Vec4::splat(tmax))) * Vec4::splat(FAR_SCALE);
             mask |= tn.cmple(tf).bitmask() << (4 * g);
-            tns[g] = tn;
+            *tn_g = tn;
         }
+        (mask, tns)
+    }
+}
+
+/// A ray prepared for 8-wide AVX box tests. Only built inside the `#[target_feature(enable =
+/// "avx")]` traversal functions, which run only on CPUs that have AVX.
+#[cfg(target_arch = "x86_64")]
+struct AvxRay {
+    o: [std::arch::x86_64::__m256; 3],
+    inv: [std::arch::x86_64::__m256; 3],
+    near: [usize; 3],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl BoxTest for AvxRay {
+    #[inline(always)]
+    fn new(o: Vec3A, d: Vec3A) -> AvxRay {
+        // SAFETY: only reached from the AVX traversal (`Bvh::run_avx`), which runs only when
+        // the CPU has AVX (`Simd::Avx` is set only after detecting it).
+        unsafe { AvxRay::new_avx(o, d) }
+    }
+
+    #[inline(always)]
+    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
+        // SAFETY: as in `new`.
+        unsafe { self.test_avx(n, tmin, tmax) }
+    }
+}
+
+// The intrinsics live in `#[target_feature(enable = "avx")]` functions of their own, so that
+// they inline into them and these inline into the AVX traversal (a function compiled without
+// AVX could not inline them and would call each one).
+#[cfg(target_arch = "x86_64")]
+impl AvxRay {
+    /// Safety: the CPU must have AVX.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn new_avx(o: Vec3A, d: Vec3A) -> AvxRay {
+        use std::arch::x86_64::_mm256_set1_ps;
+        let (inv, near) = box_setup(d);
+        AvxRay {
+            o: [_mm256_set1_ps(o.x), _mm256_set1_ps(o.y), _mm256_set1_ps(o.z)],
+            inv: [_mm256_set1_ps(inv.x), _mm256_set1_ps(inv.y), _mm256_set1_ps(inv.z)],
+            near,
+        }
+    }
+
+    /// The same slab test as [`BoxRay::test`], operation for operation (the same operand order
+    /// for max, min and the comparison, so NaNs resolve alike), on all eight lanes at once.
+    /// Safety: the CPU must have AVX.
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn test_avx(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
+        use std::arch::x86_64::*;
+        let [nx, ny, nz] = self.near;
+        // A node is 32-byte aligned and each plane `b[k]` is 32 contiguous bytes at a
+        // multiple of 32 within it, so the aligned loads are in bounds and aligned; the store
+        // writes the 32 bytes of `[Vec4; 2]`.
+        let plane = |k: usize| _mm256_load_ps(n.b[k].as_ptr() as *const f32);
+        let slab = |k: usize, a: usize| _mm256_mul_ps(_mm256_sub_ps(plane(k), self.o[a]), self.inv[a]);
+        let (tnx, tny, tnz) = (slab(nx, 0), slab(ny, 1), slab(nz, 2));
+        let (tfx, tfy, tfz) = (slab(nx ^ 1, 0), slab(ny ^ 1, 1), slab(nz ^ 1, 2));
+        let tn = _mm256_max_ps(_mm256_max_ps(tnx, tny), _mm256_max_ps(tnz, _mm256_set1_ps(tmin)));
+        let tf = _mm256_mul_ps(
+            _mm256_min_ps(_mm256_min_ps(tfx, tfy), _mm256_min_ps(tfz, _mm256_set1_ps(tmax))),
+            _mm256_set1_ps(FAR_SCALE),
+        );
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OS>(tn, tf)) as u32;
+        let mut tns = [Vec4::ZERO; GROUPS];
+        _mm256_storeu_ps(tns.as_mut_ptr() as *mut f32, tn);
         (mask, tns)
     }
 }
@@ -163,6 +278,8 @@ pub struct Bvh {
     blocks: Vec<Tri4>,
     root: u32,
     depth: usize,
+    /// The box test's instruction set: [`Simd::detect`] at build.
+    simd: Simd,
 }
 
 /// Surface area (up to a factor 2) of a box.
@@ -211,6 +328,21 @@ impl Bvh {
         (leaves.len(), spanning)
     }
 
+    /// The box test's instruction set.
+    pub fn simd(&self) -> Simd {
+        self.simd
+    }
+
+    /// Chooses the box test's instruction set (for tests and benchmarks; the build picks the
+    /// best). Returns false, changing nothing, if the CPU lacks it.
+    pub fn set_simd(&mut self, simd: Simd) -> bool {
+        let ok = simd.available();
+        if ok {
+            self.simd = simd;
+        }
+        ok
+    }
+
     /// Bytes held by nodes and triangle blocks.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node>() + self.blocks.len() * std::mem::size_of::<Tri4>()
@@ -226,83 +358,44 @@ impl Bvh {
         tmax: f32,
         accept: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<(f32, u32, f32, f32)> {
-        if self.depth * (WIDTH - 1) <= INLINE_STACK {
-            let mut stack = [(0u32, 0f32); INLINE_STACK];
-            self.closest_with(&mut stack, o, d, tmin, tmax, accept)
-        } else {
-            let mut stack = vec![(0u32, 0f32); self.depth * (WIDTH - 1)];
-            self.closest_with(&mut stack, o, d, tmin, tmax, accept)
-        }
+        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept })
     }
 
+    /// True if an accepted hit lies in `(tmin, tmax)`.
+    #[inline]
+    pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
+        self.dispatch(OccludedQuery { ray: (o, d, tmin, tmax), accept })
+    }
+
+    /// Runs `q` with the box test of [`Self::simd`].
     #[inline(always)]
-    fn closest_with(
-        &self,
-        stack: &mut [(u32, f32)],
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        mut tmax: f32,
-        accept: &impl Fn(u32, f32, f32) -> bool,
-    ) -> Option<(f32, u32, f32, f32)> {
-        let br = BoxRay::new(o, d);
-        let sr = ShearedRay::new(o, d);
-        let mut best = None;
-        let mut sp = 0usize;
-        let mut cur = self.root;
-        loop {
-            if cur & LEAF == 0 {
-                let node = &self.nodes[cur as usize];
-                let (mask, tn) = br.test(node, tmin, tmax);
-                if mask != 0 {
-                    if mask & (mask - 1) == 0 {
-                        cur = node.child[mask.trailing_zeros() as usize];
-                        continue;
-                    }
-                    self.prefetch(node, mask);
-                    // Two or more children: visit the nearest next, push the others farthest
-                    // first so they pop nearest first.
-                    let mut items = [(0u32, 0f32); WIDTH];
-                    let mut n = 0;
-                    for i in lanes(mask) {
-                        let item = (node.child[i], tn[i / 4][i % 4]);
-                        let mut j = n;
-                        while j > 0 && items[j - 1].1 < item.1 {
-                            items[j] = items[j - 1];
-                            j -= 1;
-                        }
-                        items[j] = item;
-                        n += 1;
-                    }
-                    stack[sp..sp + n - 1].copy_from_slice(&items[..n - 1]);
-                    sp += n - 1;
-                    cur = items[n - 1].0;
-                    continue;
-                }
-            } else {
-                for (base, block, own) in self.leaf_blocks(cur) {
-                    let (mask, t, u, v) = block.intersect(&sr, tmin, tmax);
-                    for lane in lanes(mask & own) {
-                        let id = base + lane as u32;
-                        if t[lane] < tmax && accept(id, u[lane], v[lane]) {
-                            tmax = t[lane];
-                            best = Some((t[lane], id, u[lane], v[lane]));
-                        }
-                    }
-                }
-            }
-            // Pop the nearest pending child that can still hold a closer hit.
-            loop {
-                if sp == 0 {
-                    return best;
-                }
-                sp -= 1;
-                let (c, t) = stack[sp];
-                if t <= tmax * FAR_SCALE {
-                    cur = c;
-                    break;
-                }
-            }
+    fn dispatch<Q: Query>(&self, q: Q) -> Q::Out {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd == Simd::Avx {
+            // SAFETY: `simd` is `Avx` only where the CPU has AVX (`Simd::detect`, `set_simd`).
+            return unsafe { self.run_avx(q) };
+        }
+        q.run::<BoxRay>(self)
+    }
+
+    /// `q` compiled for AVX. Safety: the CPU must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn run_avx<Q: Query>(&self, q: Q) -> Q::Out {
+        q.run::<AvxRay>(self)
+    }
+
+    /// A traversal stack deep enough for this tree: `small`, on the call stack, when the tree
+    /// is shallow enough (always, in practice), else `big` grown to the depth. (Not a closure
+    /// taking the stack: a closure would not inline into the AVX traversal.)
+    #[inline(always)]
+    fn stack<'a, T: Copy + Default>(&self, small: &'a mut [T; INLINE_STACK], big: &'a mut Vec<T>) -> &'a mut [T] {
+        let need = self.depth * (WIDTH - 1);
+        if need <= INLINE_STACK {
+            small
+        } else {
+            big.resize(need, T::default());
+            big
         }
     }
 
@@ -341,65 +434,180 @@ impl Bvh {
             crate::mem::prefetch(p.wrapping_add(last));
         }
     }
+}
 
-    /// True if an accepted hit lies in `(tmin, tmax)`.
-    #[inline]
-    pub fn occluded(&self, o: Vec3A, d: Vec3A, tmin: f32, tmax: f32, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
-        if self.depth * (WIDTH - 1) <= INLINE_STACK {
-            let mut stack = [0u32; INLINE_STACK];
-            self.occluded_with(&mut stack, o, d, tmin, tmax, accept)
-        } else {
-            let mut stack = vec![0u32; self.depth * (WIDTH - 1)];
-            self.occluded_with(&mut stack, o, d, tmin, tmax, accept)
-        }
+/// A traversal request, run by [`Bvh::dispatch`] with the box test of one instruction set.
+trait Query {
+    type Out;
+    fn run<R: BoxTest>(self, bvh: &Bvh) -> Self::Out;
+}
+
+/// A ray `(o, d, tmin, tmax)`.
+type Ray = (Vec3A, Vec3A, f32, f32);
+
+struct ClosestQuery<'f, F> {
+    ray: Ray,
+    accept: &'f F,
+}
+
+impl<F: Fn(u32, f32, f32) -> bool> Query for ClosestQuery<'_, F> {
+    type Out = Option<(f32, u32, f32, f32)>;
+    #[inline(always)]
+    fn run<R: BoxTest>(self, bvh: &Bvh) -> Self::Out {
+        let (mut small, mut big) = ([Default::default(); INLINE_STACK], Vec::new());
+        let mut t = Closest::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray);
+        while t.step(bvh, self.accept) {}
+        t.best
+    }
+}
+
+struct OccludedQuery<'f, F> {
+    ray: Ray,
+    accept: &'f F,
+}
+
+impl<F: Fn(u32, f32, f32) -> bool> Query for OccludedQuery<'_, F> {
+    type Out = bool;
+    #[inline(always)]
+    fn run<R: BoxTest>(self, bvh: &Bvh) -> bool {
+        let (mut small, mut big) = ([0; INLINE_STACK], Vec::new());
+        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray);
+        while t.step(bvh, self.accept) {}
+        t.hit
+    }
+}
+
+/// A closest-hit traversal in progress: ordered (nearest child first), with pending children
+/// on a stack of (reference, entry distance) and popped ones culled by the best distance.
+struct Closest<'s, R> {
+    br: R,
+    sr: ShearedRay,
+    tmin: f32,
+    tmax: f32,
+    best: Option<(f32, u32, f32, f32)>,
+    stack: &'s mut [(u32, f32)],
+    sp: usize,
+    cur: u32,
+}
+
+impl<'s, R: BoxTest> Closest<'s, R> {
+    #[inline(always)]
+    fn new(bvh: &Bvh, stack: &'s mut [(u32, f32)], (o, d, tmin, tmax): Ray) -> Self {
+        Closest { br: R::new(o, d), sr: ShearedRay::new(o, d), tmin, tmax, best: None, stack, sp: 0, cur: bvh.root }
     }
 
+    /// Visits the current node or leaf and moves to the next; false once none is left.
     #[inline(always)]
-    fn occluded_with(
-        &self,
-        stack: &mut [u32],
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        accept: &impl Fn(u32, f32, f32) -> bool,
-    ) -> bool {
-        let br = BoxRay::new(o, d);
-        let sr = ShearedRay::new(o, d);
-        let mut sp = 0usize;
-        let mut cur = self.root;
-        loop {
-            if cur & LEAF == 0 {
-                let node = &self.nodes[cur as usize];
-                let (mask, _) = br.test(node, tmin, tmax);
-                if mask != 0 {
-                    if mask & (mask - 1) != 0 {
-                        self.prefetch(node, mask);
-                    }
-                    let first = mask.trailing_zeros() as usize;
-                    for i in lanes(mask & (mask - 1)) {
-                        stack[sp] = node.child[i];
-                        sp += 1;
-                    }
-                    cur = node.child[first];
-                    continue;
+    fn step(&mut self, bvh: &Bvh, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
+        let cur = self.cur;
+        if cur & LEAF == 0 {
+            let node = &bvh.nodes[cur as usize];
+            let (mask, tn) = self.br.test(node, self.tmin, self.tmax);
+            if mask != 0 {
+                if mask & (mask - 1) == 0 {
+                    self.cur = node.child[mask.trailing_zeros() as usize];
+                    return true;
                 }
-            } else {
-                for (base, block, own) in self.leaf_blocks(cur) {
-                    let (mask, _, u, v) = block.intersect(&sr, tmin, tmax);
-                    for lane in lanes(mask & own) {
-                        if accept(base + lane as u32, u[lane], v[lane]) {
-                            return true;
-                        }
+                bvh.prefetch(node, mask);
+                // Two or more children: visit the nearest next, push the others farthest
+                // first so they pop nearest first.
+                let mut items = [(0u32, 0f32); WIDTH];
+                let mut n = 0;
+                for i in lanes(mask) {
+                    let item = (node.child[i], tn[i / 4][i % 4]);
+                    let mut j = n;
+                    while j > 0 && items[j - 1].1 < item.1 {
+                        items[j] = items[j - 1];
+                        j -= 1;
+                    }
+                    items[j] = item;
+                    n += 1;
+                }
+                self.stack[self.sp..self.sp + n - 1].copy_from_slice(&items[..n - 1]);
+                self.sp += n - 1;
+                self.cur = items[n - 1].0;
+                return true;
+            }
+        } else {
+            for (base, block, own) in bvh.leaf_blocks(cur) {
+                let (mask, t, u, v) = block.intersect(&self.sr, self.tmin, self.tmax);
+                for lane in lanes(mask & own) {
+                    let id = base + lane as u32;
+                    if t[lane] < self.tmax && accept(id, u[lane], v[lane]) {
+                        self.tmax = t[lane];
+                        self.best = Some((t[lane], id, u[lane], v[lane]));
                     }
                 }
             }
-            if sp == 0 {
-                return false;
-            }
-            sp -= 1;
-            cur = stack[sp];
         }
+        // Pop the nearest pending child that can still hold a closer hit.
+        while self.sp > 0 {
+            self.sp -= 1;
+            let (c, t) = self.stack[self.sp];
+            if t <= self.tmax * FAR_SCALE {
+                self.cur = c;
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// An occlusion traversal in progress: any accepted hit ends it, so children go on the stack
+/// in lane order, unsorted.
+struct Occluded<'s, R> {
+    br: R,
+    sr: ShearedRay,
+    tmin: f32,
+    tmax: f32,
+    hit: bool,
+    stack: &'s mut [u32],
+    sp: usize,
+    cur: u32,
+}
+
+impl<'s, R: BoxTest> Occluded<'s, R> {
+    #[inline(always)]
+    fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray) -> Self {
+        Occluded { br: R::new(o, d), sr: ShearedRay::new(o, d), tmin, tmax, hit: false, stack, sp: 0, cur: bvh.root }
+    }
+
+    /// Visits the current node or leaf and moves to the next; false once an accepted hit is
+    /// found or none is left.
+    #[inline(always)]
+    fn step(&mut self, bvh: &Bvh, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
+        let cur = self.cur;
+        if cur & LEAF == 0 {
+            let node = &bvh.nodes[cur as usize];
+            let (mask, _) = self.br.test(node, self.tmin, self.tmax);
+            if mask != 0 {
+                if mask & (mask - 1) != 0 {
+                    bvh.prefetch(node, mask);
+                }
+                for i in lanes(mask & (mask - 1)) {
+                    self.stack[self.sp] = node.child[i];
+                    self.sp += 1;
+                }
+                self.cur = node.child[mask.trailing_zeros() as usize];
+                return true;
+            }
+        } else {
+            for (base, block, own) in bvh.leaf_blocks(cur) {
+                let (mask, _, u, v) = block.intersect(&self.sr, self.tmin, self.tmax);
+                for lane in lanes(mask & own) {
+                    if accept(base + lane as u32, u[lane], v[lane]) {
+                        self.hit = true;
+                        return false;
+                    }
+                }
+            }
+        }
+        if self.sp == 0 {
+            return false;
+        }
+        self.sp -= 1;
+        self.cur = self.stack[self.sp];
+        true
     }
 }
 
@@ -441,7 +649,7 @@ impl<'a> Collapse<'a> {
                 walk.extend([(i, true), (c, false), (c + 1, false)]);
             }
         }
-        let out = Bvh { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0 };
+        let out = Bvh { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0, simd: Simd::detect() };
         Collapse { bvh2, tris, count, ids: Vec::with_capacity(tris.len()), leaves: Vec::new(), out }
     }
 

@@ -6,7 +6,7 @@
 pub mod bvh;
 pub mod triangle;
 
-pub use bvh::MAX_TRIANGLES;
+pub use bvh::{Simd, MAX_TRIANGLES};
 use glam::{Vec2, Vec3};
 pub use triangle::{ShearedRay, Tri4, TriGeom};
 
@@ -42,6 +42,20 @@ impl Accel {
         }
         let (bvh, order) = bvh::Bvh::build(positions);
         (Accel { bvh: Some(bvh), len: positions.len() }, order)
+    }
+
+    /// The instruction set of the box tests ([`Simd::detect`] unless changed).
+    pub fn simd(&self) -> Simd {
+        self.bvh.as_ref().map_or(Simd::detect(), |b| b.simd())
+    }
+
+    /// Chooses the instruction set of the box tests (for tests and benchmarks). Returns false,
+    /// changing nothing, if the CPU lacks it.
+    pub fn set_simd(&mut self, simd: Simd) -> bool {
+        match &mut self.bvh {
+            Some(b) => b.set_simd(simd),
+            None => simd.available(),
+        }
     }
 
     /// Bytes held by the BVH nodes and the intersection triangles.
@@ -166,11 +180,29 @@ mod tests {
 
     /// Closest hit and occlusion through the BVH equal a brute-force loop over all triangles,
     /// with and without an `accept` that rejects every third triangle (alpha testing).
+    /// The instruction sets this CPU can run; AVX must be among them on x86-64 machines that
+    /// have it, so that both traversal paths are tested there.
+    fn simd_variants() -> Vec<Simd> {
+        let v: Vec<Simd> = [Simd::Sse, Simd::Avx].into_iter().filter(|s| s.available()).collect();
+        if v.len() == 1 {
+            eprintln!("note: this CPU has no AVX; only the SSE traversal is tested");
+        }
+        v
+    }
+
     #[test]
     fn bvh_agrees_with_brute_force() {
+        for simd in simd_variants() {
+            bvh_agrees_with_brute_force_on(simd);
+        }
+    }
+
+    fn bvh_agrees_with_brute_force_on(simd: Simd) {
         let mut rng = Rng::new(11);
         let tris = soup(&mut rng, 3000);
-        let (accel, order) = Accel::build(&tris);
+        let (mut accel, order) = Accel::build(&tris);
+        assert!(accel.set_simd(simd));
+        assert_eq!(accel.simd(), simd);
         assert_eq!(accel.len(), 3000);
         let mut seen = vec![false; tris.len()];
         order.iter().for_each(|&i| seen[i as usize] = true);
@@ -210,12 +242,48 @@ mod tests {
                         assert!(accept(h.tri, 0.0, 0.0));
                         hits += 1;
                     }
-                    (g, b) => panic!("ray {i} ({o}, {d}, tmax {tmax}): bvh {g:?}, brute force {b:?}"),
+                    (g, b) => panic!("{simd:?} ray {i} ({o}, {d}, tmax {tmax}): bvh {g:?}, brute force {b:?}"),
                 }
-                assert_eq!(accel.occluded(o, d, 0.0, tmax, accept_bvh), brute.is_some(), "ray {i} occlusion");
+                assert_eq!(accel.occluded(o, d, 0.0, tmax, accept_bvh), brute.is_some(), "{simd:?} ray {i} occlusion");
             }
         }
         assert!(hits > 200, "the test must exercise hits: {hits}");
+    }
+
+    /// The AVX and SSE box tests give the same hits bit for bit (distance, triangle and
+    /// barycentrics), rays grazing box planes included: rays aimed at triangle vertices, which
+    /// lie on their leaves' box planes, and axis-parallel rays, whose zero direction
+    /// components take the tiny-component path of the box test.
+    #[test]
+    fn avx_and_sse_traversals_agree_bit_for_bit() {
+        if !Simd::Avx.available() {
+            eprintln!("note: this CPU has no AVX; nothing to compare");
+            return;
+        }
+        let mut rng = Rng::new(23);
+        let tris = soup(&mut rng, 3000);
+        let (mut accel, _) = Accel::build(&tris);
+        let bits = |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.tri, h.uv.x.to_bits(), h.uv.y.to_bits()));
+        let (mut hits, mut occluded) = (0, 0);
+        for i in 0..20_000 {
+            let o = point(&mut rng, 10.0);
+            let d = match i % 4 {
+                0 => (tris[i % tris.len()][i % 3] - o).normalize(),
+                1 => [Vec3::X, Vec3::NEG_Y, Vec3::Z][i % 3],
+                _ => dir(&mut rng),
+            };
+            let tmax = if i % 5 == 0 { 1.0 + rng.next_f32() * 4.0 } else { f32::INFINITY };
+            let accept = |t: u32, _: f32, _: f32| t % 7 != 0;
+            let mut got = Vec::new();
+            for simd in [Simd::Sse, Simd::Avx] {
+                assert!(accel.set_simd(simd));
+                got.push((bits(accel.closest(o, d, 0.0, tmax, accept)), accel.occluded(o, d, 0.0, tmax, accept)));
+            }
+            assert_eq!(got[0], got[1], "ray {i} ({o}, {d}, tmax {tmax}): SSE vs AVX");
+            hits += got[0].0.is_some() as u32;
+            occluded += got[0].1 as u32;
+        }
+        assert!(hits > 2000 && occluded > 2000, "the test must exercise hits: {hits} {occluded}");
     }
 
     /// No triangles: nothing is hit, nothing occludes.
