@@ -352,7 +352,11 @@ impl EnvLight {
     pub fn prefetch_sample(&self, u: Vec2) {
         if let TexelSampler::Alias(a) = &self.sampler {
             let (row, _, col, _) = a.first_bin(u);
-            crate::mem::prefetch(a.bins.as_ptr().wrapping_add(row * self.n + col));
+            let i = row * self.n + col;
+            crate::mem::prefetch(a.bins.as_ptr().wrapping_add(i));
+            // The bin's own texel, read when the bin is kept (an alias points at a brighter
+            // texel of the same row, one that light sampling picks often and so finds cached).
+            crate::mem::prefetch(self.cube.texels().as_ptr().wrapping_add(i));
         }
     }
 
