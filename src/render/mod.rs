@@ -121,7 +121,7 @@ pub fn render_pass(
     bar: Option<&indicatif::ProgressBar>,
 ) -> (u64, u64) {
     let (w, h) = (film.width, film.height);
-    let aspect = w as f32 / h as f32;
+    let camera = cam.rays(w as f32 / h as f32);
     let first = film.first_sample + film.spp;
     let rays = AtomicU64::new(0);
     let dropped = AtomicU64::new(0);
@@ -133,7 +133,7 @@ pub fn render_pass(
                 let mut rng = Sampler::new(opts.sampler, opts.seed, pix, s);
                 let j = rng.next_2d();
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
-                let (o, d) = cam.ray(p, aspect);
+                let (o, d) = camera.ray(p);
                 let l = world.li(o, d, &mut rng, &opts.settings, &mut r);
                 if l.is_finite() {
                     *acc += l.as_dvec3();

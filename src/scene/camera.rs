@@ -45,22 +45,42 @@ impl Camera {
     /// aspect w/h. Orthographic cameras keep glTF's `ymag` and widen `xmag` to the image's aspect.
     #[inline]
     pub fn ray(&self, p: Vec2, aspect: f32) -> (Vec3, Vec3) {
-        match self.ortho {
-            None => (self.eye, self.ray_dir(p, aspect)),
-            Some((_, ymag)) => {
-                let sx = (2.0 * p.x - 1.0) * ymag * aspect;
-                let sy = (1.0 - 2.0 * p.y) * ymag;
-                (self.eye + sx * self.right + sy * self.up, self.forward)
-            }
-        }
+        self.rays(aspect).ray(p)
     }
 
-    /// The ray direction through film point `p` in [0,1]² (x right, y down) for aspect w/h.
+    /// The camera prepared for images of aspect w/h: what every ray shares is computed once.
     #[inline]
-    pub fn ray_dir(&self, p: Vec2, aspect: f32) -> Vec3 {
-        let t = (self.yfov * 0.5).tan();
-        let sx = (2.0 * p.x - 1.0) * t * aspect;
-        let sy = (1.0 - 2.0 * p.y) * t;
-        (self.forward + sx * self.right + sy * self.up).normalize()
+    pub fn rays(&self, aspect: f32) -> CameraRays<'_> {
+        let scale = match self.ortho {
+            None => (self.yfov * 0.5).tan(),
+            Some((_, ymag)) => ymag,
+        };
+        CameraRays { cam: self, scale, aspect }
+    }
+}
+
+/// A [`Camera`] prepared for one image aspect ([`Camera::rays`]).
+#[derive(Clone, Copy, Debug)]
+pub struct CameraRays<'a> {
+    cam: &'a Camera,
+    /// `tan(yfov / 2)` for a perspective camera, `ymag` for an orthographic one.
+    scale: f32,
+    aspect: f32,
+}
+
+impl CameraRays<'_> {
+    /// The ray (origin, unit direction) through film point `p` in [0,1]² (x right, y down):
+    /// screen point `s = ((2p.x − 1)·k·aspect, (1 − 2p.y)·k)` with `k` = [`Self::scale`]; a
+    /// perspective ray leaves the eye along `forward + s.x·right + s.y·up`, an orthographic
+    /// one leaves `eye + s.x·right + s.y·up` along `forward`.
+    #[inline]
+    pub fn ray(&self, p: Vec2) -> (Vec3, Vec3) {
+        let c = self.cam;
+        let sx = (2.0 * p.x - 1.0) * self.scale * self.aspect;
+        let sy = (1.0 - 2.0 * p.y) * self.scale;
+        match c.ortho {
+            None => (c.eye, (c.forward + sx * c.right + sy * c.up).normalize()),
+            Some(_) => (c.eye + sx * c.right + sy * c.up, c.forward),
+        }
     }
 }

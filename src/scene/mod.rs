@@ -8,7 +8,7 @@ pub mod gltf_import;
 pub mod mesh;
 pub mod texture;
 
-pub use camera::Camera;
+pub use camera::{Camera, CameraRays};
 use glam::{Vec3, Vec4};
 pub use mesh::{Mesh, Tri, Vertex};
 pub use texture::{TexRef, Texture};
