@@ -4,6 +4,7 @@
     python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
                                    [--scenes a,b] [--spp 4,16,64] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
+                                   [--mitsuba-geometry analytic|mesh]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
 `../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
@@ -26,6 +27,13 @@ with the same conventions):
 3. Time to equal relative MSE: the target is Mitsuba's error at the middle spp; relight's spp for
    that error comes from a log-log fit of its own error curve, its time from its measured time
    per spp. Reported as the ratio relight time / Mitsuba time (below 1: relight is faster).
+
+Geometry: `../shared/refs/mitsuba_render.py` gives Mitsuba analytic spheres, while relight traces
+the GLB's 192x96 UV-sphere meshes (36,480 triangles each). `--mitsuba-geometry mesh` renders the
+refs scenes in Mitsuba through `benches/mitsuba_mesh.py` instead: the same scene dictionary with
+each sphere replaced by that same mesh, so both renderers intersect the same triangles (as the
+ray-kernel benchmark does). Its references are cached apart (`SCENE.mitsuba_mesh_ref.exr`). The
+demo is triangles for both either way.
 
 Single-threaded means one core: `taskset -c 0` for both, relight `--threads 1`, Mitsuba
 `--threads 2` (drjit 1.5's one-thread mode hangs here at 0% CPU; two threads on one core is
@@ -72,6 +80,9 @@ def main():
     ap.add_argument("--ref-spp-mitsuba", type=int, default=8192)
     ap.add_argument("--keep", help="write the work folder here instead of a temporary one")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per point; the fastest counts")
+    ap.add_argument("--mitsuba-geometry", choices=("analytic", "mesh"), default="analytic",
+                    help="refs scenes in Mitsuba: analytic spheres (mitsuba_render.py) or the GLB's own "
+                    "sphere meshes (mitsuba_mesh.py)")
     ap.add_argument("--variant", default="llvm_ad_rgb",
                     help="Mitsuba variant timed (llvm_ad_rgb or scalar_rgb); the reference is always llvm_ad_rgb")
     a = ap.parse_args()
@@ -97,6 +108,7 @@ def main():
              os.path.join(a.data, "probes/latlong/forest_half_zip.exr"), env])
 
     one = a.threads == "1"
+    mesh = a.mitsuba_geometry == "mesh"
     pin = ["taskset", "-c", "0"] if one else []
     mi_threads = "2" if one else str(os.cpu_count())
     rl_threads = ["--threads", "1"] if one else []
@@ -108,6 +120,8 @@ def main():
     def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin, variant=a.variant):
         if scene == "demo":
             driver = [os.path.join(HERE, "mitsuba_demo.py"), "--glb", os.path.join(REPO, "scenes/demo.glb")]
+        elif mesh:
+            driver = [os.path.join(HERE, "mitsuba_mesh.py"), "--refs", refs, "--scene", scene]
         else:
             driver = [os.path.join(refs, "mitsuba_render.py"), "--scene", scene]
         o = run(pinned + [sys.executable] + driver + ["--env", env, "--spp", str(spp), "--res", res(scene),
@@ -130,7 +144,8 @@ def main():
             glb = os.path.join(out, scene + ".glb")
             run([sys.executable, os.path.join(refs, "scenes.py"), "--scene", scene, "--out", glb])
         ref_rl = os.path.join(out, scene + ".relight_ref.exr")
-        ref_mi = os.path.join(out, scene + ".mitsuba_ref.exr")
+        geo = "_mesh" if mesh and scene != "demo" else ""
+        ref_mi = os.path.join(out, scene + ".mitsuba%s_ref.exr" % geo)
         if not os.path.exists(ref_rl):
             relight(glb, res(scene), a.ref_spp_relight, ref_rl, pinned=[], threads=[])
         if not os.path.exists(ref_mi):
@@ -151,7 +166,7 @@ def main():
         mitsuba(scene, 1, os.path.join(out, "warm.exr"))  # LLVM kernel cache
         rows = []
         for spp in spps:
-            p_mi = os.path.join(out, "%s.mi%d.exr" % (scene, spp))
+            p_mi = os.path.join(out, "%s.mi%s%d.exr" % (scene, geo, spp))
             p_rl = os.path.join(out, "%s.rl%d.exr" % (scene, spp))
             # Alternating, fastest of --repeat: the machine is shared and noisy.
             t_mi, t_rl = math.inf, math.inf
@@ -175,7 +190,8 @@ def main():
         summary.append((scene, agree, mid[0], mid[1], target, spp_rl, t_rl, t_rl / mid[1], s,
                         t_per_spp_rl / (sum(r[1] for r in rows) / sum(r[0] for r in rows))))
     print()
-    print("threads=%s variant=%s; target = Mitsuba's relMSE at %d spp" % (a.threads, a.variant, spps[len(spps) // 2]))
+    print("threads=%s variant=%s geometry=%s; target = Mitsuba's relMSE at %d spp"
+          % (a.threads, a.variant, a.mitsuba_geometry, spps[len(spps) // 2]))
     print("| scene | refs agree | Mitsuba s | target relMSE | relight spp for it | relight s | **time ratio** "
           "| relight error slope | time per spp ratio |")
     print("|---|---|---|---|---|---|---|---|---|")
