@@ -1,7 +1,8 @@
-//! An 8-wide BVH with float child boxes in SIMD lanes (two groups of four) and leaves of
-//! [`Tri4`] blocks, and its traversal: ordered, stack-based, one ray, four boxes or four
-//! triangles per SIMD test (the layout of Embree's BVH8 with triangle4 leaves, in SSE; Wald et
-//! al. 2014, "Embree: A Kernel Framework for Efficient CPU Ray Tracing", §4).
+//! An 8-wide BVH with float child boxes in SIMD lanes and leaves of [`Tri4`] blocks, and its
+//! traversal: ordered, stack-based, one ray; all eight boxes of a node per AVX test where the
+//! CPU has AVX (chosen at run time, [`Simd`]), else two 4-wide SSE tests; four triangles per
+//! test (the layout of Embree's BVH8 with triangle4 leaves; Wald et al. 2014, "Embree: A
+//! Kernel Framework for Efficient CPU Ray Tracing", §4).
 //!
 //! The topology comes from obvhs: a PLOC binary BVH (Meister and Bittner 2018) refined by
 //! reinsertion (Meister and Bittner 2017), which is then collapsed to eight children per node
@@ -41,6 +42,10 @@ const LEAF_MAX: usize = 16;
 const PLACE_WINDOW: usize = 8;
 
 /// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, `ε = 2⁻²⁴` (pbrt-v4 eq. 6.26 and §6.8.2).
+/// Trees of at least this many bytes (nodes and triangle blocks) prefetch the children a ray
+/// will visit (see [`Bvh::prefetch`]); smaller ones, which stay in cache, do not.
+const PREFETCH_MIN_BYTES: usize = 8 << 20;
+
 const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// Entries of the traversal stack kept on the machine stack; deeper trees use the heap.
@@ -280,6 +285,8 @@ pub struct Bvh {
     depth: usize,
     /// The box test's instruction set: [`Simd::detect`] at build.
     simd: Simd,
+    /// Whether traversal prefetches children: trees of [`PREFETCH_MIN_BYTES`] or more.
+    prefetch: bool,
 }
 
 /// Surface area (up to a factor 2) of a box.
@@ -311,7 +318,9 @@ impl Bvh {
             params.search_depth_threshold,
         );
         obvhs::bvh2::reinsertion::ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
-        Collapse::new(&bvh2, tris).run()
+        let (mut bvh, order) = Collapse::new(&bvh2, tris).run();
+        bvh.prefetch = bvh.memory_bytes() >= PREFETCH_MIN_BYTES;
+        (bvh, order)
     }
 
     /// Nodes, triangle blocks and node levels.
@@ -412,9 +421,15 @@ impl Bvh {
     }
 
     /// Starts loading the children in `mask` into the cache, so that the memory latency of
-    /// the ones visited later overlaps with the work on the first.
+    /// the ones visited later overlaps with the work on the first. Only for trees of
+    /// [`PREFETCH_MIN_BYTES`] or more: out of cache this pays (1.3 M-triangle icosphere, random
+    /// rays 1.17 → 0.90 s), while in cache the prefetches only take issue slots and line-fill
+    /// buffers from the renderer's own misses (Lambert-sphere render 8–9% slower, demo 14%).
     #[inline(always)]
     fn prefetch(&self, node: &Node, mask: u32) {
+        if !self.prefetch {
+            return;
+        }
         for i in lanes(mask) {
             let c = node.child[i];
             // Every cache line of the child: a node, or a leaf's one or two blocks (144 B each).
@@ -649,7 +664,8 @@ impl<'a> Collapse<'a> {
                 walk.extend([(i, true), (c, false), (c + 1, false)]);
             }
         }
-        let out = Bvh { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0, simd: Simd::detect() };
+        let out =
+            Bvh { nodes: Vec::new(), blocks: Vec::new(), root: 0, depth: 0, simd: Simd::detect(), prefetch: false };
         Collapse { bvh2, tris, count, ids: Vec::with_capacity(tris.len()), leaves: Vec::new(), out }
     }
 
