@@ -41,11 +41,11 @@ const LEAF_MAX: usize = 16;
 /// Leaves considered at a time when laying triangles out in blocks (see `Collapse::place`).
 const PLACE_WINDOW: usize = 8;
 
-/// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, `ε = 2⁻²⁴` (pbrt-v4 eq. 6.26 and §6.8.2).
 /// Trees of at least this many bytes (nodes and triangle blocks) prefetch the children a ray
 /// will visit (see [`Bvh::prefetch`]); smaller ones, which stay in cache, do not.
 const PREFETCH_MIN_BYTES: usize = 8 << 20;
 
+/// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, `ε = 2⁻²⁴` (pbrt-v4 eq. 6.26 and §6.8.2).
 const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// Entries of the traversal stack kept on the machine stack; deeper trees use the heap.
