@@ -143,6 +143,16 @@ def build(mi, doc, blob, env, w, h, max_depth, work):
     return d
 
 
+def timed_render(mi, dr, scene, spp, seed):
+    """`mi.render` of `scene`, waited for; returns the image and the seconds it took."""
+    t = time.perf_counter()
+    img = mi.render(scene, spp=spp, seed=seed)
+    dr.eval(img)
+    if hasattr(dr, "sync_thread"):
+        dr.sync_thread()
+    return img, time.perf_counter() - t
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--env", required=True)
@@ -167,15 +177,11 @@ def main():
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="relight-mi-demo-") as work:
         scene = mi.load_dict(build(mi, doc, blob, a.env, w, h, a.max_depth, work))
-        t1 = time.perf_counter()
-        img = mi.render(scene, spp=a.spp, seed=a.seed)
-        dr.eval(img)
-        if hasattr(dr, "sync_thread"):
-            dr.sync_thread()
-        t2 = time.perf_counter()
+        load = time.perf_counter() - t0
+        img, render = timed_render(mi, dr, scene, a.spp, a.seed)
     mi.Bitmap(img).write(a.out)
     print("mitsuba %s variant=%s threads=%d scene=demo spp=%d res=%dx%d load_s=%.3f render_s=%.3f wall_s=%.3f out=%s"
-          % (mi.__version__, a.variant, dr.thread_count(), a.spp, w, h, t1 - t0, t2 - t1, t2 - t0, a.out))
+          % (mi.__version__, a.variant, dr.thread_count(), a.spp, w, h, load, render, load + render, a.out))
 
 
 if __name__ == "__main__":

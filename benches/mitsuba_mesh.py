@@ -57,6 +57,7 @@ def main():
             sys.exit("missing: %s" % need)
     sys.path.insert(0, a.refs)
     import mitsuba_render  # noqa: E402  (sets DRJIT_LIBLLVM_PATH as it does for itself)
+    from mitsuba_demo import timed_render  # noqa: E402  (this folder)
     import scenes  # noqa: E402
     import drjit as dr
     import mitsuba as mi
@@ -79,16 +80,12 @@ def main():
             write_ply(ply, P, np.array(n).reshape(-1, 3), np.array(i).reshape(-1, 3))
             d["obj%d" % k] = {"type": "ply", "filename": ply, "bsdf": d["obj%d" % k]["bsdf"], "face_normals": False}
         scene = mi.load_dict(d)
-        t1 = time.perf_counter()
-        img = mi.render(scene, spp=a.spp, seed=a.seed)
-        dr.eval(img)
-        if hasattr(dr, "sync_thread"):
-            dr.sync_thread()
-        t2 = time.perf_counter()
+        load = time.perf_counter() - t0
+        img, render = timed_render(mi, dr, scene, a.spp, a.seed)
     mi.Bitmap(img).write(a.out)
     print("mitsuba %s variant=%s threads=%d scene=%s geometry=mesh spp=%d res=%dx%d load_s=%.3f render_s=%.3f "
-          "wall_s=%.3f out=%s" % (mi.__version__, a.variant, dr.thread_count(), a.scene, a.spp, w, h, t1 - t0,
-                                  t2 - t1, t2 - t0, a.out))
+          "wall_s=%.3f out=%s" % (mi.__version__, a.variant, dr.thread_count(), a.scene, a.spp, w, h, load, render,
+                                  load + render, a.out))
 
 
 if __name__ == "__main__":
