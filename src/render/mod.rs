@@ -9,7 +9,7 @@ use crate::image::Image;
 use crate::integrator::{Background, Settings, World};
 use crate::light::area::AreaLights;
 use crate::light::{env_probability, EnvLight, LightSelect};
-use crate::sampling::sobol::{Sampler, SamplerKind};
+use crate::sampling::sobol::{PixelSampler, SamplerKind};
 use crate::scene::{Camera, Scene};
 use glam::{DVec3, Vec2};
 use rayon::prelude::*;
@@ -128,9 +128,9 @@ pub fn render_pass(
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let (mut r, mut dr) = (0u64, 0u64);
         for (x, acc) in row.iter_mut().enumerate() {
-            let pix = (y * w + x) as u64;
+            let pixel = PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64);
             for s in first..first + n {
-                let mut rng = Sampler::new(opts.sampler, opts.seed, pix, s);
+                let mut rng = pixel.sample(s);
                 let j = rng.next_2d();
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
                 let (o, d) = camera.ray(p);

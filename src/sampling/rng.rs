@@ -26,7 +26,20 @@ impl Rng {
 
     /// The stream of sample `sample` of pixel `pixel` under `seed`.
     pub fn for_sample(seed: u64, pixel: u64, sample: u64) -> Self {
-        Rng { state: mix64(mix64(seed ^ mix64(pixel)) ^ sample.wrapping_mul(0x2545_f491_4f6c_dd1d)) }
+        Rng::for_pixel_sample(Rng::pixel_key(seed, pixel), sample)
+    }
+
+    /// The part of [`Self::for_sample`]'s state that depends on the pixel only, so that it is
+    /// hashed once per pixel rather than once per sample.
+    #[inline]
+    pub fn pixel_key(seed: u64, pixel: u64) -> u64 {
+        mix64(seed ^ mix64(pixel))
+    }
+
+    /// [`Self::for_sample`] from the pixel's [`Self::pixel_key`].
+    #[inline]
+    pub fn for_pixel_sample(key: u64, sample: u64) -> Self {
+        Rng { state: mix64(key ^ sample.wrapping_mul(0x2545_f491_4f6c_dd1d)) }
     }
 
     /// The next 64 random bits.

@@ -105,17 +105,44 @@ pub struct Sampler {
     pair: u32,
 }
 
+/// What the samplers of one pixel share: the hashes of (seed, pixel), computed once per
+/// pixel instead of once per sample.
+#[derive(Clone, Copy, Debug)]
+pub struct PixelSampler {
+    kind: SamplerKind,
+    rng_key: u64,
+    pixel_seed: u64,
+}
+
+impl PixelSampler {
+    /// The samplers of pixel `pixel` under `seed`.
+    #[inline]
+    pub fn new(kind: SamplerKind, seed: u64, pixel: u64) -> PixelSampler {
+        PixelSampler {
+            kind,
+            rng_key: Rng::pixel_key(seed, pixel),
+            pixel_seed: mix64(seed ^ mix64(pixel ^ 0x5bd1_e995)),
+        }
+    }
+
+    /// The stream of sample `index` of this pixel.
+    #[inline]
+    pub fn sample(&self, index: u32) -> Sampler {
+        Sampler {
+            rng: Rng::for_pixel_sample(self.rng_key, index as u64),
+            kind: self.kind,
+            pixel_seed: self.pixel_seed,
+            index,
+            pair: 0,
+        }
+    }
+}
+
 impl Sampler {
     /// The stream of sample `index` of pixel `pixel` under `seed`.
     #[inline]
     pub fn new(kind: SamplerKind, seed: u64, pixel: u64, index: u32) -> Sampler {
-        Sampler {
-            rng: Rng::for_sample(seed, pixel, index as u64),
-            kind,
-            pixel_seed: mix64(seed ^ mix64(pixel ^ 0x5bd1_e995)),
-            index,
-            pair: 0,
-        }
+        PixelSampler::new(kind, seed, pixel).sample(index)
     }
 
     /// A uniform number in [0, 1) for a 1D choice.
