@@ -183,11 +183,14 @@ fn chi2_bsdf_sampling_and_pdf_agreement() {
     let mut rng = relight::sampling::rng::Rng::new(4);
     for (metallic, rough) in [(0.0, 1.0), (0.0, 0.5), (0.5, 0.3), (1.0, 0.3), (1.0, 0.6)] {
         let b = Bsdf::new(Vec3::new(0.8, 0.6, 0.4), metallic, rough, 1.0, Vec3::ONE, 1.5);
-        for theta in [10f32, 45.0, 75.0] {
+        for theta in [10f32, 45.0, 75.0, 87.0] {
             let t = theta.to_radians();
             let wo = Vec3::new(t.sin(), 0.0, t.cos());
             let mut lobe = relight::sampling::rng::Rng::new(9);
-            let r = Chi2Test::new(32, 64).quadrature(10).run(
+            // At θo = 87° the lobes lie along the horizon, where the pdf changes fast within a
+            // cell: a 10×10 rule per cell misjudges the expected counts (p < 1e-60 for metallic
+            // 0.5, roughness 0.3, with either lobe-selection rule); 40×40 resolves them.
+            let r = Chi2Test::new(32, 64).quadrature(if theta > 80.0 { 40 } else { 10 }).run(
                 500_000,
                 17,
                 |u| b.sample(wo, lobe.next_f32(), u).map(|s| s.wi),
@@ -210,6 +213,62 @@ fn chi2_bsdf_sampling_and_pdf_agreement() {
         assert!((b.eval(a, c) - b.eval(c, a)).abs().max_element() < 1e-4 * b.eval(a, c).max_element().max(1.0));
     }
     let _ = Vec2::ZERO;
+}
+
+/// The lobe choice of a glossy plastic at grazing angles: the second moment of the one-sample
+/// estimate of its albedo, `M(p) = ∫ (f cos θi)² / pdf_p dωi` with
+/// `pdf_p = p·pdf_GGX + (1 − p)·cos θi / π`, at the BSDF's own `p = p_spec(cos θo)` is within
+/// 10% of the best `p` of a scan of 0.05…0.95 (measured: within 2.2% at every angle here).
+/// The lobe probability used to be fixed at its normal-incidence value (0.14 here), which at
+/// θo ≥ 80° gives 1.7–3.6× the best second moment and made fireflies on the rims of glossy
+/// objects; this test fails for it. Every `M(p)` is estimated from the same 400,000 directions
+/// drawn from the half-and-half mixture of the two lobes, so the noise of each ratio mostly
+/// cancels (the defensive mixture keeps `(f cos)²/(pdf_p q)` bounded); `M` is flat near its
+/// minimum (a 0.05 step in `p` changes it by < 2.5%), so the margin is not eaten by the grid.
+#[test]
+fn glossy_lobe_choice_is_near_the_best_at_grazing_angles() {
+    use relight::bsdf::{microfacet, sample_vndf};
+    use std::f32::consts::FRAC_1_PI;
+    let mut rng = relight::sampling::rng::Rng::new(12);
+    for rough in [0.2f32, 0.45] {
+        let b = Bsdf::new(Vec3::new(0.8, 0.1, 0.1), 0.0, rough, 1.0, Vec3::ONE, 1.5);
+        let alpha = rough * rough;
+        for theta in [0f32, 60.0, 80.0, 85.0, 88.0] {
+            let t = theta.to_radians();
+            let wo = Vec3::new(t.sin(), 0.0, t.cos());
+            let grid: Vec<f32> = (1..=19).map(|i| i as f32 * 0.05).collect();
+            let own = b.p_spec(wo.z);
+            let mut m_grid = vec![0f64; grid.len()];
+            let mut m_own = 0f64;
+            let n = 400_000;
+            for _ in 0..n {
+                let (ul, u) = (rng.next_f32(), rng.next_vec2());
+                let wi = if ul < 0.5 {
+                    microfacet::reflect(wo, sample_vndf(wo, alpha, u))
+                } else {
+                    relight::sampling::warp::cosine_hemisphere(u)
+                };
+                if wi.z <= 0.0 {
+                    continue;
+                }
+                let (ps, pd) = (microfacet::pdf_reflect(alpha, wo, wi), wi.z * FRAC_1_PI);
+                let q = 0.5 * (ps + pd);
+                let g = relight::image::luminance(b.eval(wo, wi)) * wi.z;
+                let m = |p: f32| (g * g / ((p * ps + (1.0 - p) * pd) * q)) as f64;
+                for (acc, &p) in m_grid.iter_mut().zip(&grid) {
+                    *acc += m(p);
+                }
+                m_own += m(own);
+                // The BSDF's own pdf is this mixture at p_spec(cos θo).
+                let pdf = b.pdf(wo, wi);
+                let mix = own * ps + (1.0 - own) * pd;
+                assert!((pdf - mix).abs() <= 1e-4 * mix, "pdf {pdf} vs mixture {mix}");
+            }
+            let best = m_grid.iter().cloned().fold(f64::INFINITY, f64::min);
+            let ratio = m_own / best;
+            assert!(ratio < 1.10, "roughness {rough} θo {theta}: p_spec {own} has second moment {ratio:.3}× the best");
+        }
+    }
 }
 
 #[test]

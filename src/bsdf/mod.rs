@@ -58,10 +58,42 @@ pub struct Bsdf {
     pub specular: f32,
     /// Dielectric F0 colour.
     pub f0: Vec3,
-    /// Probability of sampling the GGX lobe (core path).
-    pub p_spec: f32,
+    /// How [`Bsdf::p_spec`] chooses between the GGX and diffuse lobes.
+    select: LobeSelect,
     /// The PBR-next layers; `None` for a core material.
     layers: Option<LayerData>,
+}
+
+/// The lobe-selection weights of the core BSDF: the GGX lobe is sampled with probability
+/// `w_spec / (w_spec + w_diff)`, clamped to [0.1, 0.9] so that neither lobe is starved, with
+///
+/// `w_spec = m + (1 − m)·s·max(lum F(cos θo), 0.04·s)`, `w_diff = (1 − m)·lum(base)·(1 − s·max₃ F0)`,
+///
+/// where `F(cos θo) = F0 + (1 − F0)(1 − cos θo)⁵` is Schlick's Fresnel at the outgoing
+/// direction: the specular lobe's albedo grows towards 1 at grazing angles. The diffuse weight
+/// stays at its normal-incidence value because the glTF BRDF's diffuse term is damped by
+/// `F(v·h)` at each direction pair's half vector, which stays small for the diffuse lobe's
+/// directions whatever `wo` is. With a weight fixed at normal incidence (0.15 for a glossy red
+/// plastic), specular samples at grazing angles were weighted up to 6× and made fireflies
+/// (Mitsuba 3's principled and rough-plastic BSDFs also pick lobes by Fresnel at `wo`). The
+/// probability depends on `wo` only, so the pdf over `wi` still integrates to 1.
+#[derive(Clone, Copy, Debug)]
+enum LobeSelect {
+    /// A fixed probability (one lobe only, metals, or no lobe at all).
+    Fixed(f32),
+    /// Weights that depend on `cos θo`.
+    Fresnel {
+        /// `m`, the metal part's weight.
+        metal: f32,
+        /// `(1 − m)·s`.
+        spec: f32,
+        /// `0.04·s`, the floor of `lum F`.
+        floor: f32,
+        /// `lum(F0)`.
+        f0_lum: f32,
+        /// `w_diff`.
+        diff: f32,
+    },
 }
 
 /// The parameters of the layered extensions at a shading point (all off by default).
@@ -123,8 +155,9 @@ struct LayerData {
     sheen: Vec3,
     sheen_max: f32,
     sheen_alpha: f32,
-    /// Lobe probabilities: coat, sheen, dielectric interface, GGX specular, diffuse.
-    q: [f32; 5],
+    /// Lobe probabilities: coat, sheen, dielectric interface, and the opaque base (split
+    /// between the GGX and diffuse lobes by [`Bsdf::p_spec`]).
+    q: [f32; 4],
 }
 
 /// A sampled direction.
@@ -158,19 +191,37 @@ impl Bsdf {
         let r0 = ((ior - 1.0) / (ior + 1.0)).powi(2);
         let f0 = (Vec3::splat(r0) * specular_color).min(Vec3::ONE);
         let base = base.clamp(Vec3::ZERO, Vec3::ONE);
-        let w_spec = m + (1.0 - m) * s * lum(f0).max(0.04 * s);
+        // The specular weight is largest at grazing incidence (F = 1), the diffuse one is
+        // constant: a lobe whose largest weight is zero is never sampled. At normal incidence
+        // (F = F0) the probability is the one this BSDF used for every direction before.
+        let w_spec_max = m + (1.0 - m) * s;
         let w_diff = (1.0 - m) * lum(base) * (1.0 - s * max3(f0));
-        let p_spec = if w_diff <= 0.0 && w_spec <= 0.0 {
-            0.5
+        let select = if m >= 1.0 {
+            LobeSelect::Fixed(1.0)
+        } else if w_diff <= 0.0 && w_spec_max <= 0.0 {
+            LobeSelect::Fixed(0.5)
         } else if w_diff <= 0.0 {
-            1.0
-        } else if w_spec <= 0.0 || (s == 0.0 && m == 0.0) {
-            0.0
+            LobeSelect::Fixed(1.0)
+        } else if w_spec_max <= 0.0 {
+            LobeSelect::Fixed(0.0)
         } else {
-            (w_spec / (w_spec + w_diff)).clamp(0.1, 0.9)
+            LobeSelect::Fresnel { metal: m, spec: (1.0 - m) * s, floor: 0.04 * s, f0_lum: lum(f0), diff: w_diff }
         };
-        let p_spec = if m >= 1.0 { 1.0 } else { p_spec };
-        Bsdf { base, metallic: m, alpha, specular: s, f0, p_spec, layers: None }
+        Bsdf { base, metallic: m, alpha, specular: s, f0, select, layers: None }
+    }
+
+    /// Probability of sampling the GGX lobe rather than the diffuse one, for an outgoing
+    /// direction at `cos θo = cos_o` (see [`LobeSelect`]).
+    #[inline]
+    pub fn p_spec(&self, cos_o: f32) -> f32 {
+        match self.select {
+            LobeSelect::Fixed(p) => p,
+            LobeSelect::Fresnel { metal, spec, floor, f0_lum, diff } => {
+                let c5 = (1.0 - cos_o.clamp(0.0, 1.0)).powi(5);
+                let w_spec = metal + spec * (f0_lum + (1.0 - f0_lum) * c5).max(floor);
+                (w_spec / (w_spec + diff)).clamp(0.1, 0.9)
+            }
+        }
     }
 
     /// A white Lambertian BSDF of albedo `c` (metallic 0, specular 0).
@@ -205,8 +256,6 @@ impl Bsdf {
         let rest = 1.0 - q_coat - q_sheen;
         let q_glass = rest * trans;
         let opaque = rest * (1.0 - trans);
-        let q_spec = opaque * self.p_spec;
-        let q_diff = opaque - q_spec;
         self.layers = Some(LayerData {
             trans,
             thin: l.thin,
@@ -219,7 +268,7 @@ impl Bsdf {
             sheen,
             sheen_max,
             sheen_alpha: l.sheen_roughness.clamp(sheen::MIN_ROUGHNESS, 1.0),
-            q: [q_coat, q_sheen, q_glass, q_spec, q_diff],
+            q: [q_coat, q_sheen, q_glass, opaque],
         });
         self
     }
@@ -283,8 +332,9 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return 0.0;
         }
-        let ps = if self.p_spec > 0.0 { self.p_spec * microfacet::pdf_reflect(self.alpha, wo, wi) } else { 0.0 };
-        let pd = if self.p_spec < 1.0 { (1.0 - self.p_spec) * wi.z * FRAC_1_PI } else { 0.0 };
+        let p_spec = self.p_spec(wo.z);
+        let ps = if p_spec > 0.0 { p_spec * microfacet::pdf_reflect(self.alpha, wo, wi) } else { 0.0 };
+        let pd = if p_spec < 1.0 { (1.0 - p_spec) * wi.z * FRAC_1_PI } else { 0.0 };
         ps + pd
     }
 
@@ -299,7 +349,7 @@ impl Bsdf {
         let wi = match &self.layers {
             Some(l) => self.sample_layered(l, wo, u_lobe, u)?,
             None => {
-                if u_lobe < self.p_spec {
+                if u_lobe < self.p_spec(wo.z) {
                     let h = sample_vndf(wo, self.alpha, u);
                     let wi = microfacet::reflect(wo, h);
                     if wi.z <= 0.0 {
@@ -386,7 +436,9 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z == 0.0 {
             return 0.0;
         }
-        let [q_coat, q_sheen, q_glass, q_spec, q_diff] = l.q;
+        let [q_coat, q_sheen, q_glass, opaque] = l.q;
+        let q_spec = opaque * self.p_spec(wo.z);
+        let q_diff = opaque - q_spec;
         let mut pdf = 0.0;
         if wi.z > 0.0 {
             if q_spec > 0.0 {
@@ -424,7 +476,8 @@ impl Bsdf {
     }
 
     fn sample_layered(&self, l: &LayerData, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<Vec3> {
-        let [q_coat, q_sheen, q_glass, q_spec, _] = l.q;
+        let [q_coat, q_sheen, q_glass, opaque] = l.q;
+        let q_spec = opaque * self.p_spec(wo.z);
         let c1 = q_coat;
         let c2 = c1 + q_sheen;
         let c3 = c2 + q_glass;
