@@ -198,7 +198,8 @@ fn importance_sampled_power_is_unbiased_and_far_less_noisy() {
 fn mis_compensation_stays_unbiased_and_is_measured() {
     // Irradiance on an upward surface, E = ∫ L cos⁺θ dω, by MIS of cosine-hemisphere and
     // environment sampling (power heuristic, one sample each), with plain and compensated
-    // environment distributions. Both must agree with the exact value within 4 standard errors.
+    // environment distributions. Both must agree with the exact value within 4 standard errors,
+    // and the compensated one must have the lower variance.
     let cube = shipped("city_512.hdr", 32);
     let n = cube.size();
     let mut exact = 0.0f64;
@@ -250,7 +251,12 @@ fn mis_compensation_stays_unbiased_and_is_measured() {
         assert!((mean - exact).abs() < 4.0 * se, "compensated={compensated}: {mean} vs exact {exact} (se {se})");
         vars.push(var);
     }
-    eprintln!("city_512 upward irradiance, MIS variance plain / compensated = {:.3}", vars[0] / vars[1]);
+    let ratio = vars[0] / vars[1];
+    eprintln!("city_512 upward irradiance, MIS variance plain / compensated = {ratio:.3}");
+    // `relight render` uses the compensated distribution by default because of this: 4.4 here
+    // (seed 5); each variance estimate from 200,000 samples is good to a few per cent, so the
+    // bound of 2 fails only if compensation stops paying.
+    assert!(ratio > 2.0, "compensation should reduce the MIS variance: plain / compensated = {ratio}");
 }
 
 #[test]

@@ -49,8 +49,10 @@ pub struct RenderArgs {
     /// Maximum number of path segments, as Mitsuba 3's max_depth (1: emitters seen directly, 2: direct light).
     #[arg(long, default_value_t = 16)]
     pub max_depth: u32,
-    /// Estimator.
-    #[arg(long, value_enum, default_value_t = Strategy::Mis)]
+    /// Estimator. The default, mis-comp, is MIS whose environment distribution leaves the texels
+    /// dimmer than the mean to BSDF sampling (as pbrt-v4 does); it had 0.54-0.89x the relative MSE of
+    /// mis at equal samples on every scene measured (BENCHMARKS.md).
+    #[arg(long, value_enum, default_value_t = Strategy::MisComp)]
     pub strategy: Strategy,
     /// How light sampling chooses between the environment and the area lights.
     #[arg(long, value_enum, default_value_t = LightSelect::Power)]
