@@ -22,6 +22,49 @@ fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// One cube texel by brute force: 16×16 points weighted by the cube Jacobian (the accuracy
+/// reference for the adaptive quadrature of `to_cube`).
+fn brute_force_texel(src: &Source, n: usize, f: usize, x: usize, y: usize) -> Vec3 {
+    use relight::probe::mapping::{cube_face_to_dir, cube_jacobian};
+    let (mut acc, mut wsum) = (Vec3::ZERO, 0.0);
+    for j in 0..16 {
+        for i in 0..16 {
+            let a = 2.0 * (x as f32 + (i as f32 + 0.5) / 16.0) / n as f32 - 1.0;
+            let b = 2.0 * (y as f32 + (j as f32 + 0.5) / 16.0) / n as f32 - 1.0;
+            let w = cube_jacobian(a, b);
+            acc += w * src.lookup(cube_face_to_dir(f, a, b).normalize());
+            wsum += w;
+        }
+    }
+    acc / wsum
+}
+
+/// Prints how close `to_cube`'s texels are to 16×16 points per texel, on every 61st texel:
+/// the relative RMS error (luminance, floored at 5% of the mean) and the error of their power.
+fn resampling_accuracy(name: &str, src: &Source, cube: &CubeMap) {
+    use relight::image::luminance;
+    let n = cube.size();
+    let sa = cube.solid_angles();
+    let mean = src.mean_luminance();
+    let (mut e2, mut count, mut p_ref, mut p_cube) = (0f64, 0usize, 0f64, 0f64);
+    for i in (0..6 * n * n).step_by(61) {
+        let (f, r) = (i / (n * n), i % (n * n));
+        let (x, y) = (r % n, r / n);
+        let reference = luminance(brute_force_texel(src, n, f, x, y)) as f64;
+        let got = luminance(cube.texel(f, x, y)) as f64;
+        let scale = reference.abs() + 0.05 * mean as f64;
+        e2 += ((got - reference) / scale).powi(2);
+        count += 1;
+        p_ref += reference * sa[r] as f64;
+        p_cube += got * sa[r] as f64;
+    }
+    println!(
+        "resampling accuracy, {name} → 6×{n}²: texel relative RMS {:.4}, power {:+.3}% (against 16×16 points per texel, {count} texels)",
+        (e2 / count as f64).sqrt(),
+        100.0 * (p_cube - p_ref) / p_ref
+    );
+}
+
 fn main() {
     let threads = rayon::current_num_threads();
     println!("relight probe benchmarks ({threads} rayon threads; best of N)");
@@ -42,6 +85,7 @@ fn main() {
     });
     let t_to_cube = best_of(3, || to_cube(&Source::LatLong(&ll), 512, 0.0));
     let cube = to_cube(&Source::LatLong(&ll), 512, 0.0);
+    resampling_accuracy("synthetic 2048×1024 (textured sky, sun)", &Source::LatLong(&ll), &cube);
     let t_back = best_of(3, || cube_to_image(&cube, Mapping::Latlong, w, h, 0.0));
     println!("convert 2048×1024 lat-long → 6×512² cube: {:.3} s; cube → lat-long: {:.3} s; round trip {:.3} s (target < 1 s on 2 cores)", t_to_cube, t_back, t_to_cube + t_back);
 
@@ -89,6 +133,24 @@ fn main() {
             n as f64 / ts / 1e6,
             n as f64 / tp / 1e6
         );
+    }
+    // A shipped, captured probe (textured foliage: 43% of its texels trigger refinement).
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes/forest_256.hdr");
+    match relight::probe::load::read_probe_source(&path, relight::probe::InputMapping::Auto, &Default::default()) {
+        Ok(p) => {
+            let t = best_of(3, || p.to_cube(None, 0.0));
+            let c = p.to_cube(None, 0.0);
+            println!(
+                "convert {} ({}×{}) → 6×{}² cube: {:.3} s",
+                path.display(),
+                p.image.width,
+                p.image.height,
+                c.size(),
+                t
+            );
+            resampling_accuracy("forest_256.hdr", &p.source(), &c);
+        }
+        Err(e) => println!("{}: {e}", path.display()),
     }
     let _ = CubeMap::constant(1, Vec3::ONE);
 }

@@ -26,9 +26,17 @@ pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize
 /// texel (or `None` outside the map). A texel whose samples or corners disagree strongly (an
 /// edge or a small sun: max luminance above 1.25 times the minimum plus `floor`, 5% of the
 /// probe's mean luminance, so that faint texture does not trigger it) is integrated again with
-/// `4k × 4k` points (at most 64). The corners matter: the bilinear footprint of even a
-/// one-texel sun is wider than the largest gap between the grid points and the corners, so no
-/// bright feature can hide inside a texel whose points all miss (or all hit) it.
+/// `2k × 2k` points; and if the two estimates' luminances differ by more than 2% plus a fifth
+/// of `floor`, a third time with `4k × 4k` (at most 64): the adaptive-quadrature rule, under
+/// which a textured texel (whose estimates agree) stops at `2k` and a sun's texel does not.
+/// The corners matter: the bilinear footprint of even a one-texel sun is wider than the
+/// largest gap between the grid points and the corners, so no bright feature can hide inside a
+/// texel whose points all miss (or all hit) it.
+///
+/// Against the one-step rule (straight to `4k`), on the forest probe (1024×512 to 6×256²,
+/// where 43% of the texels show contrast): 0.44× the time on one core, with a texel-wise
+/// relative RMS error of 0.0066 against 0.0057 (both against 16×16 points everywhere) and the
+/// power within 0.02% (`examples/probe_resample.rs`).
 #[inline]
 fn integrate(k: usize, corners: [f32; 4], floor: f32, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 {
     let run = |k: usize, detect: bool| {
@@ -56,10 +64,15 @@ fn integrate(k: usize, corners: [f32; 4], floor: f32, point: impl Fn(f32, f32) -
         (if wsum > 0.0 { acc / wsum } else { Vec3::ZERO }, hi > 1.25 * lo + floor)
     };
     let (v, contrast) = run(k, true);
-    if contrast && k < 64 {
-        run((4 * k).min(64), false).0
+    if !contrast || k >= 64 {
+        return v;
+    }
+    let v2 = run((2 * k).min(64), false).0;
+    let (l1, l2) = (crate::image::luminance(v), crate::image::luminance(v2));
+    if 2 * k >= 64 || (l2 - l1).abs() <= 0.02 * l2 + 0.2 * floor {
+        v2
     } else {
-        v
+        run((4 * k).min(64), false).0
     }
 }
 
@@ -167,4 +180,52 @@ pub fn cube_to_strip(cube: &CubeMap, sof: usize, rotate_y_deg: f32) -> Image {
         }
     });
     img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// Runs [`integrate`] at `k = 2` on `l(fx, fy)` with unit weights and its true corners;
+    /// returns the estimate's luminance and the number of points it looked up.
+    fn run(l: impl Fn(f32, f32) -> f32) -> (f32, usize) {
+        let calls = Cell::new(0);
+        let corners = [l(0.0, 0.0), l(1.0, 0.0), l(0.0, 1.0), l(1.0, 1.0)];
+        let v = integrate(2, corners, 0.05, |fx, fy| {
+            calls.set(calls.get() + 1);
+            Some((Vec3::splat(l(fx, fy)), 1.0))
+        });
+        (crate::image::luminance(v), calls.get())
+    }
+
+    #[test]
+    fn refinement_stops_where_the_estimates_agree() {
+        // Flat: no contrast, 2×2 points.
+        let (v, n) = run(|_, _| 3.0);
+        assert_eq!(n, 4);
+        assert!((v - 3.0).abs() < 1e-5);
+        // A strong linear ramp: contrast, but the midpoint rule is exact for it at 2×2 and
+        // 4×4, so the estimates agree and it stops at the second level (4 + 16 points).
+        let (v, n) = run(|fx, fy| 1.0 + 10.0 * fx + 4.0 * fy);
+        assert_eq!(n, 20);
+        assert!((v - 8.0).abs() < 1e-4, "{v}");
+        // A small sun (radiance 1000 on a disk of radius 0.06 about (0.4, 0.4), area 0.0113)
+        // that the 2×2 grid misses, with a corner brightened by its bilinear footprint (the
+        // contrast that starts refinement): one of the 4×4 points hits it, so that estimate
+        // (63) disagrees with the 2×2 one (1) and the 8×8 level runs too (4 + 16 + 64 points),
+        // where one point of 64 hits: 1 + 999/64 = 16.6 against the exact 12.3.
+        let sun = |fx: f32, fy: f32| {
+            let d2 = (fx - 0.4).powi(2) + (fy - 0.4).powi(2);
+            let corner = if fx == 1.0 && fy == 1.0 { 20.0 } else { 0.0 };
+            if d2 < 0.06 * 0.06 {
+                1000.0
+            } else {
+                1.0 + corner
+            }
+        };
+        let (v, n) = run(sun);
+        assert_eq!(n, 84);
+        assert!((v - 16.6).abs() < 0.1, "{v}");
+    }
 }
