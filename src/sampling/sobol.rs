@@ -26,7 +26,7 @@ pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
 
 /// Sobol dimension 1 (generator: the Pascal matrix mod 2), as 32 fraction bits, one index bit
 /// at a time: bit `k` of `i` XORs in column `v_k`, with `v_0 = 2^31` and `v_{k+1} = v_k ^ (v_k >> 1)`.
-/// The reference for [`sobol_dim1`].
+/// The reference for [`sobol_dim1_reversed`].
 #[cfg_attr(not(test), allow(dead_code))]
 const fn sobol_dim1_bitwise(mut i: u32) -> u32 {
     let mut v = 1u32 << 31;
@@ -41,15 +41,16 @@ const fn sobol_dim1_bitwise(mut i: u32) -> u32 {
     r
 }
 
-/// [`sobol_dim1_bitwise`] of each byte value at each of the four byte positions: the sum (XOR)
-/// over the set bits of a byte of the generator columns for its bit positions.
-const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
+/// [`sobol_dim1_bitwise`] of each byte value at each of the four byte positions, bit-reversed:
+/// the XOR over the set bits of a byte of the (reversed) generator columns for its bit
+/// positions.
+const SOBOL_DIM1_BYTES_REV: [[u32; 256]; 4] = {
     let mut t = [[0u32; 256]; 4];
     let mut k = 0;
     while k < 4 {
         let mut b = 0;
         while b < 256 {
-            t[k][b] = sobol_dim1_bitwise((b as u32) << (8 * k));
+            t[k][b] = sobol_dim1_bitwise((b as u32) << (8 * k)).reverse_bits();
             b += 1;
         }
         k += 1;
@@ -57,12 +58,12 @@ const SOBOL_DIM1_BYTES: [[u32; 256]; 4] = {
     t
 };
 
-/// Sobol dimension 1 of index `i`: the generator matrix is linear over GF(2), so the result
-/// is the XOR of the four bytes' table entries (four loads instead of a 32-step loop; the
-/// scrambled indices use all 32 bits).
+/// Sobol dimension 1 of index `i`, bit-reversed. The generator matrix is linear over GF(2),
+/// and so is bit reversal, so the result is the XOR of the four bytes' table entries (four
+/// loads instead of a 32-step loop; the scrambled indices use all 32 bits).
 #[inline]
-fn sobol_dim1(i: u32) -> u32 {
-    let t = &SOBOL_DIM1_BYTES;
+fn sobol_dim1_reversed(i: u32) -> u32 {
+    let t = &SOBOL_DIM1_BYTES_REV;
     t[0][(i & 255) as usize] ^ t[1][(i >> 8 & 255) as usize] ^ t[2][(i >> 16 & 255) as usize] ^ t[3][(i >> 24) as usize]
 }
 
@@ -75,11 +76,21 @@ fn to_unit(bits: u32) -> f32 {
 /// The `index`-th point of the shuffled, Owen-scrambled 2D Sobol sequence for `seed`.
 #[inline]
 pub fn sobol_owen_2d(index: u32, seed: u32) -> Vec2 {
+    sobol_owen_2d_rev(index.reverse_bits(), seed)
+}
+
+/// [`sobol_owen_2d`] of the index whose bit reversal is `rindex` (a sample's index is reversed
+/// once, not once per dimension pair). With `NUS(x) = rev(LK(rev(x)))` (the nested uniform
+/// scramble), the shuffled index is `i = rev(LK(rindex))`, the van der Corput dimension
+/// `NUS(rev(i)) = rev(LK(i))`, and the second dimension `rev(LK(rev(sobol_dim1(i))))`, whose
+/// inner reversal comes from a reversed table: three reversals per point instead of seven.
+#[inline]
+fn sobol_owen_2d_rev(rindex: u32, seed: u32) -> Vec2 {
     // Independent hashed seeds for the shuffle and for each dimension's scramble.
     let h = |k: u64| (mix64((seed as u64) << 8 | k) >> 32) as u32;
-    let i = nested_uniform_scramble(index, h(1));
-    let x = nested_uniform_scramble(i.reverse_bits(), h(2));
-    let y = nested_uniform_scramble(sobol_dim1(i), h(3));
+    let i = laine_karras(rindex, h(1)).reverse_bits();
+    let x = laine_karras(i, h(2)).reverse_bits();
+    let y = laine_karras(sobol_dim1_reversed(i), h(3)).reverse_bits();
     Vec2::new(to_unit(x), to_unit(y))
 }
 
@@ -101,7 +112,8 @@ pub struct Sampler {
     rng: Rng,
     kind: SamplerKind,
     pixel_seed: u64,
-    index: u32,
+    /// The sample index, bit-reversed.
+    rindex: u32,
     pair: u32,
 }
 
@@ -132,7 +144,7 @@ impl PixelSampler {
             rng: Rng::for_pixel_sample(self.rng_key, index as u64),
             kind: self.kind,
             pixel_seed: self.pixel_seed,
-            index,
+            rindex: index.reverse_bits(),
             pair: 0,
         }
     }
@@ -159,7 +171,7 @@ impl Sampler {
             SamplerKind::Sobol => {
                 let seed = mix64(self.pixel_seed ^ (self.pair as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
                 self.pair += 1;
-                sobol_owen_2d(self.index, seed)
+                sobol_owen_2d_rev(self.rindex, seed)
             }
         }
     }
@@ -174,7 +186,7 @@ mod tests {
     fn byte_tables_equal_the_bitwise_generator() {
         let mut rng = Rng::new(3);
         for i in (0..4096u32).chain((0..100_000).map(|_| rng.next_u64() as u32)).chain([u32::MAX, 1 << 31]) {
-            assert_eq!(sobol_dim1(i), sobol_dim1_bitwise(i), "index {i:#x}");
+            assert_eq!(sobol_dim1_reversed(i), sobol_dim1_bitwise(i).reverse_bits(), "index {i:#x}");
         }
     }
 
