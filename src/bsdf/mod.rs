@@ -73,7 +73,7 @@ pub struct Bsdf {
 /// direction: the specular lobe's albedo grows towards 1 at grazing angles. The diffuse weight
 /// stays at its normal-incidence value because the glTF BRDF's diffuse term is damped by
 /// `F(v·h)` at each direction pair's half vector, which stays small for the diffuse lobe's
-/// directions whatever `wo` is. With a weight fixed at normal incidence (0.15 for a glossy red
+/// directions whatever `wo` is. With a weight fixed at normal incidence (0.14 for a glossy red
 /// plastic), specular samples at grazing angles were weighted up to 6× and made fireflies
 /// (Mitsuba 3's principled and rough-plastic BSDFs also pick lobes by Fresnel at `wo`). The
 /// probability depends on `wo` only, so the pdf over `wi` still integrates to 1.

@@ -36,7 +36,8 @@ pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize
 /// Against the one-step rule (straight to `4k`), on the forest probe (1024×512 to 6×256²,
 /// where 43% of the texels show contrast): 0.44× the time on one core, with a texel-wise
 /// relative RMS error of 0.0066 against 0.0057 (both against 16×16 points everywhere) and the
-/// power within 0.02% (`examples/probe_resample.rs`).
+/// power within 0.02%. `cargo bench --bench probe` prints the same accuracy figures for its
+/// probes.
 #[inline]
 fn integrate(k: usize, corners: [f32; 4], floor: f32, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 {
     let run = |k: usize, detect: bool| {

@@ -18,9 +18,10 @@ fn laine_karras(mut x: u32, seed: u32) -> u32 {
     x
 }
 
-/// Nested uniform (Owen) scramble of the bits of `x`, most significant bit first.
-#[inline]
-pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+/// Nested uniform (Owen) scramble of the bits of `x`, most significant bit first. The
+/// reference for the reversal-saving form in [`sobol_owen_2d_rev`].
+#[cfg_attr(not(test), allow(dead_code))]
+fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
@@ -187,6 +188,25 @@ mod tests {
         let mut rng = Rng::new(3);
         for i in (0..4096u32).chain((0..100_000).map(|_| rng.next_u64() as u32)).chain([u32::MAX, 1 << 31]) {
             assert_eq!(sobol_dim1_reversed(i), sobol_dim1_bitwise(i).reverse_bits(), "index {i:#x}");
+        }
+    }
+
+    #[test]
+    fn points_equal_the_nested_uniform_scramble_formulation() {
+        // Burley's Listing 2 written out: shuffle the index, then scramble the van der Corput
+        // and Pascal-matrix dimensions of the shuffled index. sobol_owen_2d_rev cancels the
+        // reversal pairs; the points must be the same bits.
+        let reference = |index: u32, seed: u32| {
+            let h = |k: u64| (mix64((seed as u64) << 8 | k) >> 32) as u32;
+            let i = nested_uniform_scramble(index, h(1));
+            let x = nested_uniform_scramble(i.reverse_bits(), h(2));
+            let y = nested_uniform_scramble(sobol_dim1_bitwise(i), h(3));
+            Vec2::new(to_unit(x), to_unit(y))
+        };
+        let mut rng = Rng::new(11);
+        for _ in 0..20_000 {
+            let (index, seed) = (rng.next_u64() as u32 >> (rng.next_u64() % 32), rng.next_u64() as u32);
+            assert_eq!(sobol_owen_2d(index, seed), reference(index, seed), "index {index} seed {seed}");
         }
     }
 
