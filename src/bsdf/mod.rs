@@ -326,13 +326,19 @@ impl Bsdf {
     /// Exact pdf of [`Self::sample`] in solid angle.
     #[inline]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        self.pdf_with(wo, wi, self.p_spec(wo.z))
+    }
+
+    /// [`Self::pdf`] with `p_spec(cos θo)` already computed (sampling needs it for the lobe
+    /// choice too).
+    #[inline]
+    fn pdf_with(&self, wo: Vec3, wi: Vec3, p_spec: f32) -> f32 {
         if let Some(l) = &self.layers {
-            return self.pdf_layered(l, wo, wi);
+            return self.pdf_layered(l, wo, wi, p_spec);
         }
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return 0.0;
         }
-        let p_spec = self.p_spec(wo.z);
         let ps = if p_spec > 0.0 { p_spec * microfacet::pdf_reflect(self.alpha, wo, wi) } else { 0.0 };
         let pd = if p_spec < 1.0 { (1.0 - p_spec) * wi.z * FRAC_1_PI } else { 0.0 };
         ps + pd
@@ -346,10 +352,11 @@ impl Bsdf {
         if wo.z <= 0.0 {
             return None;
         }
+        let p_spec = self.p_spec(wo.z);
         let wi = match &self.layers {
-            Some(l) => self.sample_layered(l, wo, u_lobe, u)?,
+            Some(l) => self.sample_layered(l, wo, u_lobe, u, p_spec)?,
             None => {
-                if u_lobe < self.p_spec(wo.z) {
+                if u_lobe < p_spec {
                     let h = sample_vndf(wo, self.alpha, u);
                     let wi = microfacet::reflect(wo, h);
                     if wi.z <= 0.0 {
@@ -361,7 +368,7 @@ impl Bsdf {
                 }
             }
         };
-        let pdf = self.pdf(wo, wi);
+        let pdf = self.pdf_with(wo, wi, p_spec);
         if pdf <= 0.0 || !pdf.is_finite() {
             return None;
         }
@@ -432,12 +439,12 @@ impl Bsdf {
         f
     }
 
-    fn pdf_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3) -> f32 {
+    fn pdf_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3, p_spec: f32) -> f32 {
         if wo.z <= 0.0 || wi.z == 0.0 {
             return 0.0;
         }
         let [q_coat, q_sheen, q_glass, opaque] = l.q;
-        let q_spec = opaque * self.p_spec(wo.z);
+        let q_spec = opaque * p_spec;
         let q_diff = opaque - q_spec;
         let mut pdf = 0.0;
         if wi.z > 0.0 {
@@ -475,9 +482,9 @@ impl Bsdf {
         pdf
     }
 
-    fn sample_layered(&self, l: &LayerData, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<Vec3> {
+    fn sample_layered(&self, l: &LayerData, wo: Vec3, u_lobe: f32, u: Vec2, p_spec: f32) -> Option<Vec3> {
         let [q_coat, q_sheen, q_glass, opaque] = l.q;
-        let q_spec = opaque * self.p_spec(wo.z);
+        let q_spec = opaque * p_spec;
         let c1 = q_coat;
         let c2 = c1 + q_sheen;
         let c3 = c2 + q_glass;
