@@ -271,6 +271,41 @@ fn glossy_lobe_choice_is_near_the_best_at_grazing_angles() {
     }
 }
 
+/// The core BSDF chooses its lobe with the direction's own `u.x` (see `Bsdf::sample`): GGX
+/// from `(u.x / p, u.y)` when `u.x < p`, else the diffuse lobe from `((u.x − p)/(1 − p), u.y)`.
+/// Each sample must be exactly one of those two directions, and over N = 64 jittered strata
+/// of `u.x` exactly `⌊N p⌋` or `⌈N p⌉` must be GGX, where an independent lobe number would
+/// give a binomial count (standard deviation `√(N p (1 − p))` = 2.4–4 here) and directions
+/// from the unscaled `u`, matching neither. (The chi-square tests check the distribution.)
+#[test]
+fn lobe_choice_is_stratified_with_the_direction() {
+    use relight::bsdf::{microfacet, sample_vndf};
+    let mut rng = relight::sampling::rng::Rng::new(5);
+    let rough = 0.3f32;
+    let b = Bsdf::new(Vec3::new(0.8, 0.1, 0.1), 0.0, rough, 1.0, Vec3::ONE, 1.5);
+    let n = 64usize;
+    let one_minus = relight::sampling::rng::ONE_MINUS_EPSILON;
+    for trial in 0..30 {
+        let t = (2.0 + 2.5 * trial as f32).to_radians();
+        let wo = Vec3::new(t.sin(), 0.0, t.cos());
+        let p = b.p_spec(wo.z);
+        let mut ggx = 0;
+        for i in 0..n {
+            let u = Vec2::new((i as f32 + rng.next_f32()) / n as f32, rng.next_f32());
+            let Some(s) = b.sample(wo, rng.next_f32(), u) else { continue };
+            let g = microfacet::reflect(wo, sample_vndf(wo, rough * rough, Vec2::new((u.x / p).min(one_minus), u.y)));
+            let d = relight::sampling::warp::cosine_hemisphere(Vec2::new(((u.x - p) / (1.0 - p)).min(one_minus), u.y));
+            let (is_g, is_d) = (s.wi.distance(g) < 1e-5, s.wi.distance(d) < 1e-5);
+            assert!(is_g != is_d, "θo {:.1}°, u {u}: {} is neither lobe's direction for this u", t.to_degrees(), s.wi);
+            assert_eq!(is_g, u.x < p, "θo {:.1}°, u {u}: lobe not chosen by u.x < p = {p}", t.to_degrees());
+            ggx += usize::from(is_g);
+        }
+        let (lo, hi) = ((n as f32 * p).floor() as usize, (n as f32 * p).ceil() as usize);
+        // GGX directions below the surface are rejected (`None`), so the count may fall short.
+        assert!(ggx <= hi && ggx + 2 >= lo, "θo {:.1}°: {ggx} of {n} GGX samples for p_spec {p:.3}", t.to_degrees());
+    }
+}
+
 #[test]
 fn same_image_with_one_and_two_threads() {
     let dir = tempfile::tempdir().unwrap();
