@@ -74,24 +74,32 @@ fn to_unit(bits: u32) -> f32 {
     (bits >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
 }
 
+/// The three hash seeds of one dimension pair (the index shuffle's, then each dimension's
+/// scramble), from a 64-bit key: the two halves of `mix64(key)` and the low half of `mix64` of
+/// that (two SplitMix64 finalisers for three independent 32-bit seeds).
+#[inline]
+fn pair_seeds(key: u64) -> [u32; 3] {
+    let a = mix64(key);
+    [a as u32, (a >> 32) as u32, mix64(a) as u32]
+}
+
 /// The `index`-th point of the shuffled, Owen-scrambled 2D Sobol sequence for `seed`.
 #[inline]
 pub fn sobol_owen_2d(index: u32, seed: u32) -> Vec2 {
-    sobol_owen_2d_rev(index.reverse_bits(), seed)
+    sobol_owen_2d_rev(index.reverse_bits(), pair_seeds(seed as u64))
 }
 
 /// [`sobol_owen_2d`] of the index whose bit reversal is `rindex` (a sample's index is reversed
-/// once, not once per dimension pair). With `NUS(x) = rev(LK(rev(x)))` (the nested uniform
-/// scramble), the shuffled index is `i = rev(LK(rindex))`, the van der Corput dimension
-/// `NUS(rev(i)) = rev(LK(i))`, and the second dimension `rev(LK(rev(sobol_dim1(i))))`, whose
-/// inner reversal comes from a reversed table: three reversals per point instead of seven.
+/// once, not once per dimension pair), with the pair's seeds `[shuffle, x, y]`. With
+/// `NUS(x) = rev(LK(rev(x)))` (the nested uniform scramble), the shuffled index is
+/// `i = rev(LK(rindex))`, the van der Corput dimension `NUS(rev(i)) = rev(LK(i))`, and the
+/// second dimension `rev(LK(rev(sobol_dim1(i))))`, whose inner reversal comes from a reversed
+/// table: three reversals per point instead of seven.
 #[inline]
-fn sobol_owen_2d_rev(rindex: u32, seed: u32) -> Vec2 {
-    // Independent hashed seeds for the shuffle and for each dimension's scramble.
-    let h = |k: u64| (mix64((seed as u64) << 8 | k) >> 32) as u32;
-    let i = laine_karras(rindex, h(1)).reverse_bits();
-    let x = laine_karras(i, h(2)).reverse_bits();
-    let y = laine_karras(sobol_dim1_reversed(i), h(3)).reverse_bits();
+fn sobol_owen_2d_rev(rindex: u32, [hs, hx, hy]: [u32; 3]) -> Vec2 {
+    let i = laine_karras(rindex, hs).reverse_bits();
+    let x = laine_karras(i, hx).reverse_bits();
+    let y = laine_karras(sobol_dim1_reversed(i), hy).reverse_bits();
     Vec2::new(to_unit(x), to_unit(y))
 }
 
@@ -170,9 +178,9 @@ impl Sampler {
         match self.kind {
             SamplerKind::Random => self.rng.next_vec2(),
             SamplerKind::Sobol => {
-                let seed = mix64(self.pixel_seed ^ (self.pair as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)) as u32;
+                let seeds = pair_seeds(self.pixel_seed ^ (self.pair as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
                 self.pair += 1;
-                sobol_owen_2d_rev(self.rindex, seed)
+                sobol_owen_2d_rev(self.rindex, seeds)
             }
         }
     }
@@ -197,10 +205,10 @@ mod tests {
         // and Pascal-matrix dimensions of the shuffled index. sobol_owen_2d_rev cancels the
         // reversal pairs; the points must be the same bits.
         let reference = |index: u32, seed: u32| {
-            let h = |k: u64| (mix64((seed as u64) << 8 | k) >> 32) as u32;
-            let i = nested_uniform_scramble(index, h(1));
-            let x = nested_uniform_scramble(i.reverse_bits(), h(2));
-            let y = nested_uniform_scramble(sobol_dim1_bitwise(i), h(3));
+            let [hs, hx, hy] = pair_seeds(seed as u64);
+            let i = nested_uniform_scramble(index, hs);
+            let x = nested_uniform_scramble(i.reverse_bits(), hx);
+            let y = nested_uniform_scramble(sobol_dim1_bitwise(i), hy);
             Vec2::new(to_unit(x), to_unit(y))
         };
         let mut rng = Rng::new(11);
