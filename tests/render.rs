@@ -526,7 +526,7 @@ fn khr_lights_punctual_are_imported_with_their_node_transforms() {
 #[test]
 fn sobol_samples_beat_random_at_equal_spp() {
     use relight::sampling::sobol::SamplerKind;
-    // Error against a 1024-spp reference at 16 spp, averaged over 4 seeds, for Owen-scrambled
+    // Error against a 1024-spp reference at 16 spp, the median over 8 seeds, for Owen-scrambled
     // Sobol and independent random numbers: the demo spheres under the forest probe (MIS, 4
     // bounces) and a Lambertian plane under a sky with a sun-like hot region (direct light).
     let mut demo = relight::scene::gltf_import::import_gltf_bytes(
@@ -574,7 +574,14 @@ fn sobol_samples_beat_random_at_equal_spp() {
                 / img.pixels.len() as f64)
                 .sqrt()
         };
-        let err = |k: SamplerKind| (0..4).map(|s| rmse(&run(16, s, k))).sum::<f64>() / 4.0;
+        // The median over 8 seeds: the demo's error has a heavy tail (a sun caustic off its
+        // polished spheres lands in one seed of 8 or so, in either sampler, and triples that
+        // seed's RMSE), which a mean over 4 seeds follows and a median does not.
+        let err = |k: SamplerKind| {
+            let mut v: Vec<f64> = (0..8).map(|s| rmse(&run(16, s, k))).collect();
+            v.sort_by(f64::total_cmp);
+            0.5 * (v[3] + v[4])
+        };
         let (e_sobol, e_random) = (err(SamplerKind::Sobol), err(SamplerKind::Random));
         eprintln!(
             "{name}: RMSE at 16 spp, Sobol {e_sobol:.5} vs random {e_random:.5} (ratio {:.3})",
