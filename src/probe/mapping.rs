@@ -6,7 +6,7 @@
 //! (right-handed, +Y up). Image coordinates `(u, v)` are in [0, 1]², `u` to the right,
 //! `v` down, texel `(x, y)` centred at `((x + 0.5) / W, (y + 0.5) / H)`.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use std::f32::consts::PI;
 
 /// Lat-long (equirectangular): `u = 0.5 + atan2(dz, dx) / 2π`, `v = acos(dy) / π`.
@@ -53,6 +53,68 @@ pub fn latlong_dir_to_uv_fast(d: Vec3) -> Vec2 {
     let y = d.y.clamp(-1.0, 1.0);
     let v = fast_atan2((1.0 - y * y).max(0.0).sqrt(), y) / PI;
     Vec2::new(u, v)
+}
+
+/// Four-lane forms of the mappings that resampling evaluates at every point (`x4` suffix:
+/// one coordinate per `Vec4`, a lane per point). Each is the scalar function operation for
+/// operation (the same IEEE operations in the same order, selects for the branches), so every
+/// lane equals the scalar result bit for bit; the test `four_lane_forms_equal_the_scalar_ones`
+/// pins that, so the formulas still live in one place, the scalar functions.
+pub mod x4 {
+    use super::{Vec4, FACES, PI};
+
+    /// [`super::fast_atan2`] on four lanes.
+    #[inline]
+    pub fn fast_atan2(y: Vec4, x: Vec4) -> Vec4 {
+        let (ax, ay) = (x.abs(), y.abs());
+        let (mn, mx) = (ax.min(ay), ax.max(ay));
+        let a = mn / mx;
+        let s = a * a;
+        let c = Vec4::splat;
+        let mut r = a
+            * (c(0.999_977_26)
+                + s * (c(-0.332_623_47)
+                    + s * (c(0.193_543_46) + s * (c(-0.116_432_87) + s * (c(0.052_653_32) + s * c(-0.011_721_2))))));
+        r = Vec4::select(ay.cmpgt(ax), c(std::f32::consts::FRAC_PI_2) - r, r);
+        r = Vec4::select(x.cmplt(Vec4::ZERO), c(PI) - r, r);
+        r = Vec4::select(y.cmplt(Vec4::ZERO), -r, r);
+        Vec4::select(mx.cmpeq(Vec4::ZERO), Vec4::ZERO, r)
+    }
+
+    /// [`super::latlong_dir_to_uv_fast`] of four directions `(dx, dy, dz)`: `(u, v)`.
+    #[inline]
+    pub fn latlong_dir_to_uv_fast([dx, dy, dz]: [Vec4; 3]) -> (Vec4, Vec4) {
+        let u = Vec4::splat(0.5) + fast_atan2(dz, dx) / Vec4::splat(2.0 * PI);
+        let y = dy.clamp(Vec4::splat(-1.0), Vec4::ONE);
+        let v = fast_atan2((Vec4::ONE - y * y).max(Vec4::ZERO).sqrt(), y) / Vec4::splat(PI);
+        (u, v)
+    }
+
+    /// `cube_face_to_dir(f, a, b).normalize()` ([`super::cube_face_to_dir`]) at four points
+    /// of face `f`.
+    #[inline]
+    pub fn cube_face_to_unit_dir(f: usize, a: Vec4, b: Vec4) -> [Vec4; 3] {
+        let fr = &FACES[f];
+        let axis = |k: usize| Vec4::splat(fr.n[k]) + a * Vec4::splat(fr.right[k]) + b * Vec4::splat(fr.down[k]);
+        let (x, y, z) = (axis(0), axis(1), axis(2));
+        let inv = Vec4::ONE / (x * x + y * y + z * z).sqrt();
+        [x * inv, y * inv, z * inv]
+    }
+
+    /// [`super::cube_jacobian`] at four points.
+    #[inline]
+    pub fn cube_jacobian(a: Vec4, b: Vec4) -> Vec4 {
+        let q = Vec4::ONE + a * a + b * b;
+        Vec4::ONE / (q * q.sqrt())
+    }
+
+    /// [`super::rotate_y`] of four directions.
+    #[inline]
+    pub fn rotate_y([x, y, z]: [Vec4; 3], degrees: f32) -> [Vec4; 3] {
+        let (s, c) = degrees.to_radians().sin_cos();
+        let (s, c) = (Vec4::splat(s), Vec4::splat(c));
+        [x * c + z * s, y, -x * s + z * c]
+    }
 }
 
 /// Inverse lat-long: `φ = 2π (u - 0.5)`, `θ = π v`, `d = (sin θ cos φ, cos θ, sin θ sin φ)`.
@@ -353,6 +415,51 @@ mod tests {
 
     fn close(a: Vec3, b: Vec3) -> bool {
         (a - b).length() < 1e-5
+    }
+
+    /// Every four-lane form equals its scalar function bit for bit, on random points and on
+    /// the special cases of the branches (axes, zeros of both signs, octant boundaries).
+    #[test]
+    fn four_lane_forms_equal_the_scalar_ones() {
+        let mut rng = crate::sampling::rng::Rng::new(17);
+        let special = [0.0f32, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-30, -1e-30, 2.0, -3.0];
+        let mut vals: Vec<f32> = special.to_vec();
+        vals.extend((0..4000).map(|_| 4.0 * rng.next_f32() - 2.0));
+        let lanes = |i: usize| {
+            Vec4::new(
+                vals[i % vals.len()],
+                vals[(i + 1) % vals.len()],
+                vals[(i + 3) % vals.len()],
+                vals[(i + 7) % vals.len()],
+            )
+        };
+        let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a == 0.0 && b == 0.0);
+        for i in 0..vals.len() {
+            let (y, x) = (lanes(i), lanes(i * 7 + 5));
+            let r = x4::fast_atan2(y, x);
+            for l in 0..4 {
+                assert!(same(r[l], fast_atan2(y[l], x[l])), "atan2({}, {})", y[l], x[l]);
+            }
+        }
+        for f in 0..6 {
+            for i in 0..vals.len() {
+                let (a, b) =
+                    (lanes(i).clamp(Vec4::NEG_ONE, Vec4::ONE), lanes(i * 3 + 1).clamp(Vec4::NEG_ONE, Vec4::ONE));
+                let d = x4::cube_face_to_unit_dir(f, a, b);
+                let j = x4::cube_jacobian(a, b);
+                let rd = x4::rotate_y(d, 37.5);
+                let (u, v) = x4::latlong_dir_to_uv_fast(d);
+                for l in 0..4 {
+                    let ds = cube_face_to_dir(f, a[l], b[l]).normalize();
+                    assert_eq!([d[0][l], d[1][l], d[2][l]].map(f32::to_bits), ds.to_array().map(f32::to_bits));
+                    assert_eq!(j[l].to_bits(), cube_jacobian(a[l], b[l]).to_bits());
+                    let rs = rotate_y(ds, 37.5);
+                    assert_eq!([rd[0][l], rd[1][l], rd[2][l]].map(f32::to_bits), rs.to_array().map(f32::to_bits));
+                    let uv = latlong_dir_to_uv_fast(ds);
+                    assert!(same(u[l], uv.x) && same(v[l], uv.y), "face {f}, {ds}: ({}, {}) vs {uv}", u[l], v[l]);
+                }
+            }
+        }
     }
 
     #[test]

@@ -5,11 +5,11 @@
 //! the ratio of output to source texel size, so a small sun is always hit by several points
 //! and a down-sampled probe keeps its power.
 
-use super::mapping::{self, cube_face_to_dir, cube_jacobian, exr_strip, rotate_y};
+use super::mapping::{self, cube_face_to_dir, cube_jacobian, exr_strip, rotate_y, x4};
 use super::source::Source;
 use super::{CubeMap, Mapping};
 use crate::image::Image;
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 use std::f32::consts::PI;
 
@@ -21,11 +21,15 @@ pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize
     k.min(budget.sqrt().floor().max(1.0) as usize).max(1)
 }
 
-/// Estimates `∫ L w / ∫ w` over one output texel with a `k × k` grid of points;
-/// `point(fx, fy)` gives the radiance and weight at the offset `(fx, fy)` ∈ [0, 1]² inside the
-/// texel (or `None` outside the map). A texel whose samples or corners disagree strongly (an
-/// edge or a small sun: max luminance above 1.25 times the minimum plus `floor`, 5% of the
-/// probe's mean luminance, so that faint texture does not trigger it) is integrated again with
+/// Estimates `∫ L w / ∫ w` over one output texel with a `k × k` grid of points, four at a
+/// time: `points(fx, fy, n)` gives the radiance and weight at the offsets `(fx[i], fy[i])` ∈
+/// [0, 1]² inside the texel for `i < n` (or `None` outside the map; lanes `n..4` are padding
+/// and ignored). The points are visited row by row and summed in that order whatever the
+/// batching, so four-wide and one-by-one evaluation ([`one_by_one`]) give the same bits.
+///
+/// A texel whose samples or corners disagree strongly (an edge or a small sun: max luminance
+/// above 1.25 times the minimum plus `floor`, 5% of the probe's mean luminance, so that faint
+/// texture does not trigger it) is integrated again with
 /// `2k × 2k` points; and if the two estimates' luminances differ by more than 2% plus a fifth
 /// of `floor`, a third time with `4k × 4k` (at most 64): the adaptive-quadrature rule, under
 /// which a textured texel (whose estimates agree) stops at `2k` and a sun's texel does not.
@@ -39,21 +43,29 @@ pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize
 /// power within 0.02%. `cargo bench --bench probe` prints the same accuracy figures for its
 /// probes.
 #[inline]
-fn integrate(k: usize, corners: [f32; 4], floor: f32, point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> Vec3 {
+fn integrate(k: usize, corners: [f32; 4], floor: f32, points: impl Fn([f32; 4], [f32; 4], usize) -> Points4) -> Vec3 {
     let run = |k: usize, detect: bool| {
         let mut acc = Vec3::ZERO;
         let mut wsum = 0.0;
         let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
-        for j in 0..k {
-            for i in 0..k {
-                if let Some((l, w)) = point((i as f32 + 0.5) / k as f32, (j as f32 + 0.5) / k as f32) {
-                    acc += w * l;
-                    wsum += w;
-                    let y = crate::image::luminance(l);
-                    lo = lo.min(y);
-                    hi = hi.max(y);
-                }
+        let total = k * k;
+        let mut first = 0;
+        while first < total {
+            let n = (total - first).min(4);
+            let (mut fx, mut fy) = ([0.5f32; 4], [0.5f32; 4]);
+            for l in 0..n {
+                let (i, j) = ((first + l) % k, (first + l) / k);
+                fx[l] = (i as f32 + 0.5) / k as f32;
+                fy[l] = (j as f32 + 0.5) / k as f32;
             }
+            for &(l, w) in points(fx, fy, n)[..n].iter().flatten() {
+                acc += w * l;
+                wsum += w;
+                let y = crate::image::luminance(l);
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+            first += n;
         }
         if detect {
             // Corners outside the map are NaN and ignored by min/max.
@@ -77,6 +89,16 @@ fn integrate(k: usize, corners: [f32; 4], floor: f32, point: impl Fn(f32, f32) -
     }
 }
 
+/// Radiance and weight of up to four points (see [`integrate`]).
+type Points4 = [Option<(Vec3, f32)>; 4];
+
+/// [`integrate`]'s four-point interface over a one-point function, called for the `n` points
+/// only.
+#[inline(always)]
+fn one_by_one(point: impl Fn(f32, f32) -> Option<(Vec3, f32)>) -> impl Fn([f32; 4], [f32; 4], usize) -> Points4 {
+    move |fx, fy, n| std::array::from_fn(|i| if i < n { point(fx[i], fy[i]) } else { None })
+}
+
 /// Luminance at the `(w + 1) × (h + 1)` texel corners of a grid, computed once and shared by
 /// the four texels that meet there (NaN outside the map).
 fn corner_grid(w: usize, h: usize, at: impl Fn(usize, usize) -> Option<Vec3> + Sync) -> Vec<f32> {
@@ -95,6 +117,13 @@ fn corners_of(grid: &[f32], w: usize, x: usize, y: usize) -> [f32; 4] {
 /// Resamples any source to a cube map of face size `n`, rotated by `rotate_y_deg` about +Y
 /// (the environment turns counter-clockwise seen from above).
 pub fn to_cube(src: &Source, n: usize, rotate_y_deg: f32) -> CubeMap {
+    to_cube_with(src, n, rotate_y_deg, true)
+}
+
+/// [`to_cube`], with the texels' points evaluated four at a time ([`mapping::x4`],
+/// [`Source::lookup4`]) or one by one: the same bits either way (test
+/// `four_wide_resampling_gives_the_same_cube`); four at a time is the faster.
+fn to_cube_with(src: &Source, n: usize, rotate_y_deg: f32, four_wide: bool) -> CubeMap {
     let k = supersampling(2.0 / n as f32, src.texel_angle(), 6 * n * n);
     let floor = 0.05 * src.mean_luminance() + 1e-6;
     let inv = -rotate_y_deg;
@@ -107,12 +136,30 @@ pub fn to_cube(src: &Source, n: usize, rotate_y_deg: f32) -> CubeMap {
             corner_grid(n, n, |i, j| Some(look(f, 2.0 * i as f32 / n as f32 - 1.0, 2.0 * j as f32 / n as f32 - 1.0)))
         })
         .collect();
+    let nf = Vec4::splat(n as f32);
     CubeMap::from_fn(n, |f, x, y| {
-        integrate(k, corners_of(&grids[f], n, x, y), floor, |fx, fy| {
-            let a = 2.0 * (x as f32 + fx) / n as f32 - 1.0;
-            let b = 2.0 * (y as f32 + fy) / n as f32 - 1.0;
-            Some((look(f, a, b), cube_jacobian(a, b)))
-        })
+        let corners = corners_of(&grids[f], n, x, y);
+        if four_wide {
+            integrate(k, corners, floor, |fx, fy, _| {
+                let a = Vec4::splat(2.0) * (Vec4::splat(x as f32) + Vec4::from_array(fx)) / nf - Vec4::ONE;
+                let b = Vec4::splat(2.0) * (Vec4::splat(y as f32) + Vec4::from_array(fy)) / nf - Vec4::ONE;
+                let d = x4::cube_face_to_unit_dir(f, a, b);
+                let l = src.lookup4(if inv != 0.0 { x4::rotate_y(d, inv) } else { d });
+                let w = x4::cube_jacobian(a, b);
+                std::array::from_fn(|i| Some((l[i], w[i])))
+            })
+        } else {
+            integrate(
+                k,
+                corners,
+                floor,
+                one_by_one(|fx, fy| {
+                    let a = 2.0 * (x as f32 + fx) / n as f32 - 1.0;
+                    let b = 2.0 * (y as f32 + fy) / n as f32 - 1.0;
+                    Some((look(f, a, b), cube_jacobian(a, b)))
+                }),
+            )
+        }
     })
 }
 
@@ -145,9 +192,12 @@ pub fn cube_to_image(cube: &CubeMap, m: Mapping, w: usize, h: usize, rotate_y_de
     let mut img = Image::new(w, h);
     img.pixels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, out) in row.iter_mut().enumerate() {
-            *out = integrate(k, corners_of(&grid, w, x, y), floor, |fx, fy| {
-                look(Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32))
-            });
+            *out = integrate(
+                k,
+                corners_of(&grid, w, x, y),
+                floor,
+                one_by_one(|fx, fy| look(Vec2::new((x as f32 + fx) / w as f32, (y as f32 + fy) / h as f32))),
+            );
         }
     });
     img
@@ -177,7 +227,7 @@ pub fn cube_to_strip(cube: &CubeMap, sof: usize, rotate_y_deg: f32) -> Image {
             };
             let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
                 .map(|(fx, fy)| point(fx, fy).map_or(f32::NAN, |(l, _)| crate::image::luminance(l)));
-            *out = integrate(k, corners, floor, point);
+            *out = integrate(k, corners, floor, one_by_one(point));
         }
     });
     img
@@ -193,11 +243,41 @@ mod tests {
     fn run(l: impl Fn(f32, f32) -> f32) -> (f32, usize) {
         let calls = Cell::new(0);
         let corners = [l(0.0, 0.0), l(1.0, 0.0), l(0.0, 1.0), l(1.0, 1.0)];
-        let v = integrate(2, corners, 0.05, |fx, fy| {
-            calls.set(calls.get() + 1);
-            Some((Vec3::splat(l(fx, fy)), 1.0))
-        });
+        let v = integrate(
+            2,
+            corners,
+            0.05,
+            one_by_one(|fx, fy| {
+                calls.set(calls.get() + 1);
+                Some((Vec3::splat(l(fx, fy)), 1.0))
+            }),
+        );
         (crate::image::luminance(v), calls.get())
+    }
+
+    /// The four-wide path of `to_cube` gives the cube of the one-by-one path bit for bit, on
+    /// a lat-long with texture, a sun (refined to the finest level) and a rotation.
+    #[test]
+    fn four_wide_resampling_gives_the_same_cube() {
+        let (w, h) = (64, 32);
+        let mut img = Image::new(w, h);
+        let mut rng = crate::sampling::rng::Rng::new(3);
+        for p in img.pixels.iter_mut() {
+            *p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 0.5;
+        }
+        img.pixels[10 * w + 40] = Vec3::splat(5000.0);
+        let src = Source::LatLong(&img);
+        for rot in [0.0, 30.0] {
+            let a = to_cube_with(&src, 16, rot, true);
+            let b = to_cube_with(&src, 16, rot, false);
+            assert!(
+                a.texels()
+                    .iter()
+                    .zip(b.texels())
+                    .all(|(p, q)| p.to_array().map(f32::to_bits) == q.to_array().map(f32::to_bits)),
+                "rotation {rot}"
+            );
+        }
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use super::mapping::{self, exr_strip};
 use super::{CubeMap, Mapping};
 use crate::image::Image;
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use std::f32::consts::PI;
 
 /// A probe image and its mapping, ready for direction lookups.
@@ -117,6 +117,23 @@ impl Source<'_> {
                 block.bilinear(local)
             }
             Source::Cube(c) => c.lookup(d),
+        }
+    }
+
+    /// [`Self::lookup`] of four directions (one coordinate per `Vec4`, a lane per direction):
+    /// the lat-long mapping four lanes at a time ([`mapping::x4`]), the texel reads and the
+    /// other mappings one lane at a time. Every lane equals `lookup` of its direction bit for
+    /// bit.
+    #[inline]
+    pub fn lookup4(&self, d: [Vec4; 3]) -> [Vec3; 4] {
+        match *self {
+            Source::LatLong(img) => {
+                let (u, v) = mapping::x4::latlong_dir_to_uv_fast(d);
+                let (px, py) = (u * img.width as f32, v * img.height as f32);
+                let at = |i: usize| bilinear(img, Vec2::new(px[i], py[i]), true);
+                [at(0), at(1), at(2), at(3)]
+            }
+            _ => std::array::from_fn(|i| self.lookup(Vec3::new(d[0][i], d[1][i], d[2][i]))),
         }
     }
 
