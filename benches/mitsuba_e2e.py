@@ -4,7 +4,7 @@
     python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
                                    [--scenes a,b] [--spp 4,16,64] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
-                                   [--mitsuba-geometry analytic|mesh]
+                                   [--mitsuba-geometry analytic|mesh] [--seeds 4]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
 `../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
@@ -22,8 +22,13 @@ with the same conventions):
    in Mitsuba, which is display only).
 2. Convergence: each renderer at each of `--spp`, timed (Mitsuba: `mi.render()` only, after a
    warm-up run so the LLVM kernels are cached; relight: its own "render N s", which excludes
-   loading; the fastest of `--repeat` alternating runs), relative MSE over the whole image
-   against its own reference.
+   loading; the fastest of `--repeat` alternating runs of seed 0), relative MSE over the whole
+   image against its own reference, averaged over `--seeds` seeds (the later seeds rendered
+   with all threads, for their error only). One image's relMSE is a noisy number where a few
+   fireflies carry much of it: on the plane-and-sphere and demo scenes, 0.1% of the pixels hold
+   20-40% of relight's error, and the demo's single-seed values at 16 spp range over 8x (sun
+   caustics off its polished spheres). The summary also gives the ratio from medians over
+   seeds, which those rare paths do not move.
 3. Time to equal relative MSE: the target is Mitsuba's error at the middle spp; relight's spp for
    that error comes from a log-log fit of its own error curve, its time from its measured time
    per spp. Reported as the ratio relight time / Mitsuba time (below 1: relight is faster).
@@ -83,6 +88,7 @@ def main():
     ap.add_argument("--mitsuba-geometry", choices=("analytic", "mesh"), default="analytic",
                     help="refs scenes in Mitsuba: analytic spheres (mitsuba_render.py) or the GLB's own "
                     "sphere meshes (mitsuba_mesh.py)")
+    ap.add_argument("--seeds", type=int, default=4, help="seeds whose relMSE is averaged per point")
     ap.add_argument("--variant", default="llvm_ad_rgb",
                     help="Mitsuba variant timed (llvm_ad_rgb or scalar_rgb); the reference is always llvm_ad_rgb")
     a = ap.parse_args()
@@ -117,7 +123,7 @@ def main():
     def res(scene):
         return "256x144" if scene == "demo" else "256x256"
 
-    def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin, variant=a.variant):
+    def mitsuba(scene, spp, path, threads=mi_threads, pinned=pin, variant=a.variant, seed=0):
         if scene == "demo":
             driver = [os.path.join(HERE, "mitsuba_demo.py"), "--glb", os.path.join(REPO, "scenes/demo.glb")]
         elif mesh:
@@ -126,7 +132,7 @@ def main():
             driver = [os.path.join(refs, "mitsuba_render.py"), "--scene", scene]
         o = run(pinned + [sys.executable] + driver + ["--env", env, "--spp", str(spp), "--res", res(scene),
                                                       "--out", path, "--variant", variant, "--threads", threads,
-                                                      "--max-depth", "8"])
+                                                      "--max-depth", "8", "--seed", str(seed)])
         return float(re.search(r"render_s=([0-9.]+)", o).group(1))
 
     def relight(glb, size, spp, path, extra=(), pinned=pin, threads=rl_threads):
@@ -134,8 +140,9 @@ def main():
                           "--max-depth", "8", "-o", path, "--quiet"] + list(threads) + list(extra))
         return float(re.search(r"render ([0-9.]+) s", o).group(1))
 
-    print("| scene | refs agree (relMSE, object) | spp | Mitsuba s | relight s | Mitsuba relMSE | relight relMSE |")
-    print("|---|---|---|---|---|---|---|")
+    print("| scene | refs agree (relMSE, object) | spp | Mitsuba s | relight s | Mitsuba relMSE | relight relMSE "
+          "| per-seed range: Mitsuba, relight |")
+    print("|---|---|---|---|---|---|---|---|")
     summary = []
     for scene in a.scenes.split(","):
         if scene == "demo":
@@ -173,31 +180,45 @@ def main():
             for _ in range(a.repeat):
                 t_mi = min(t_mi, mitsuba(scene, spp, p_mi))
                 t_rl = min(t_rl, relight(glb, res(scene), spp, p_rl))
-            e_mi = relmse(exrio.read_rgb(p_mi), M)
-            e_rl = relmse(exrio.read_rgb(p_rl), R)
-            rows.append((spp, t_mi, t_rl, e_mi, e_rl))
-            print("| %s | %.2e (lum %.4f) | %d | %.3f | %.3f | %.3e | %.3e |"
-                  % (scene, agree, lum_ratio, spp, t_mi, t_rl, e_mi, e_rl), flush=True)
-        # log-log fit of relight's error curve: log e = c + s log spp
+            e_mi = [relmse(exrio.read_rgb(p_mi), M)]
+            e_rl = [relmse(exrio.read_rgb(p_rl), R)]
+            for seed in range(1, a.seeds):
+                q_mi = os.path.join(out, "%s.mi%s%d.s%d.exr" % (scene, geo, spp, seed))
+                q_rl = os.path.join(out, "%s.rl%d.s%d.exr" % (scene, spp, seed))
+                mitsuba(scene, spp, q_mi, threads=str(os.cpu_count()), pinned=[], seed=seed)
+                relight(glb, res(scene), spp, q_rl, extra=["--seed", str(seed)], pinned=[], threads=[])
+                e_mi.append(relmse(exrio.read_rgb(q_mi), M))
+                e_rl.append(relmse(exrio.read_rgb(q_rl), R))
+            spread = "%.2g-%.2g | %.2g-%.2g" % (min(e_mi), max(e_mi), min(e_rl), max(e_rl))
+            med_mi, med_rl = float(np.median(e_mi)), float(np.median(e_rl))
+            e_mi, e_rl = float(np.mean(e_mi)), float(np.mean(e_rl))
+            rows.append((spp, t_mi, t_rl, e_mi, e_rl, med_mi, med_rl))
+            print("| %s | %.2e (lum %.4f) | %d | %.3f | %.3f | %.3e | %.3e | %s |"
+                  % (scene, agree, lum_ratio, spp, t_mi, t_rl, e_mi, e_rl, spread), flush=True)
+        # log-log fit of relight's error curve: log e = c + s log spp (mean relMSE over seeds;
+        # the same with medians over seeds, which rare fireflies do not move)
         xs = np.log([r[0] for r in rows])
-        ys = np.log([r[4] for r in rows])
-        s, c = np.polyfit(xs, ys, 1)
         mid = rows[len(rows) // 2]
-        target = mid[3]
-        spp_rl = math.exp((math.log(target) - c) / s)
         t_per_spp_rl = sum(r[2] for r in rows) / sum(r[0] for r in rows)
-        t_rl = spp_rl * t_per_spp_rl
-        summary.append((scene, agree, mid[0], mid[1], target, spp_rl, t_rl, t_rl / mid[1], s,
-                        t_per_spp_rl / (sum(r[1] for r in rows) / sum(r[0] for r in rows))))
+
+        def time_to(col_rl, col_mi):
+            s, c = np.polyfit(xs, np.log([r[col_rl] for r in rows]), 1)
+            spp_rl = math.exp((math.log(mid[col_mi]) - c) / s)
+            return spp_rl, spp_rl * t_per_spp_rl, s
+
+        spp_rl, t_rl, s = time_to(4, 3)
+        _, t_med, _ = time_to(6, 5)
+        summary.append((scene, agree, mid[0], mid[1], mid[3], spp_rl, t_rl, t_rl / mid[1], s,
+                        t_per_spp_rl / (sum(r[1] for r in rows) / sum(r[0] for r in rows)), t_med / mid[1]))
     print()
     print("threads=%s variant=%s geometry=%s; target = Mitsuba's relMSE at %d spp"
           % (a.threads, a.variant, a.mitsuba_geometry, spps[len(spps) // 2]))
     print("| scene | refs agree | Mitsuba s | target relMSE | relight spp for it | relight s | **time ratio** "
-          "| relight error slope | time per spp ratio |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| relight error slope | time per spp ratio | time ratio by median relMSE |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in summary:
-        print("| %s | %.2e | %.3f | %.3e | %.1f | %.3f | **%.2f** | %.2f | %.2f |"
-              % (r[0], r[1], r[3], r[4], r[5], r[6], r[7], r[8], r[9]))
+        print("| %s | %.2e | %.3f | %.3e | %.1f | %.3f | **%.2f** | %.2f | %.2f | %.2f |"
+              % (r[0], r[1], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10]))
     print("RESULT work=%s" % work)
 
 
