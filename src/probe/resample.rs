@@ -131,12 +131,33 @@ fn to_cube_with(src: &Source, n: usize, rotate_y_deg: f32, four_wide: bool) -> C
         let d = cube_face_to_dir(f, a, b).normalize();
         src.lookup(if inv != 0.0 { rotate_y(d, inv) } else { d })
     };
+    let nf = Vec4::splat(n as f32);
     let grids: Vec<Vec<f32>> = (0..6)
         .map(|f| {
-            corner_grid(n, n, |i, j| Some(look(f, 2.0 * i as f32 / n as f32 - 1.0, 2.0 * j as f32 / n as f32 - 1.0)))
+            if four_wide {
+                // Four corners of a row at a time (the last group padded with repeats).
+                let r = n + 1;
+                let mut g = vec![0f32; r * r];
+                g.par_chunks_mut(r).enumerate().for_each(|(j, row)| {
+                    let b = Vec4::splat(2.0 * j as f32 / n as f32 - 1.0);
+                    for i0 in (0..r).step_by(4) {
+                        let lane = |l: usize| (i0 + l).min(n) as f32;
+                        let a = Vec4::splat(2.0) * Vec4::new(lane(0), lane(1), lane(2), lane(3)) / nf - Vec4::ONE;
+                        let d = x4::cube_face_to_unit_dir(f, a, b);
+                        let l = src.lookup4(if inv != 0.0 { x4::rotate_y(d, inv) } else { d });
+                        for (out, v) in row[i0..].iter_mut().zip(l) {
+                            *out = crate::image::luminance(v);
+                        }
+                    }
+                });
+                g
+            } else {
+                corner_grid(n, n, |i, j| {
+                    Some(look(f, 2.0 * i as f32 / n as f32 - 1.0, 2.0 * j as f32 / n as f32 - 1.0))
+                })
+            }
         })
         .collect();
-    let nf = Vec4::splat(n as f32);
     CubeMap::from_fn(n, |f, x, y| {
         let corners = corners_of(&grids[f], n, x, y);
         if four_wide {
