@@ -460,7 +460,7 @@ fn bad_inputs_give_clear_errors() {
         ("zero".into(), vec![s(&d("zero.pfm"))], "empty"),
         ("short".into(), vec![s(&d("short.pfm"))], "truncated"),
         ("huge hdr".into(), vec![s(&d("huge.hdr"))], "huge.hdr"),
-        ("square auto".into(), vec![s(&d("square.pfm"))], "--from angular"),
+        ("square auto".into(), vec![s(&d("square.pfm"))], "--from (convert, info)"),
         ("non-square angular".into(), vec![s(&d("wide.pfm")), "--from".into(), "angular".into()], "square"),
         ("bad aspect".into(), vec![s(&d("wide.pfm"))], "cannot tell the mapping"),
     ];
@@ -476,6 +476,10 @@ fn bad_inputs_give_clear_errors() {
         assert_clean_error(&r, needle);
         assert!(!d("out.exr").exists(), "{what}: output written despite the error");
     }
+    // render names its own flag for the mapping.
+    let r = relight(&["render", "--probe", &s(&d("square.pfm")), "--size", "8x8", "-o", &s(&d("out.png"))]);
+    assert_clean_error(&r, "--probe-mapping (render, compare): angular or sphere");
+    assert!(!d("out.png").exists());
     // A missing output folder: an error naming it, and nothing left behind.
     let r = relight(&["convert", &s(&good), "--to", "cross", "-o", &s(&d("no/such/dir/out.exr"))]);
     assert_clean_error(&r, "does not exist");
@@ -593,7 +597,7 @@ fn one_by_one_images() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("one.pfm");
     write_image(&p, &Image::from_fn(1, 1, |_, _| Vec3::splat(2.0)), &WriteOptions::default()).unwrap();
-    assert_clean_error(&relight(&["info", p.to_str().unwrap()]), "--from angular");
+    assert_clean_error(&relight(&["info", p.to_str().unwrap()]), "--from (convert, info)");
     let r = relight(&["info", p.to_str().unwrap(), "--from", "latlong", "--json"]);
     assert_eq!(r.0, 0, "{}", r.2);
     let j: serde_json::Value = serde_json::from_str(&r.1).unwrap();

@@ -99,18 +99,21 @@ fn decide_mapping(path: &Path, img: &Image, info: &FileInfo) -> Result<Mapping> 
     } else if w == h {
         Err(Error::format(
             path,
-            format!("{w}×{h} is square: say which mapping it is with --from angular or --from sphere"),
+            format!("{w}×{h} is square: an angular map or a mirror ball? {NAME_IT}: angular or sphere"),
         ))
     } else {
         Err(Error::format(
             path,
             format!(
                 "cannot tell the mapping of a {w}×{h} image (expected 2:1 lat-long, 4:3 cross, \
-                 3:4 vertical cross or 1:6 strip); pass --from"
+                 3:4 vertical cross or 1:6 strip); {NAME_IT}"
             ),
         ))
     }
 }
+
+/// How the user names a probe's mapping, in each command that reads one.
+const NAME_IT: &str = "name it with --from (convert, info) or --probe-mapping (render, compare)";
 
 fn check_shape(path: &Path, m: Mapping, img: &Image) -> Result<()> {
     let (w, h) = (img.width, img.height);
