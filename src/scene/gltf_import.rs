@@ -337,20 +337,38 @@ impl Importer<'_> {
         };
         let (ws, wt) = (wrap(sampler.wrap_s()), wrap(sampler.wrap_t()));
         let nearest = matches!(sampler.mag_filter(), Some(gltf::texture::MagFilter::Nearest));
-        let out = self.image(tex.source()).map(|img| {
-            let rgba = img.to_rgba32f();
-            let (w, h) = (rgba.width() as usize, rgba.height() as usize);
-            let texels = rgba
-                .pixels()
-                .map(|p| {
-                    if srgb {
-                        Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
-                    } else {
-                        Vec4::new(p[0], p[1], p[2], p[3])
-                    }
-                })
-                .collect();
-            Texture { width: w, height: h, texels, wrap_s: ws, wrap_t: wt, nearest }
+        let out = self.image(tex.source()).and_then(|img| {
+            let (w, h) = (img.width() as usize, img.height() as usize);
+            let decode = |p: [f32; 4]| {
+                if srgb {
+                    Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
+                } else {
+                    Vec4::from_array(p)
+                }
+            };
+            let eight_bit = matches!(
+                img,
+                image::DynamicImage::ImageLuma8(_)
+                    | image::DynamicImage::ImageLumaA8(_)
+                    | image::DynamicImage::ImageRgb8(_)
+                    | image::DynamicImage::ImageRgba8(_)
+            );
+            if eight_bit {
+                // The tables hold what the f32 path gives each byte value (the image crate's own
+                // u8 → f32 conversion, then the sRGB decode), so both paths agree to the bit.
+                let ramp = image::RgbaImage::from_fn(256, 1, |x, _| image::Rgba([x as u8; 4]));
+                let ramp = image::DynamicImage::ImageRgba8(ramp).to_rgba32f();
+                let (mut rgb, mut alpha) = ([0f32; 256], [0f32; 256]);
+                for (v, p) in ramp.pixels().enumerate() {
+                    let d = decode(p.0);
+                    (rgb[v], alpha[v]) = (d.x, d.w);
+                }
+                let data = img.to_rgba8().pixels().map(|p| p.0).collect();
+                Texture::from_rgba8(w, h, data, rgb, alpha, (ws, wt), nearest)
+            } else {
+                let texels = img.to_rgba32f().pixels().map(|p| decode(p.0)).collect();
+                Texture::from_rgba32f(w, h, texels, (ws, wt), nearest)
+            }
         });
         let id = out.map(|t| {
             self.scene.textures.push(t);

@@ -1,5 +1,5 @@
-//! Textures: decoded once to linear f32 RGBA, sampled bilinearly with glTF wrap modes and
-//! KHR_texture_transform.
+//! Textures: 8-bit images kept as bytes with a decoding table, others as linear f32 RGBA;
+//! sampled bilinearly with glTF wrap modes and KHR_texture_transform.
 
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
@@ -14,21 +14,53 @@ pub enum Wrap {
     Clamp,
 }
 
-/// A decoded texture (linear values; sRGB textures are decoded at load).
+/// A decoded texture: linear values, sampled bilinearly.
 #[derive(Clone, Debug)]
 pub struct Texture {
     /// Width.
     pub width: usize,
     /// Height.
     pub height: usize,
-    /// Texels, row-major, top row first.
-    pub texels: Vec<Vec4>,
+    texels: Texels,
     /// Wrap in u.
     pub wrap_s: Wrap,
     /// Wrap in v.
     pub wrap_t: Wrap,
     /// Nearest-neighbour magnification (glTF NEAREST mag filter).
     pub nearest: bool,
+}
+
+/// How a texture's texels are held. 8-bit images (nearly every glTF texture) keep their bytes,
+/// 4 per texel, and decode through a 256-entry table per byte value (pbrt-v4 keeps 8-bit images
+/// the same way): a quarter of the memory of f32 RGBA, which a model with a dozen 4096²
+/// textures needs (3 GB against 0.8 GB). Other images are f32 RGBA.
+#[derive(Clone, Debug)]
+enum Texels {
+    /// RGBA bytes; colour through `rgb` (sRGB-decoded or linear), alpha through `alpha`
+    /// (always linear).
+    Rgba8 { data: Vec<[u8; 4]>, rgb: Box<[f32; 256]>, alpha: Box<[f32; 256]> },
+    /// f32 RGBA, linear.
+    Rgba32F(Vec<Vec4>),
+}
+
+impl Texels {
+    #[inline(always)]
+    fn get(&self, i: usize) -> Vec4 {
+        match self {
+            Texels::Rgba8 { data, rgb, alpha } => {
+                let [r, g, b, a] = data[i];
+                Vec4::new(rgb[r as usize], rgb[g as usize], rgb[b as usize], alpha[a as usize])
+            }
+            Texels::Rgba32F(t) => t[i],
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Texels::Rgba8 { data, .. } => data.len(),
+            Texels::Rgba32F(t) => t.len(),
+        }
+    }
 }
 
 /// A material's use of a texture: which one, which UV set, and its KHR_texture_transform.
@@ -59,23 +91,70 @@ fn wrap(x: i64, n: usize, w: Wrap) -> usize {
 }
 
 impl Texture {
+    /// A texture of `width × height` linear f32 RGBA texels (row-major, top row first), or
+    /// `None` when the sizes disagree or it is empty.
+    pub fn from_rgba32f(
+        width: usize,
+        height: usize,
+        texels: Vec<Vec4>,
+        wrap: (Wrap, Wrap),
+        nearest: bool,
+    ) -> Option<Self> {
+        (width > 0 && height > 0 && texels.len() == width * height).then_some(Texture {
+            width,
+            height,
+            texels: Texels::Rgba32F(texels),
+            wrap_s: wrap.0,
+            wrap_t: wrap.1,
+            nearest,
+        })
+    }
+
+    /// A texture of `width × height` RGBA bytes, whose byte value `v` means `rgb[v]` in the
+    /// colour channels and `alpha[v]` in alpha (the tables hold the decoded linear values); `None`
+    /// when the sizes disagree or it is empty.
+    pub fn from_rgba8(
+        width: usize,
+        height: usize,
+        data: Vec<[u8; 4]>,
+        rgb: [f32; 256],
+        alpha: [f32; 256],
+        wrap: (Wrap, Wrap),
+        nearest: bool,
+    ) -> Option<Self> {
+        (width > 0 && height > 0 && data.len() == width * height).then(|| Texture {
+            width,
+            height,
+            texels: Texels::Rgba8 { data, rgb: Box::new(rgb), alpha: Box::new(alpha) },
+            wrap_s: wrap.0,
+            wrap_t: wrap.1,
+            nearest,
+        })
+    }
+
+    /// Texel `(x, y)`, linear.
+    #[inline]
+    pub fn texel(&self, x: usize, y: usize) -> Vec4 {
+        self.texels.get(y * self.width + x)
+    }
+
     /// Bilinear lookup at `uv` (glTF: u right, v down from the top-left of the image).
     pub fn sample(&self, uv: Vec2) -> Vec4 {
         if !uv.is_finite() {
-            return self.texels[0];
+            return self.texels.get(0);
         }
         let x = uv.x * self.width as f32 - 0.5;
         let y = uv.y * self.height as f32 - 0.5;
         if self.nearest {
             let xi = wrap((x + 0.5).floor() as i64, self.width, self.wrap_s);
             let yi = wrap((y + 0.5).floor() as i64, self.height, self.wrap_t);
-            return self.texels[yi * self.width + xi];
+            return self.texels.get(yi * self.width + xi);
         }
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
         let (x0, y0) = (x0 as i64, y0 as i64);
         let t = |xi: i64, yi: i64| {
-            self.texels[wrap(yi, self.height, self.wrap_t) * self.width + wrap(xi, self.width, self.wrap_s)]
+            self.texels.get(wrap(yi, self.height, self.wrap_t) * self.width + wrap(xi, self.width, self.wrap_s))
         };
         let top = t(x0, y0).lerp(t(x0 + 1, y0), fx);
         let bot = t(x0, y0 + 1).lerp(t(x0 + 1, y0 + 1), fx);
@@ -84,7 +163,7 @@ impl Texture {
 
     /// The mean texel value (used to estimate emitted power).
     pub fn mean(&self) -> Vec4 {
-        self.texels.iter().copied().sum::<Vec4>() / self.texels.len().max(1) as f32
+        (0..self.texels.len()).map(|i| self.texels.get(i)).sum::<Vec4>() / self.texels.len().max(1) as f32
     }
 }
 
@@ -94,5 +173,41 @@ impl TexRef {
     pub fn uv(&self, uv: Vec2) -> Vec2 {
         let p = self.transform * Vec3::new(uv.x, uv.y, 1.0);
         Vec2::new(p.x, p.y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bytes through the tables sample exactly as the same values stored as f32, at any `uv`,
+    /// in every wrap mode, and reject sizes that disagree.
+    #[test]
+    fn byte_texels_sample_as_their_decoded_values() {
+        let mut rng = crate::sampling::rng::Rng::new(9);
+        let (w, h) = (7, 5);
+        let data: Vec<[u8; 4]> = (0..w * h).map(|_| std::array::from_fn(|_| (rng.next_u64() & 255) as u8)).collect();
+        let rgb: [f32; 256] = std::array::from_fn(|v| crate::image::tonemap::srgb_decode(v as f32 / 255.0));
+        let alpha: [f32; 256] = std::array::from_fn(|v| v as f32 / 255.0);
+        let f32s = data
+            .iter()
+            .map(|p| Vec4::new(rgb[p[0] as usize], rgb[p[1] as usize], rgb[p[2] as usize], alpha[p[3] as usize]))
+            .collect::<Vec<_>>();
+        for wrap in [(Wrap::Repeat, Wrap::Mirror), (Wrap::Clamp, Wrap::Repeat)] {
+            for nearest in [false, true] {
+                let a = Texture::from_rgba8(w, h, data.clone(), rgb, alpha, wrap, nearest).unwrap();
+                let b = Texture::from_rgba32f(w, h, f32s.clone(), wrap, nearest).unwrap();
+                assert_eq!(a.texel(3, 2), b.texel(3, 2));
+                for _ in 0..2000 {
+                    let uv = Vec2::new(rng.next_f32() * 3.0 - 1.0, rng.next_f32() * 3.0 - 1.0);
+                    assert_eq!(a.sample(uv), b.sample(uv), "{uv}");
+                }
+                assert_eq!(a.mean(), b.mean());
+            }
+        }
+        assert!(
+            Texture::from_rgba8(w, h, data[1..].to_vec(), rgb, alpha, (Wrap::Repeat, Wrap::Repeat), false).is_none()
+        );
+        assert!(Texture::from_rgba32f(0, 0, Vec::new(), (Wrap::Repeat, Wrap::Repeat), false).is_none());
     }
 }
