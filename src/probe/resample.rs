@@ -131,6 +131,10 @@ fn to_cube_with(src: &Source, n: usize, rotate_y_deg: f32, four_wide: bool) -> C
         let d = cube_face_to_dir(f, a, b).normalize();
         src.lookup(if inv != 0.0 { rotate_y(d, inv) } else { d })
     };
+    let look4 = |f: usize, a: Vec4, b: Vec4| {
+        let d = x4::cube_face_to_unit_dir(f, a, b);
+        src.lookup4(if inv != 0.0 { x4::rotate_y(d, inv) } else { d })
+    };
     let nf = Vec4::splat(n as f32);
     let grids: Vec<Vec<f32>> = (0..6)
         .map(|f| {
@@ -143,9 +147,7 @@ fn to_cube_with(src: &Source, n: usize, rotate_y_deg: f32, four_wide: bool) -> C
                     for i0 in (0..r).step_by(4) {
                         let lane = |l: usize| (i0 + l).min(n) as f32;
                         let a = Vec4::splat(2.0) * Vec4::new(lane(0), lane(1), lane(2), lane(3)) / nf - Vec4::ONE;
-                        let d = x4::cube_face_to_unit_dir(f, a, b);
-                        let l = src.lookup4(if inv != 0.0 { x4::rotate_y(d, inv) } else { d });
-                        for (out, v) in row[i0..].iter_mut().zip(l) {
+                        for (out, v) in row[i0..].iter_mut().zip(look4(f, a, b)) {
                             *out = crate::image::luminance(v);
                         }
                     }
@@ -164,9 +166,7 @@ fn to_cube_with(src: &Source, n: usize, rotate_y_deg: f32, four_wide: bool) -> C
             integrate(k, corners, floor, |fx, fy, _| {
                 let a = Vec4::splat(2.0) * (Vec4::splat(x as f32) + Vec4::from_array(fx)) / nf - Vec4::ONE;
                 let b = Vec4::splat(2.0) * (Vec4::splat(y as f32) + Vec4::from_array(fy)) / nf - Vec4::ONE;
-                let d = x4::cube_face_to_unit_dir(f, a, b);
-                let l = src.lookup4(if inv != 0.0 { x4::rotate_y(d, inv) } else { d });
-                let w = x4::cube_jacobian(a, b);
+                let (l, w) = (look4(f, a, b), x4::cube_jacobian(a, b));
                 std::array::from_fn(|i| Some((l[i], w[i])))
             })
         } else {
