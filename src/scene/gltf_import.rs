@@ -263,12 +263,34 @@ fn check_references(v: &serde_json::Value, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// A decoded glTF image, shared by the textures made from it (a colour texture and a linear one
+/// may read the same image): 8-bit images as their RGBA bytes, others as f32 RGBA, still
+/// undecoded. The decoder's own image is dropped as soon as this is made, so an import holds
+/// each image once.
+enum Decoded {
+    Bytes { w: usize, h: usize, data: std::sync::Arc<[[u8; 4]]> },
+    Float { w: usize, h: usize, data: Vec<[f32; 4]> },
+}
+
+impl Decoded {
+    fn new(img: image::DynamicImage) -> Decoded {
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        use image::DynamicImage::*;
+        match img {
+            ImageLuma8(_) | ImageLumaA8(_) | ImageRgb8(_) | ImageRgba8(_) => {
+                Decoded::Bytes { w, h, data: img.into_rgba8().pixels().map(|p| p.0).collect() }
+            }
+            _ => Decoded::Float { w, h, data: img.into_rgba32f().pixels().map(|p| p.0).collect() },
+        }
+    }
+}
+
 struct Importer<'a> {
     path: &'a Path,
     base: PathBuf,
     opts: &'a ImportOptions,
     buffers: Vec<Vec<u8>>,
-    images: HashMap<usize, Option<image::DynamicImage>>,
+    images: HashMap<usize, Option<Decoded>>,
     textures: HashMap<(usize, bool), Option<u32>>,
     scene: Scene,
     limits: crate::image::Limits,
@@ -288,7 +310,7 @@ impl Importer<'_> {
         }
     }
 
-    fn image(&mut self, img: gltf::Image) -> Option<&image::DynamicImage> {
+    fn image(&mut self, img: gltf::Image) -> Option<&Decoded> {
         let idx = img.index();
         if !self.images.contains_key(&idx) {
             let bytes: Result<Vec<u8>> = match img.source() {
@@ -313,7 +335,7 @@ impl Importer<'_> {
                 r.decode().map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))
             });
             let v = match decoded {
-                Ok(d) => Some(d),
+                Ok(d) => Some(Decoded::new(d)),
                 Err(e) => {
                     self.warn(format!("{e}; the texture is ignored"));
                     None
@@ -338,7 +360,6 @@ impl Importer<'_> {
         let (ws, wt) = (wrap(sampler.wrap_s()), wrap(sampler.wrap_t()));
         let nearest = matches!(sampler.mag_filter(), Some(gltf::texture::MagFilter::Nearest));
         let out = self.image(tex.source()).and_then(|img| {
-            let (w, h) = (img.width() as usize, img.height() as usize);
             let decode = |p: [f32; 4]| {
                 if srgb {
                     Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
@@ -346,28 +367,22 @@ impl Importer<'_> {
                     Vec4::from_array(p)
                 }
             };
-            let eight_bit = matches!(
-                img,
-                image::DynamicImage::ImageLuma8(_)
-                    | image::DynamicImage::ImageLumaA8(_)
-                    | image::DynamicImage::ImageRgb8(_)
-                    | image::DynamicImage::ImageRgba8(_)
-            );
-            if eight_bit {
-                // The tables hold what the f32 path gives each byte value (the image crate's own
-                // u8 → f32 conversion, then the sRGB decode), so both paths agree to the bit.
-                let ramp = image::RgbaImage::from_fn(256, 1, |x, _| image::Rgba([x as u8; 4]));
-                let ramp = image::DynamicImage::ImageRgba8(ramp).to_rgba32f();
-                let (mut rgb, mut alpha) = ([0f32; 256], [0f32; 256]);
-                for (v, p) in ramp.pixels().enumerate() {
-                    let d = decode(p.0);
-                    (rgb[v], alpha[v]) = (d.x, d.w);
+            match img {
+                Decoded::Bytes { w, h, data } => {
+                    // The tables hold what the f32 path gives each byte value (the image crate's
+                    // own u8 → f32 conversion, then the sRGB decode), so both agree to the bit.
+                    let ramp = image::RgbaImage::from_fn(256, 1, |x, _| image::Rgba([x as u8; 4]));
+                    let ramp = image::DynamicImage::ImageRgba8(ramp).to_rgba32f();
+                    let (mut rgb, mut alpha) = ([0f32; 256], [0f32; 256]);
+                    for (v, p) in ramp.pixels().enumerate() {
+                        let d = decode(p.0);
+                        (rgb[v], alpha[v]) = (d.x, d.w);
+                    }
+                    Texture::from_rgba8(*w, *h, data.clone(), rgb, alpha, (ws, wt), nearest)
                 }
-                let data = img.to_rgba8().pixels().map(|p| p.0).collect();
-                Texture::from_rgba8(w, h, data, rgb, alpha, (ws, wt), nearest)
-            } else {
-                let texels = img.to_rgba32f().pixels().map(|p| decode(p.0)).collect();
-                Texture::from_rgba32f(w, h, texels, (ws, wt), nearest)
+                Decoded::Float { w, h, data } => {
+                    Texture::from_rgba32f(*w, *h, data.iter().map(|&p| decode(p)).collect(), (ws, wt), nearest)
+                }
             }
         });
         let id = out.map(|t| {

@@ -2,6 +2,7 @@
 //! sampled bilinearly with glTF wrap modes and KHR_texture_transform.
 
 use glam::{Mat3, Vec2, Vec3, Vec4};
+use std::sync::Arc;
 
 /// glTF sampler wrap mode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,7 +39,7 @@ pub struct Texture {
 enum Texels {
     /// RGBA bytes; colour through `rgb` (sRGB-decoded or linear), alpha through `alpha`
     /// (always linear).
-    Rgba8 { data: Vec<[u8; 4]>, rgb: Box<[f32; 256]>, alpha: Box<[f32; 256]> },
+    Rgba8 { data: Arc<[[u8; 4]]>, rgb: Box<[f32; 256]>, alpha: Box<[f32; 256]> },
     /// f32 RGBA, linear.
     Rgba32F(Vec<Vec4>),
 }
@@ -110,13 +111,14 @@ impl Texture {
         })
     }
 
-    /// A texture of `width × height` RGBA bytes, whose byte value `v` means `rgb[v]` in the
-    /// colour channels and `alpha[v]` in alpha (the tables hold the decoded linear values); `None`
-    /// when the sizes disagree or it is empty.
+    /// A texture of `width × height` RGBA bytes (shared: textures made from one image keep one
+    /// copy), whose byte value `v` means `rgb[v]` in the colour channels and `alpha[v]` in alpha
+    /// (the tables hold the decoded linear values); `None` when the sizes disagree or it is
+    /// empty.
     pub fn from_rgba8(
         width: usize,
         height: usize,
-        data: Vec<[u8; 4]>,
+        data: Arc<[[u8; 4]]>,
         rgb: [f32; 256],
         alpha: [f32; 256],
         wrap: (Wrap, Wrap),
@@ -195,7 +197,7 @@ mod tests {
             .collect::<Vec<_>>();
         for wrap in [(Wrap::Repeat, Wrap::Mirror), (Wrap::Clamp, Wrap::Repeat)] {
             for nearest in [false, true] {
-                let a = Texture::from_rgba8(w, h, data.clone(), rgb, alpha, wrap, nearest).unwrap();
+                let a = Texture::from_rgba8(w, h, data.clone().into(), rgb, alpha, wrap, nearest).unwrap();
                 let b = Texture::from_rgba32f(w, h, f32s.clone(), wrap, nearest).unwrap();
                 assert_eq!(a.texel(3, 2), b.texel(3, 2));
                 for _ in 0..2000 {
@@ -205,9 +207,7 @@ mod tests {
                 assert_eq!(a.mean(), b.mean());
             }
         }
-        assert!(
-            Texture::from_rgba8(w, h, data[1..].to_vec(), rgb, alpha, (Wrap::Repeat, Wrap::Repeat), false).is_none()
-        );
+        assert!(Texture::from_rgba8(w, h, data[1..].into(), rgb, alpha, (Wrap::Repeat, Wrap::Repeat), false).is_none());
         assert!(Texture::from_rgba32f(0, 0, Vec::new(), (Wrap::Repeat, Wrap::Repeat), false).is_none());
     }
 }
