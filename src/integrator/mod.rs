@@ -374,10 +374,14 @@ impl World {
         let strategy = st.strategy;
         let occluded =
             |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v));
-        // The numbers of each bounce's light sample are drawn before the ray that reaches the
-        // bounce is traced (the same draws in the same order as drawing them at their use:
-        // nothing is drawn in between), so that the environment bin they select is on its way
-        // from memory during traversal.
+        // Each bounce's light-sample numbers are drawn as soon as its ray is known to hit,
+        // before the surface is evaluated (the same draws in the same order as drawing them at
+        // their use: nothing is drawn in between), so that the environment bin they select is
+        // on its way from memory meanwhile. Drawing them before tracing, as until session 7,
+        // gave the prefetch a whole traversal of lead but spent the draws on every escaping
+        // ray: this is 4.8% fewer instructions per sample (Lambert sphere; 5.0% on the demo),
+        // at the same speed within this machine's noise (sphere medians 0.855 s both, 12
+        // alternating rounds; demo 1.44 → 1.37 s, 8 rounds).
         let draw_nee = |rng: &mut Sampler| {
             strategy.nee().then(|| {
                 let u_sel = rng.next_1d();
@@ -388,7 +392,6 @@ impl World {
                 (u_sel, u)
             })
         };
-        let mut nee_u = draw_nee(rng);
         for depth in 1..=st.max_depth {
             *rays += 1;
             let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v));
@@ -419,6 +422,9 @@ impl World {
             if sigma != Vec3::ZERO {
                 beta *= transmittance(sigma, hit.t);
             }
+            // The light sample's numbers, drawn once the ray is known to hit (an escaping ray
+            // needs none), and its bin prefetched while the surface is evaluated.
+            let nee_u = draw_nee(rng);
             let wo = -d;
             let sf = self.surface(hit.tri, hit.uv, wo);
             if sf.emission != Vec3::ZERO {
@@ -563,9 +569,8 @@ impl World {
             o = self.offset(sf.p, sf.ng, wi);
             d = wi;
             // If the ray escapes, its radiance and pdf are read from here: start loading them
-            // while the ray is traced; and the same for the next light sample's bin.
+            // while the ray is traced.
             self.env.prefetch(d);
-            nee_u = draw_nee(rng);
         }
         l
     }
