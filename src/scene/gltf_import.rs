@@ -268,19 +268,68 @@ fn check_references(v: &serde_json::Value, path: &Path) -> Result<()> {
 /// undecoded. The decoder's own image is dropped as soon as this is made, so an import holds
 /// each image once.
 enum Decoded {
-    Bytes { w: usize, h: usize, data: std::sync::Arc<[[u8; 4]]> },
-    Float { w: usize, h: usize, data: Vec<[f32; 4]> },
+    /// RGBA bytes, and what the image crate's f32 conversion makes of each byte value in this
+    /// image's own format (`ramp[v]`: a colour channel and the alpha channel of value `v`).
+    Bytes {
+        w: usize,
+        h: usize,
+        data: std::sync::Arc<[[u8; 4]]>,
+        ramp: Box<[[f32; 4]; 256]>,
+    },
+    Float {
+        w: usize,
+        h: usize,
+        data: Vec<[f32; 4]>,
+    },
 }
 
 impl Decoded {
     fn new(img: image::DynamicImage) -> Decoded {
         let (w, h) = (img.width() as usize, img.height() as usize);
         use image::DynamicImage::*;
-        match img {
-            ImageLuma8(_) | ImageLumaA8(_) | ImageRgb8(_) | ImageRgba8(_) => {
-                Decoded::Bytes { w, h, data: img.into_rgba8().pixels().map(|p| p.0).collect() }
+        // The byte values 0..=255 as a 256×1 image of the same format, converted as the image
+        // itself would be: the conversion differs between formats (grey with alpha does not
+        // round like RGBA), so the table must come from the image's own one.
+        let ramp = |ramp: image::DynamicImage| {
+            let f = ramp.to_rgba32f();
+            Box::new(std::array::from_fn(|v| f.get_pixel(v as u32, 0).0))
+        };
+        let v = |x: u32| x as u8;
+        let ramp = match &img {
+            ImageLuma8(_) => ramp(ImageLuma8(image::GrayImage::from_fn(256, 1, |x, _| image::Luma([v(x)])))),
+            ImageLumaA8(_) => {
+                ramp(ImageLumaA8(image::GrayAlphaImage::from_fn(256, 1, |x, _| image::LumaA([v(x), v(x)]))))
             }
-            _ => Decoded::Float { w, h, data: img.into_rgba32f().pixels().map(|p| p.0).collect() },
+            ImageRgb8(_) => ramp(ImageRgb8(image::RgbImage::from_fn(256, 1, |x, _| image::Rgb([v(x); 3])))),
+            ImageRgba8(_) => ramp(ImageRgba8(image::RgbaImage::from_fn(256, 1, |x, _| image::Rgba([v(x); 4])))),
+            _ => return Decoded::Float { w, h, data: img.into_rgba32f().pixels().map(|p| p.0).collect() },
+        };
+        Decoded::Bytes { w, h, data: img.into_rgba8().pixels().map(|p| p.0).collect(), ramp }
+    }
+
+    /// A texture of this image: colour channels sRGB-decoded if `srgb`, alpha linear.
+    fn texture(&self, srgb: bool, wrap: (Wrap, Wrap), nearest: bool) -> Option<Texture> {
+        let decode = |p: [f32; 4]| {
+            if srgb {
+                Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
+            } else {
+                Vec4::from_array(p)
+            }
+        };
+        match self {
+            Decoded::Bytes { w, h, data, ramp } => {
+                // The tables hold what the f32 path gives each byte value (the image crate's
+                // own u8 → f32 conversion, then the sRGB decode), so both agree to the bit.
+                let (mut rgb, mut alpha) = ([0f32; 256], [0f32; 256]);
+                for (v, &p) in ramp.iter().enumerate() {
+                    let d = decode(p);
+                    (rgb[v], alpha[v]) = (d.x, d.w);
+                }
+                Texture::from_rgba8(*w, *h, data.clone(), rgb, alpha, wrap, nearest)
+            }
+            Decoded::Float { w, h, data } => {
+                Texture::from_rgba32f(*w, *h, data.iter().map(|&p| decode(p)).collect(), wrap, nearest)
+            }
         }
     }
 }
@@ -359,32 +408,7 @@ impl Importer<'_> {
         };
         let (ws, wt) = (wrap(sampler.wrap_s()), wrap(sampler.wrap_t()));
         let nearest = matches!(sampler.mag_filter(), Some(gltf::texture::MagFilter::Nearest));
-        let out = self.image(tex.source()).and_then(|img| {
-            let decode = |p: [f32; 4]| {
-                if srgb {
-                    Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
-                } else {
-                    Vec4::from_array(p)
-                }
-            };
-            match img {
-                Decoded::Bytes { w, h, data } => {
-                    // The tables hold what the f32 path gives each byte value (the image crate's
-                    // own u8 → f32 conversion, then the sRGB decode), so both agree to the bit.
-                    let ramp = image::RgbaImage::from_fn(256, 1, |x, _| image::Rgba([x as u8; 4]));
-                    let ramp = image::DynamicImage::ImageRgba8(ramp).to_rgba32f();
-                    let (mut rgb, mut alpha) = ([0f32; 256], [0f32; 256]);
-                    for (v, p) in ramp.pixels().enumerate() {
-                        let d = decode(p.0);
-                        (rgb[v], alpha[v]) = (d.x, d.w);
-                    }
-                    Texture::from_rgba8(*w, *h, data.clone(), rgb, alpha, (ws, wt), nearest)
-                }
-                Decoded::Float { w, h, data } => {
-                    Texture::from_rgba32f(*w, *h, data.iter().map(|&p| decode(p)).collect(), (ws, wt), nearest)
-                }
-            }
-        });
+        let out = self.image(tex.source()).and_then(|img| img.texture(srgb, (ws, wt), nearest));
         let id = out.map(|t| {
             self.scene.textures.push(t);
             (self.scene.textures.len() - 1) as u32
@@ -973,6 +997,51 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A texture made from the image's bytes holds, texel by texel, the bits of the f32 path
+    /// (the image crate's `to_rgba32f`, then the sRGB decode of the colour channels), in every
+    /// 8-bit format and for colour and linear use; other formats take the f32 path. Grey with
+    /// alpha rounds its bytes differently from RGBA, so one table for all formats would fail.
+    #[test]
+    fn byte_textures_equal_the_f32_path_in_every_format() {
+        use image::DynamicImage::*;
+        let mut rng = crate::sampling::rng::Rng::new(4);
+        let mut byte = || (rng.next_u64() & 255) as u8;
+        let (w, h) = (9u32, 4u32);
+        let px: Vec<[u8; 4]> = (0..w * h).map(|_| [byte(), byte(), byte(), byte()]).collect();
+        let at = |x: u32, y: u32| px[(y * w + x) as usize];
+        let images = [
+            ImageLuma8(image::GrayImage::from_fn(w, h, |x, y| image::Luma([at(x, y)[0]]))),
+            ImageLumaA8(image::GrayAlphaImage::from_fn(w, h, |x, y| image::LumaA([at(x, y)[0], at(x, y)[3]]))),
+            ImageRgb8(image::RgbImage::from_fn(w, h, |x, y| image::Rgb([at(x, y)[0], at(x, y)[1], at(x, y)[2]]))),
+            ImageRgba8(image::RgbaImage::from_fn(w, h, |x, y| image::Rgba(at(x, y)))),
+            ImageRgb16(image::ImageBuffer::from_fn(w, h, |x, y| {
+                image::Rgb(at(x, y).map(|c| c as u16 * 257)[..3].try_into().unwrap())
+            })),
+        ];
+        for img in images {
+            let name = format!("{:?}", img.color());
+            let f32s = img.to_rgba32f();
+            let d = Decoded::new(img);
+            for srgb in [false, true] {
+                let t = d.texture(srgb, (Wrap::Repeat, Wrap::Repeat), false).unwrap();
+                for (x, y, p) in f32s.enumerate_pixels() {
+                    let p = p.0;
+                    let want = if srgb {
+                        Vec4::new(srgb_decode(p[0]), srgb_decode(p[1]), srgb_decode(p[2]), p[3])
+                    } else {
+                        Vec4::from_array(p)
+                    };
+                    let got = t.texel(x as usize, y as usize);
+                    assert_eq!(
+                        got.to_array().map(f32::to_bits),
+                        want.to_array().map(f32::to_bits),
+                        "{name} srgb {srgb} ({x}, {y})"
+                    );
+                }
+            }
+        }
+    }
 
     /// Triangles (0, 2, 1) and (0, 3, 2) over four vertices with normal +Y.
     fn two_triangles(p: [Vec3; 4], uv: [Vec2; 4]) -> Mesh {
