@@ -422,9 +422,7 @@ impl World {
             if sigma != Vec3::ZERO {
                 beta *= transmittance(sigma, hit.t);
             }
-            // The light sample's numbers, drawn once the ray is known to hit (an escaping ray
-            // needs none), and its bin prefetched while the surface is evaluated.
-            let nee_u = draw_nee(rng);
+            let nee_u = draw_nee(rng); // before the surface: see `draw_nee`
             let wo = -d;
             let sf = self.surface(hit.tri, hit.uv, wo);
             if sf.emission != Vec3::ZERO {
