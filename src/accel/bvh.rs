@@ -396,10 +396,11 @@ impl Bvh {
 
     /// A traversal stack deep enough for this tree: `small`, on the call stack, when the tree
     /// is shallow enough (always, in practice), else `big` grown to the depth. (Not a closure
-    /// taking the stack: a closure would not inline into the AVX traversal.)
+    /// taking the stack: a closure would not inline into the AVX traversal.) Each node level
+    /// leaves at most `WIDTH - 1` entries; the closest-hit sort briefly holds one more.
     #[inline(always)]
     fn stack<'a, T: Copy + Default>(&self, small: &'a mut [T; INLINE_STACK], big: &'a mut Vec<T>) -> &'a mut [T] {
-        let need = self.depth * (WIDTH - 1);
+        let need = self.depth * (WIDTH - 1) + 1;
         if need <= INLINE_STACK {
             small
         } else {
@@ -526,21 +527,22 @@ impl<'s, R: BoxTest> Closest<'s, R> {
                 bvh.prefetch(node, mask);
                 // Two or more children: visit the nearest next, push the others farthest
                 // first so they pop nearest first.
-                let mut items = [(0u32, 0f32); WIDTH];
-                let mut n = 0;
+                // Insertion-sorted in place on top of the stack, the nearest last; it is
+                // then taken off again as the next node.
+                let sp = self.sp;
+                let mut top = sp;
                 for i in lanes(mask) {
                     let item = (node.child[i], tn[i / 4][i % 4]);
-                    let mut j = n;
-                    while j > 0 && items[j - 1].1 < item.1 {
-                        items[j] = items[j - 1];
+                    let mut j = top;
+                    while j > sp && self.stack[j - 1].1 < item.1 {
+                        self.stack[j] = self.stack[j - 1];
                         j -= 1;
                     }
-                    items[j] = item;
-                    n += 1;
+                    self.stack[j] = item;
+                    top += 1;
                 }
-                self.stack[self.sp..self.sp + n - 1].copy_from_slice(&items[..n - 1]);
-                self.sp += n - 1;
-                self.cur = items[n - 1].0;
+                self.sp = top - 1;
+                self.cur = self.stack[top - 1].0;
                 return true;
             }
         } else {
