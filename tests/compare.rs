@@ -56,8 +56,15 @@ fn base(w: usize, spp: u32) -> RenderOptions {
     }
 }
 
-const ALL: [Strategy; 6] =
-    [Strategy::Uniform, Strategy::Cosine, Strategy::Bsdf, Strategy::Env, Strategy::Mis, Strategy::MisComp];
+const ALL: [Strategy; 7] = [
+    Strategy::Uniform,
+    Strategy::Cosine,
+    Strategy::Bsdf,
+    Strategy::Env,
+    Strategy::Mis,
+    Strategy::MisComp,
+    Strategy::MisNormal,
+];
 
 fn compare(
     cube: &CubeMap,
@@ -66,17 +73,21 @@ fn compare(
     ref_spp: u32,
 ) -> (relight::image::Image, Vec<relight::compare::StrategyReport>) {
     let cam = Camera::look_at("c", Vec3::new(0.0, 1.2, 2.6), Vec3::new(0.0, 0.4, 0.0), 0.8);
-    let world_for = |comp: bool| {
-        let env = EnvLight::new(cube, EnvLightOptions { compensated: comp, alias: true, ..EnvLightOptions::new() });
+    let world_for = |compensated: bool, normal_bins: bool| {
+        let env = EnvLight::new(cube, EnvLightOptions { compensated, normal_bins, ..EnvLightOptions::new() });
         build_world(diffuse_scene(), env, LightSelect::Power, Background::Probe)
     };
-    let (plain, comp) = (world_for(false), world_for(true));
+    let (plain, comp, normal) = (world_for(false, false), world_for(true, false), world_for(true, true));
     let b = base(w, spp);
     let reference = render(&plain, &cam, &RenderOptions { spp: ref_spp, seed: 999, ..b.clone() }).image;
     let reps = ALL
         .iter()
         .map(|&s| {
-            let wld = if s == Strategy::MisComp { &comp } else { &plain };
+            let wld = match s {
+                Strategy::MisComp => &comp,
+                Strategy::MisNormal => &normal,
+                _ => &plain,
+            };
             let run = run_strategy(wld, &cam, &b, s, Budget::Spp(spp), &|_| {});
             report_strategy(s, &run, &reference, "x.exr")
         })

@@ -37,8 +37,24 @@ fn mean_se(k: u64, mut f: impl FnMut(u64) -> Image) -> (f64, f64) {
     (m, (var / k as f64).sqrt())
 }
 
-const ALL: [Strategy; 6] =
-    [Strategy::Mis, Strategy::MisComp, Strategy::Env, Strategy::Bsdf, Strategy::Cosine, Strategy::Uniform];
+const ALL: [Strategy; 7] = [
+    Strategy::Mis,
+    Strategy::MisComp,
+    Strategy::MisNormal,
+    Strategy::Env,
+    Strategy::Bsdf,
+    Strategy::Cosine,
+    Strategy::Uniform,
+];
+
+/// The environment light that strategy `s` renders with (as `relight render` builds it).
+fn env_opts(s: Strategy) -> EnvLightOptions {
+    EnvLightOptions {
+        compensated: matches!(s, Strategy::MisComp | Strategy::MisNormal),
+        normal_bins: s == Strategy::MisNormal,
+        ..EnvLightOptions::new()
+    }
+}
 
 #[test]
 fn white_furnace_every_strategy() {
@@ -49,10 +65,7 @@ fn white_furnace_every_strategy() {
     sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
     for s in ALL {
-        let env = EnvLight::new(
-            &CubeMap::constant(8, Vec3::ONE),
-            EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() },
-        );
+        let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), env_opts(s));
         let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
         let img = render(&world, &cam, &opts(16, 16, 64, 1, s, 16)).image;
         let m = mean(&img);
@@ -97,8 +110,7 @@ fn lambertian_plane_under_a_constant_sky_matches_the_closed_form() {
     // the +Y face, so the sky is exactly the hemisphere (n even).
     let cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
     for s in ALL {
-        let env =
-            EnvLight::new(&cube, EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() });
+        let env = EnvLight::new(&cube, env_opts(s));
         let world = build_world(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
         let (m, se) = mean_se(6, |seed| render(&world, &cam, &opts(8, 8, 32, seed, s, 2)).image);
         assert!((m - 1.0).abs() < 4.0 * se.max(1e-4), "{}: {m} ± {se} vs 1", s.name());
@@ -165,10 +177,10 @@ fn every_strategy_converges_to_the_same_image() {
     let cam = scene.cameras[0].clone();
     let mut results = Vec::new();
     for s in ALL {
-        let env =
-            EnvLight::new(&cube, EnvLightOptions { compensated: s == Strategy::MisComp, ..EnvLightOptions::new() });
+        let env = EnvLight::new(&cube, env_opts(s));
         let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
-        let spp = if matches!(s, Strategy::Mis | Strategy::MisComp | Strategy::Env) { 4 } else { 16 };
+        let spp =
+            if matches!(s, Strategy::Mis | Strategy::MisComp | Strategy::MisNormal | Strategy::Env) { 4 } else { 16 };
         results.push((s, mean_se(12, |seed| render(&world, &cam, &opts(24, 14, spp, seed, s, 4)).image)));
     }
     let (m0, se0) = results[0].1;

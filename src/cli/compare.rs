@@ -111,22 +111,26 @@ pub fn run(a: CompareArgs) -> Result<()> {
         None => None,
     };
     let cube = Arc::new(cube);
-    let env_for = |compensated: bool| {
+    let env_for = |compensated: bool, normal_bins: bool| {
         EnvLight::from_shared(
             cube.clone(),
             EnvLightOptions {
                 compensated,
-                alias: true,
+                normal_bins,
+                // As `render`: inverse CDFs keep the Sobol points stratified.
+                alias: false,
                 rotate_y_deg: a.input.rotate_y,
                 intensity: a.input.probe_intensity,
             },
         )
     };
-    let world = build_world(scene.clone(), env_for(false), LightSelect::Power, Background::Probe);
-    let world_comp = a
-        .strategies
-        .contains(&Strategy::MisComp)
-        .then(|| build_world(scene, env_for(true), LightSelect::Power, Background::Probe));
+    let world = build_world(scene.clone(), env_for(false, false), LightSelect::Power, Background::Probe);
+    let world_for = |s: Strategy, normal_bins: bool| {
+        a.strategies
+            .contains(&s)
+            .then(|| build_world(scene.clone(), env_for(true, normal_bins), LightSelect::Power, Background::Probe))
+    };
+    let (world_comp, world_normal) = (world_for(Strategy::MisComp, false), world_for(Strategy::MisNormal, true));
     let base = RenderOptions {
         width: w,
         height: h,
@@ -194,7 +198,11 @@ pub fn run(a: CompareArgs) -> Result<()> {
     let mut images = Vec::new();
     for &s in &a.strategies {
         bar.set_message(s.name().to_string());
-        let wld = if s == Strategy::MisComp { world_comp.as_ref().unwrap_or(&world) } else { &world };
+        let wld = match s {
+            Strategy::MisComp => world_comp.as_ref().unwrap_or(&world),
+            Strategy::MisNormal => world_normal.as_ref().unwrap_or(&world),
+            _ => &world,
+        };
         let tick = |k: u64| bar.inc(k);
         let run = run_strategy(wld, &cam, &base, s, budget, &tick);
         let file = format!("{}.exr", s.name());

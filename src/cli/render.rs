@@ -49,10 +49,12 @@ pub struct RenderArgs {
     /// Maximum number of path segments, as Mitsuba 3's max_depth (1: emitters seen directly, 2: direct light).
     #[arg(long, default_value_t = 16)]
     pub max_depth: u32,
-    /// Estimator. The default, mis-comp, is MIS whose environment distribution leaves the texels
-    /// dimmer than the mean to BSDF sampling (as pbrt-v4 does); it had 0.54-0.89x the relative MSE of
-    /// mis at equal samples on every scene measured (BENCHMARKS.md).
-    #[arg(long, value_enum, default_value_t = Strategy::MisComp)]
+    /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
+    /// dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at a surface
+    /// that only reflects, weights the rest by the cosine to the surface normal (one distribution
+    /// per bin of normals, with 5% of samples from the whole sphere); mis-comp is the compensation
+    /// alone, mis the plain power distribution. BENCHMARKS.md has the relative MSE of each.
+    #[arg(long, value_enum, default_value_t = Strategy::MisNormal)]
     pub strategy: Strategy,
     /// How light sampling chooses between the environment and the area lights.
     #[arg(long, value_enum, default_value_t = LightSelect::Power)]
@@ -200,9 +202,14 @@ pub fn run(a: RenderArgs) -> Result<()> {
     };
     let (scene, cube) = a.input.load(&limits, a.limits.scene_limits())?;
     let env_opts = EnvLightOptions {
-        compensated: a.strategy == Strategy::MisComp,
-        // Alias tables: about twice as fast to sample as the CDF on large probes (benches/probe.rs).
-        alias: true,
+        compensated: matches!(a.strategy, Strategy::MisComp | Strategy::MisNormal),
+        normal_bins: a.strategy == Strategy::MisNormal,
+        // Inverse CDFs rather than alias tables: the alias method scrambles which random numbers
+        // go to which texel, so Sobol points lose their stratification over directions. The CDF
+        // had 0.72x (Lambert sphere) and 0.91x (rough metal) the relMSE of the alias tables with
+        // mis-comp at 16 spp, for 1% more instructions (BENCHMARKS.md, session 8), though the
+        // alias tables sample twice as fast on their own (benches/probe.rs).
+        alias: false,
         rotate_y_deg: a.input.rotate_y,
         intensity: a.input.probe_intensity,
     };

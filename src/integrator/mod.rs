@@ -6,7 +6,9 @@
 //!
 //! Every [`Strategy`] is an unbiased estimator of the same image:
 //! - `mis`: light sampling + BSDF sampling, power heuristic; `mis-comp` the same with the
-//!   MIS-compensated environment distribution;
+//!   MIS-compensated environment distribution; `mis-normal` with that distribution weighted by
+//!   the cosine to the surface normal's bin ([`crate::light::env_bins`]) at surfaces that only
+//!   reflect;
 //! - `env`: light sampling only for emitters (BSDF sampling only extends paths);
 //! - `bsdf`: BSDF sampling only; emitters are found by chance;
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
@@ -14,7 +16,7 @@
 use crate::accel::Accel;
 use crate::bsdf::{Bsdf, Layers};
 use crate::light::area::AreaLights;
-use crate::light::EnvLight;
+use crate::light::{EnvLight, Facing};
 use crate::sampling::power_heuristic;
 use crate::sampling::sobol::Sampler;
 use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF};
@@ -30,6 +32,8 @@ pub enum Strategy {
     Mis,
     /// MIS with the MIS-compensated environment distribution.
     MisComp,
+    /// MIS with the compensated environment distribution weighted per normal bin by the cosine.
+    MisNormal,
     /// Light sampling only (environment texels and area lights by their power).
     Env,
     /// BSDF sampling only.
@@ -46,6 +50,7 @@ impl Strategy {
         match self {
             Strategy::Mis => "mis",
             Strategy::MisComp => "mis-comp",
+            Strategy::MisNormal => "mis-normal",
             Strategy::Env => "env",
             Strategy::Bsdf => "bsdf",
             Strategy::Cosine => "cosine",
@@ -53,7 +58,7 @@ impl Strategy {
         }
     }
     fn nee(self) -> bool {
-        matches!(self, Strategy::Mis | Strategy::MisComp | Strategy::Env)
+        matches!(self, Strategy::Mis | Strategy::MisComp | Strategy::MisNormal | Strategy::Env)
     }
 }
 
@@ -367,6 +372,7 @@ impl World {
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
         let mut prev_pdf = 0.0f32; // BSDF/direction pdf of the last bounce (for MIS)
+        let mut prev_facing = Facing::ANY; // the environment distribution light sampling used there
         let mut prev_p = o;
         // Absorption coefficient of the medium the current segment runs through (the camera is
         // outside every volume).
@@ -407,9 +413,11 @@ impl World {
                             Background::Color(c) => c,
                         };
                 } else {
-                    let (le, pdf) = self.env.radiance_pdf(d);
+                    let (le, pdf) = self.env.radiance_pdf_facing(d, prev_facing);
                     let w = match strategy {
-                        Strategy::Mis | Strategy::MisComp => power_heuristic(prev_pdf, self.p_env * pdf),
+                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => {
+                            power_heuristic(prev_pdf, self.p_env * pdf)
+                        }
                         Strategy::Env => 0.0,
                         _ => 1.0,
                     };
@@ -432,7 +440,7 @@ impl World {
                     1.0
                 } else {
                     match strategy {
-                        Strategy::Mis | Strategy::MisComp => power_heuristic(prev_pdf, pl),
+                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => power_heuristic(prev_pdf, pl),
                         Strategy::Env => 0.0,
                         _ => 1.0,
                     }
@@ -466,10 +474,15 @@ impl World {
                 }
             }
             // Next-event estimation.
+            let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
+                self.env.facing(sf.n)
+            } else {
+                Facing::ANY
+            };
             if let Some((u_sel, u)) = nee_u {
                 let mis = strategy != Strategy::Env;
                 if u_sel < self.p_env {
-                    if let Some(s) = self.env.sample(u) {
+                    if let Some(s) = self.env.sample_facing(facing, u_sel / self.p_env, u) {
                         let wi_l = sf.to_local(s.dir);
                         if sf.side_ok(s.dir, wi_l) {
                             let f = sf.bsdf.eval(wo_l, wi_l);
@@ -563,6 +576,7 @@ impl World {
             }
             sigma = sf.medium_after(wi, sigma);
             prev_pdf = pdf;
+            prev_facing = facing;
             prev_p = sf.p;
             o = self.offset(sf.p, sf.ng, wi);
             d = wi;

@@ -18,8 +18,13 @@
 //! dim texels to BSDF sampling. That distribution is zero where radiance is positive, so it
 //! is unbiased only inside MIS with a technique that covers the whole sphere.
 //!
+//! Optional per-normal distributions ([`super::env_bins`]): light sampling at a surface that
+//! only reflects draws from the cosine-weighted distribution of its normal's bin ([`Facing`]),
+//! a defensive mixture with the plain one.
+//!
 //! Rotation about +Y and an intensity scale are applied on the fly, without rebuilding.
 
+use super::env_bins::{normal_bin, NormalBins, DEFENSIVE};
 use crate::image::luminance;
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
 use crate::probe::CubeMap;
@@ -38,6 +43,19 @@ pub struct EnvLightOptions {
     pub rotate_y_deg: f32,
     /// Radiance scale (1 = as in the file).
     pub intensity: f32,
+    /// Also build the cosine-weighted distributions per normal bin ([`EnvLight::facing`]).
+    pub normal_bins: bool,
+}
+
+/// Which distribution light sampling draws from at a surface: the plain one ([`Facing::ANY`])
+/// or that of a bin of normals ([`EnvLight::facing`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Facing(u32);
+
+impl Facing {
+    /// The distribution over the whole sphere (for surfaces that transmit, and for lights
+    /// built without normal bins).
+    pub const ANY: Facing = Facing(u32::MAX);
 }
 
 impl EnvLightOptions {
@@ -196,6 +214,7 @@ pub struct EnvLight {
     scale: f32,
     power: Vec3,
     black: bool,
+    bins: Option<NormalBins>,
 }
 
 impl EnvLight {
@@ -239,6 +258,12 @@ impl EnvLight {
             TexelSampler::Cdf(Distribution2D::from_weights(weights, n, 6 * n))
         };
         let black = sampler.is_zero();
+        // The per-normal tables refine the light's own distribution (compensated or not).
+        let bins = if opts.normal_bins && !black {
+            NormalBins::new(n, |f, x, y| sampler.pmf(x, f * n + y), |f, x, y| cube.texel_dir(f, x, y))
+        } else {
+            None
+        };
         EnvLight {
             cube,
             n,
@@ -247,6 +272,7 @@ impl EnvLight {
             scale: if opts.intensity.is_finite() { opts.intensity.max(0.0) } else { 1.0 },
             power: power.as_vec3(),
             black,
+            bins,
         }
     }
 
@@ -326,10 +352,37 @@ impl EnvLight {
     /// texel once.
     #[inline]
     pub fn radiance_pdf(&self, d: Vec3) -> (Vec3, f32) {
+        self.radiance_pdf_facing(d, Facing::ANY)
+    }
+
+    /// [`Self::radiance`] and [`Self::pdf_facing`] of direction `d` (unit) together.
+    #[inline]
+    pub fn radiance_pdf_facing(&self, d: Vec3, facing: Facing) -> (Vec3, f32) {
         let (face, x, y, jac) = self.texel_of(self.to_local(d));
         let rgb = self.cube.texel(face, x, y) * self.scale;
-        let pdf = if self.is_black() { 0.0 } else { self.sampler.pmf(x, face * self.n + y) * jac };
+        let pdf = if self.is_black() { 0.0 } else { self.pmf_facing(facing, face, x, y) * jac };
         (rgb, pdf)
+    }
+
+    /// The distribution to sample at a surface that only reflects, with unit shading normal
+    /// `n` (world space, on the side light arrives from): its bin's, or [`Facing::ANY`] when
+    /// the light has no normal bins.
+    #[inline]
+    pub fn facing(&self, n: Vec3) -> Facing {
+        match &self.bins {
+            Some(_) => Facing(normal_bin(self.to_local(n)) as u32),
+            None => Facing::ANY,
+        }
+    }
+
+    /// The pmf of texel `(face, x, y)` in distribution `facing`.
+    #[inline(always)]
+    fn pmf_facing(&self, facing: Facing, face: usize, x: usize, y: usize) -> f32 {
+        let p = self.sampler.pmf(x, face * self.n + y);
+        match (&self.bins, facing) {
+            (Some(b), f) if f != Facing::ANY => p * b.factor(f.0, face, x, y),
+            _ => p,
+        }
     }
 
     /// Starts loading what [`Self::radiance_pdf`] of `d` will read, the texel's radiance and
@@ -384,24 +437,41 @@ impl EnvLight {
     /// environment is black.
     #[inline]
     pub fn sample(&self, u: Vec2) -> Option<EnvSample> {
+        self.sample_facing(Facing::ANY, 0.0, u)
+    }
+
+    /// Samples a direction from distribution `facing` ([`Self::facing`]); `v` chooses between
+    /// the plain and the bin's cell distribution and the cell (unused for [`Facing::ANY`]),
+    /// `u` the texel and the point in it. `None` when the environment is black.
+    #[inline]
+    pub fn sample_facing(&self, facing: Facing, v: f32, u: Vec2) -> Option<EnvSample> {
         if self.is_black() {
             return None;
         }
-        let (x, row, pmf, rgb, r) = match &self.sampler {
-            TexelSampler::Cdf(d) => {
-                let (x, row, pmf, r) = d.sample_discrete(u);
-                (x, row, pmf, None, r)
+        let n = self.n;
+        let bins = self.bins.as_ref().filter(|_| facing != Facing::ANY);
+        // The texel, its plain pmf and the fractions left for the point within it.
+        let (x, row, plain, r) = match bins {
+            Some(b) if v >= DEFENSIVE => {
+                let (face, x, y, r) = b.sample(facing.0, u);
+                (x, face * n + y, self.sampler.pmf(x, face * n + y), r)
             }
-            TexelSampler::Alias(a) => {
-                let (x, row, b, r) = a.sample(u);
-                (x, row, b.pmf, None, r)
-            }
+            _ => match &self.sampler {
+                TexelSampler::Cdf(d) => d.sample_discrete(u),
+                TexelSampler::Alias(a) => {
+                    let (x, row, b, r) = a.sample(u);
+                    (x, row, b.pmf, r)
+                }
+            },
+        };
+        let (face, y) = (row / n, row % n);
+        let pmf = match bins {
+            Some(b) => plain * b.factor(facing.0, face, x, y),
+            None => plain,
         };
         if pmf <= 0.0 {
             return None;
         }
-        let n = self.n;
-        let (face, y) = (row / n, row % n);
         let nf = n as f32;
         let a = 2.0 * (x as f32 + r.x) / nf - 1.0;
         let b = 2.0 * (y as f32 + r.y) / nf - 1.0;
@@ -416,13 +486,13 @@ impl EnvLight {
         let inside = |t: f32| (1e-3..=1.0 - 1e-3).contains(&t);
         let (jac, pmf, rgb) = if self.rot_deg == 0.0 && inside(r.x) && inside(r.y) {
             let q = 1.0 + a * a + b * b;
-            (0.25 * nf * nf * q * q.sqrt(), pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+            (0.25 * nf * nf * q * q.sqrt(), pmf, self.cube.texel(face, x, y))
         } else {
             let (f2, x2, y2, jac) = self.texel_of(self.to_local(dir));
             if (f2, x2, y2) == (face, x, y) {
-                (jac, pmf, rgb.unwrap_or_else(|| self.cube.texel(face, x, y)))
+                (jac, pmf, self.cube.texel(face, x, y))
             } else {
-                (jac, self.sampler.pmf(x2, f2 * n + y2), self.cube.texel(f2, x2, y2))
+                (jac, self.pmf_facing(facing, f2, x2, y2), self.cube.texel(f2, x2, y2))
             }
         };
         let pdf = pmf * jac;
@@ -435,15 +505,17 @@ impl EnvLight {
     /// Pdf in solid angle with which [`Self::sample`] picks world direction `d` (unit).
     #[inline]
     pub fn pdf(&self, d: Vec3) -> f32 {
+        self.pdf_facing(d, Facing::ANY)
+    }
+
+    /// Pdf in solid angle with which [`Self::sample_facing`] with `facing` picks world
+    /// direction `d` (unit).
+    #[inline]
+    pub fn pdf_facing(&self, d: Vec3, facing: Facing) -> f32 {
         if self.is_black() {
             return 0.0;
         }
-        self.pdf_local(self.to_local(d))
-    }
-
-    #[inline]
-    fn pdf_local(&self, local: Vec3) -> f32 {
-        let (face, x, y, jac) = self.texel_of(local);
-        self.sampler.pmf(x, face * self.n + y) * jac
+        let (face, x, y, jac) = self.texel_of(self.to_local(d));
+        self.pmf_facing(facing, face, x, y) * jac
     }
 }

@@ -3,8 +3,9 @@
 
 pub mod area;
 pub mod env;
+pub mod env_bins;
 
-pub use env::{EnvLight, EnvLightOptions, EnvSample};
+pub use env::{EnvLight, EnvLightOptions, EnvSample, Facing};
 
 /// How the renderer chooses between the environment and the area lights.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum, serde::Serialize)]

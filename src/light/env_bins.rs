@@ -1,0 +1,195 @@
+//! Environment sampling that knows which way the surface faces: one distribution over the
+//! cube's cells per bin of surface normals, weighted by the clamped cosine.
+//!
+//! Power-proportional sampling spends about half its samples below the horizon of a surface
+//! that only reflects (they contribute nothing), and it ignores the cosine factor of the
+//! integrand `L(ω) |cos θ| f`. This distribution is a step towards sampling `L(ω) max(0, n·ω)`
+//! without building a table per shading point:
+//!
+//! - The cube's faces are cut into `C × C` cells ([`CELLS`] per face edge). Within a cell a
+//!   texel is chosen in proportion to the light's texel weights (power, or MIS-compensated
+//!   power), by a marginal/conditional CDF per cell.
+//! - Normals are binned like cube texels, [`BINS`]² bins per face. For each bin with centre
+//!   normal `n_b`, a distribution over the cells has weights `Σ_s max(0, n_b · D_s)` over the
+//!   cell's 4 × 4 sub-cells `s`, with `D_s = Σ_texels weight · ω` (the clamp per sub-cell keeps
+//!   the part of a cell above the horizon when the horizon cuts it).
+//! - A defensive share [`DEFENSIVE`] of the samples comes from the light's own distribution
+//!   over the whole sphere (Hesterberg 1995, "Weighted average importance sampling and
+//!   defensive mixture distributions"): every texel that distribution can pick keeps at least
+//!   that share of its probability for every normal, so the variance is at most `1/DEFENSIVE`
+//!   times the plain one whatever the bin's centre normal gets wrong about the actual normal.
+//!
+//! The mixture's pmf of texel `t` in cell `c` for bin `b` is
+//! `P(t) · ((1 − ε) P_b(c) / P(c) + ε)`, with `P` the light's own pmf and `P(c) = Σ_{t∈c} P(t)`:
+//! the light's pdf times one factor per (bin, cell), [`NormalBins::factor`]. Directions are
+//! drawn from the pdf that is evaluated, so the estimate is unbiased for any weights.
+//!
+//! Both stages (cell, then texel) are inverse CDFs of the same two numbers (marginal row,
+//! conditional column), which keeps stratified (Sobol) numbers stratified over directions.
+//! Alias tables would not: measured with the compensated distribution, they had 1.4× the
+//! relMSE of inverse CDFs on a Lambertian sphere (BENCHMARKS.md, session 8).
+//!
+//! Measured (16 spp, four seeds, BENCHMARKS.md): with MIS compensation these bins cut the
+//! relMSE of the Lambert sphere 2.4× against compensation alone, of the rough-metal sphere
+//! 1.15×, of the plane and sphere 1.15×.
+
+use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir};
+use crate::sampling::distrib::Distribution2D;
+use glam::{DVec3, Vec2, Vec3};
+
+/// Cells per cube-face edge (fewer when the face has fewer texels).
+pub const CELLS: usize = 8;
+/// Normal bins per cube-face edge (odd, so that the axes, the normals of floors and walls,
+/// are bin centres): `6 · BINS²` bins.
+pub const BINS: usize = 7;
+/// Share of the samples drawn from the plain power distribution.
+pub const DEFENSIVE: f32 = 0.05;
+/// Sub-cells per cell edge, for the cosine weights.
+const SUB: usize = 4;
+
+/// Number of normal bins.
+pub const NORMAL_BINS: usize = 6 * BINS * BINS;
+
+/// The bin of unit normal `n` (in the light's frame): the cube texel it points into, on a
+/// `BINS × BINS` cube.
+#[inline]
+pub fn normal_bin(n: Vec3) -> usize {
+    let (f, a, b) = cube_dir_to_face(n);
+    let i = (((a + 1.0) * 0.5 * BINS as f32) as usize).min(BINS - 1);
+    let j = (((b + 1.0) * 0.5 * BINS as f32) as usize).min(BINS - 1);
+    (f * BINS + j) * BINS + i
+}
+
+/// The centre normal of bin `b` (unit): the distributions are built for it.
+pub fn bin_centre(b: usize) -> Vec3 {
+    let (f, j, i) = (b / (BINS * BINS), (b / BINS) % BINS, b % BINS);
+    let c = |k: usize| 2.0 * (k as f32 + 0.5) / BINS as f32 - 1.0;
+    cube_face_to_dir(f, c(i), c(j)).normalize()
+}
+
+/// The per-normal-bin cell distributions of one cube map.
+#[derive(Clone, Debug)]
+pub(crate) struct NormalBins {
+    c: usize,
+    /// Cell coordinate of texel coordinate `x` (or `y`): `x · c / n`.
+    cell_of: Vec<u16>,
+    /// First texel coordinate of each cell coordinate, and `n`.
+    edge: Vec<u16>,
+    /// Per cell: its texels in proportion to the light's pmf.
+    in_cell: Vec<Distribution2D>,
+    /// Per normal bin: the cells (`c` columns by `6c` rows, face-major) by cosine-weighted pmf.
+    per_bin: Vec<Distribution2D>,
+    /// `(1 − ε) P_b(c) / P(c) + ε` per bin and cell (bin-major).
+    factor: Vec<f32>,
+}
+
+impl NormalBins {
+    /// Builds the tables of an `n × n × 6` cube whose light samples texel `(face, x, y)` with
+    /// probability `pmf(face, x, y)`, with texel-centre directions `dir(face, x, y)` (unit).
+    /// `None` if every pmf is 0.
+    pub fn new(
+        n: usize,
+        pmf: impl Fn(usize, usize, usize) -> f32 + Sync,
+        dir: impl Fn(usize, usize, usize) -> Vec3 + Sync,
+    ) -> Option<Self> {
+        use rayon::prelude::*;
+        let pmf = &pmf;
+        let c = CELLS.min(n);
+        let cells = 6 * c * c;
+        let cell_of: Vec<u16> = (0..n).map(|x| (x * c / n) as u16).collect();
+        let sub_of: Vec<usize> = (0..n).map(|x| x * c * SUB / n).collect();
+        let edge: Vec<u16> = (0..=c).map(|i| (i * n).div_ceil(c) as u16).collect();
+        // Sub-cell moments: probability, and probability times direction.
+        let mut sub = vec![(0f64, DVec3::ZERO); cells * SUB * SUB];
+        for f in 0..6 {
+            for y in 0..n {
+                for x in 0..n {
+                    let p = pmf(f, x, y) as f64;
+                    if p > 0.0 {
+                        let k = (f * c + cell_of[y] as usize) * c + cell_of[x] as usize;
+                        let s = &mut sub[k * SUB * SUB + (sub_of[y] % SUB) * SUB + sub_of[x] % SUB];
+                        s.0 += p;
+                        s.1 += dir(f, x, y).as_dvec3() * p;
+                    }
+                }
+            }
+        }
+        let cell_pmf: Vec<f64> = sub.chunks(SUB * SUB).map(|s| s.iter().map(|s| s.0).sum()).collect();
+        if cell_pmf.iter().all(|&p| p <= 0.0) {
+            return None;
+        }
+        let in_cell: Vec<Distribution2D> = (0..cells)
+            .into_par_iter()
+            .map(|k| {
+                let (f, cy, cx) = (k / (c * c), (k / c) % c, k % c);
+                let (xs, ys) = (edge[cx] as usize..edge[cx + 1] as usize, edge[cy] as usize..edge[cy + 1] as usize);
+                let w: Vec<f32> = ys.clone().flat_map(|y| xs.clone().map(move |x| pmf(f, x, y))).collect();
+                Distribution2D::from_weights(w, xs.len(), ys.len())
+            })
+            .collect();
+        let (per_bin, factor): (Vec<Distribution2D>, Vec<Vec<f32>>) = (0..NORMAL_BINS)
+            .into_par_iter()
+            .map(|b| {
+                let nb = bin_centre(b).as_dvec3();
+                let mut w: Vec<f64> =
+                    sub.chunks(SUB * SUB).map(|s| s.iter().map(|s| nb.dot(s.1).max(0.0)).sum()).collect();
+                if w.iter().all(|&x| x <= 0.0) {
+                    // Nothing the light samples above this bin's horizon (a compensated light
+                    // under a surface facing the dim ground): the light's own distribution.
+                    w.clone_from(&cell_pmf);
+                }
+                let table = Distribution2D::from_weights(w.iter().map(|&x| x as f32).collect(), c, 6 * c);
+                let eps = DEFENSIVE as f64;
+                let factor = (0..cells)
+                    .map(|k| {
+                        if cell_pmf[k] > 0.0 {
+                            ((1.0 - eps) * table.pmf(k % c, k / c) as f64 / cell_pmf[k] + eps) as f32
+                        } else {
+                            1.0
+                        }
+                    })
+                    .collect();
+                (table, factor)
+            })
+            .unzip();
+        Some(NormalBins { c, cell_of, edge, in_cell, per_bin, factor: factor.concat() })
+    }
+
+    /// The factor that turns the light's pmf of texel `(face, x, y)` into bin `bin`'s mixture
+    /// pmf.
+    #[inline]
+    pub fn factor(&self, bin: u32, face: usize, x: usize, y: usize) -> f32 {
+        let c = self.c;
+        let cell = (face * c + self.cell_of[y] as usize) * c + self.cell_of[x] as usize;
+        self.factor[bin as usize * 6 * c * c + cell]
+    }
+
+    /// Chooses a texel from bin `bin`'s cell distribution (not the defensive part): the texel
+    /// `(face, x, y)` and the fractions of `u` left for the position within it. The cell and
+    /// then the texel in it are found by inverse CDFs (marginal row, conditional column) of
+    /// the same two numbers, so that stratified `u` stay stratified over the directions.
+    #[inline]
+    pub fn sample(&self, bin: u32, u: Vec2) -> (usize, usize, usize, Vec2) {
+        let c = self.c;
+        let (cx, row, _, r) = self.per_bin[bin as usize].sample_discrete(u);
+        let (tx, ty, _, r) = self.in_cell[row * c + cx].sample_discrete(r);
+        let (face, cy) = (row / c, row % c);
+        (face, self.edge[cx] as usize + tx, self.edge[cy] as usize + ty, r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bins_contain_their_centres_and_the_axes_are_centres() {
+        for b in 0..NORMAL_BINS {
+            assert_eq!(normal_bin(bin_centre(b)), b);
+        }
+        for axis in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
+            let c = bin_centre(normal_bin(axis));
+            assert!((c - axis).length() < 1e-6, "{axis}: centre {c}");
+        }
+    }
+}

@@ -1,0 +1,283 @@
+//! The environment distributions per bin of surface normals (`relight render --strategy
+//! mis-normal`, the default): chi-square goodness of fit per normal, normalisation of every
+//! bin, sample/pdf agreement, positivity wherever there is radiance, unbiasedness of the MIS
+//! irradiance estimate, and the variance it saves.
+
+use glam::Vec3;
+use relight::image::{luminance, Limits};
+use relight::light::env_bins::{bin_centre, DEFENSIVE, NORMAL_BINS};
+use relight::light::{EnvLight, EnvLightOptions, Facing};
+use relight::probe::mapping::{cube_face_to_dir, cube_jacobian, rotate_y};
+use relight::probe::{read_probe_source, CubeMap, InputMapping};
+use relight::sampling::chi2::{chi2_discrete, Chi2Test, SIGNIFICANCE};
+use relight::sampling::power_heuristic;
+use relight::sampling::rng::Rng;
+use relight::sampling::warp::{cosine_hemisphere, orthonormal_basis};
+
+fn shipped(name: &str, n: usize) -> CubeMap {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes").join(name);
+    read_probe_source(&p, InputMapping::Auto, &Limits { max_pixels: 1 << 27 }).unwrap().to_cube(Some(n), 0.0)
+}
+
+/// Sky of radiance (0.5, 0.7, 1) plus one texel of radiance 2e4 (the "sun").
+fn tiny_sun(n: usize) -> CubeMap {
+    let mut t = CubeMap::constant(n, Vec3::new(0.5, 0.7, 1.0)).texels().to_vec();
+    t[(2 * n + n / 3) * n + n / 2] = Vec3::splat(2e4); // face +Y
+    CubeMap::new(n, t)
+}
+
+/// Normal bins over the plain power distribution (the positivity tests need it) or, as
+/// `relight render` builds them, over the compensated one.
+fn binned(cube: &CubeMap, rot: f32, compensated: bool) -> EnvLight {
+    EnvLight::new(cube, EnvLightOptions { normal_bins: true, compensated, rotate_y_deg: rot, ..EnvLightOptions::new() })
+}
+
+/// Normals to test: the poles, the horizon, and tilted ones.
+fn normals() -> Vec<Vec3> {
+    vec![Vec3::Y, -Vec3::Y, Vec3::X, Vec3::new(0.3, 0.8, -0.5).normalize(), Vec3::new(-0.6, -0.2, 0.77).normalize()]
+}
+
+/// Each texel's probability under `pdf` (exact: pdf · dω/da db is constant in a texel, so the
+/// texel centre gives it), indexed `(face · n + y) · n + x`.
+fn texel_probs(cube: &CubeMap, pdf: impl Fn(Vec3) -> f32) -> Vec<f64> {
+    let n = cube.size();
+    let area = (2.0 / n as f64).powi(2);
+    let mut p = vec![0.0; 6 * n * n];
+    for f in 0..6 {
+        for y in 0..n {
+            for x in 0..n {
+                let (a, b) = cube.texel_center_ab(x, y);
+                let d = cube_face_to_dir(f, a, b).normalize();
+                p[(f * n + y) * n + x] = pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
+            }
+        }
+    }
+    p
+}
+
+/// Chi-square of `sampled`'s facing-`fs` samples against `claimed`'s facing-`fc` pdf, on cells
+/// of 4 × 4 texels whose expected probabilities are exact sums of texel probabilities. `rot`
+/// is the lights' rotation: the cells are those of the cube in the lights' own frame.
+fn aligned_chi2(
+    sampled: &EnvLight,
+    fs: Facing,
+    claimed: &EnvLight,
+    fc: Facing,
+    cube: &CubeMap,
+    rot: f32,
+    count: usize,
+) -> f64 {
+    let n = cube.size();
+    let g = n / 4;
+    let cell = |f: usize, x: usize, y: usize| (f * g + y / 4) * g + x / 4;
+    let tp = texel_probs(cube, |d| claimed.pdf_facing(rotate_y(d, rot), fc));
+    let mut probs = vec![0.0f64; 6 * g * g];
+    for f in 0..6 {
+        for y in 0..n {
+            for x in 0..n {
+                probs[cell(f, x, y)] += tp[(f * n + y) * n + x];
+            }
+        }
+    }
+    let mut counts = vec![0u64; probs.len()];
+    let mut rng = Rng::new(3);
+    for _ in 0..count {
+        let s = sampled.sample_facing(fs, rng.next_f32(), rng.next_vec2()).unwrap();
+        let (f, x, y) = cube.texel_of(rotate_y(s.dir, -rot));
+        counts[cell(f, x, y)] += 1;
+    }
+    chi2_discrete(&counts, &probs).p_value
+}
+
+#[test]
+fn chi2_facing_sampler_per_normal() {
+    // The forest probe on a spherical-cell grid (quadrature), the one-texel sun on
+    // texel-aligned cells (exact), each for normals at the poles, on the horizon and tilted.
+    let forest = shipped("forest_256.hdr", 32);
+    let sun = tiny_sun(32);
+    // 30 tests of a correct sampler: at p > 0.01 each, one would fail by chance about one
+    // time in four, so each must pass at the Bonferroni level 0.01 / 30 (a p-value scan of
+    // the forest cases, 4 seeds × 10 cases at 10⁶ samples, looked uniform: smallest 0.005).
+    let level = SIGNIFICANCE / 30.0;
+    for (rot, comp) in [(0.0, false), (37.0, false), (0.0, true)] {
+        let (lf, ls) = (binned(&forest, rot, comp), binned(&sun, rot, comp));
+        for n in normals() {
+            let f = lf.facing(n);
+            if rot == 0.0 {
+                // Cells of half a texel: tests the density within texels too.
+                let mut rng = Rng::new(12);
+                let r = Chi2Test::cube(64).run(
+                    400_000,
+                    7,
+                    |u| lf.sample_facing(f, rng.next_f32(), u).map(|s| s.dir),
+                    |d| lf.pdf_facing(d, f),
+                );
+                assert!(r.p_value > level, "forest, normal {n}, compensated {comp}: {r:?}");
+            } else {
+                // Rotated, the texel edges cut such cells and the quadrature misjudges them
+                // (p = 0.001 with 24 × 24 points per cell): exact cells in the light's frame.
+                let p = aligned_chi2(&lf, f, &lf, f, &forest, rot, 400_000);
+                assert!(p > level, "forest, normal {n}, rotation {rot}: p = {p}");
+            }
+            let f = ls.facing(n);
+            let p = aligned_chi2(&ls, f, &ls, f, &sun, rot, 400_000);
+            assert!(p > level, "tiny sun, normal {n}, rotation {rot}, compensated {comp}: p = {p}");
+        }
+    }
+}
+
+#[test]
+fn chi2_rejects_another_bins_pdf() {
+    // The test can fail: samples for the upward normal, judged by the downward normal's pdf.
+    let cube = shipped("forest_256.hdr", 32);
+    let light = binned(&cube, 0.0, true);
+    let p = aligned_chi2(&light, light.facing(Vec3::Y), &light, light.facing(-Vec3::Y), &cube, 0.0, 100_000);
+    assert!(p < 1e-6, "p = {p}");
+}
+
+#[test]
+fn every_bin_is_normalised_and_positive_wherever_there_is_radiance() {
+    // Every one of the NORMAL_BINS distributions sums to 1 over the texels (exactly, up to f32
+    // rounding of the pmf: within 1e-4), on face sizes that the cells divide evenly and that
+    // they do not (5 < CELLS, 12 = 8 + 4), and each gives every texel with radiance a positive
+    // probability (the defensive share): at least DEFENSIVE × its plain probability. The
+    // compensated light is normalised too (its zero texels are BSDF sampling's).
+    let mut sparse = vec![Vec3::ZERO; 6 * 12 * 12];
+    for i in (0..sparse.len()).step_by(29) {
+        sparse[i] = Vec3::new(1e-4, 0.0, 0.0);
+    }
+    sparse[500] = Vec3::splat(1e3);
+    for (name, cube) in
+        [("forest", shipped("forest_256.hdr", 16)), ("tiny sun", tiny_sun(5)), ("sparse", CubeMap::new(12, sparse))]
+    {
+        let light = binned(&cube, 0.0, false);
+        let comp = binned(&cube, 0.0, true);
+        let plain = texel_probs(&cube, |d| light.pdf(d));
+        for b in 0..NORMAL_BINS {
+            let f = light.facing(bin_centre(b));
+            let p = texel_probs(&cube, |d| light.pdf_facing(d, f));
+            let total: f64 = p.iter().sum();
+            assert!((total - 1.0).abs() < 1e-4, "{name}, bin {b}: Σ p = {total}");
+            for (k, (&q, &q0)) in p.iter().zip(&plain).enumerate() {
+                let l = luminance(cube.texels()[k]);
+                assert_eq!(q0 > 0.0, l > 0.0, "{name}: plain pmf and radiance disagree at texel {k}");
+                assert!(q >= 0.999 * DEFENSIVE as f64 * q0, "{name}, bin {b}, texel {k}: {q} < ε × {q0}");
+            }
+            let f = comp.facing(bin_centre(b));
+            let total: f64 = texel_probs(&cube, |d| comp.pdf_facing(d, f)).iter().sum();
+            assert!((total - 1.0).abs() < 1e-4, "{name}, compensated, bin {b}: Σ p = {total}");
+        }
+    }
+}
+
+#[test]
+fn sampled_pdf_equals_pdf_of_the_direction() {
+    for (cube, rot, comp) in [(shipped("city_512.hdr", 64), 0.0, true), (tiny_sun(16), 37.0, false)] {
+        let light = binned(&cube, rot, comp);
+        let mut rng = Rng::new(11);
+        for n in normals() {
+            let f = light.facing(n);
+            for _ in 0..20_000 {
+                let s = light.sample_facing(f, rng.next_f32(), rng.next_vec2()).unwrap();
+                let p = light.pdf_facing(s.dir, f);
+                assert!((p - s.pdf).abs() <= 1e-4 * s.pdf, "pdf {p} vs sampled {}", s.pdf);
+                assert_eq!(light.radiance(s.dir), s.radiance);
+                assert_eq!(light.radiance_pdf_facing(s.dir, f), (s.radiance, p));
+            }
+        }
+    }
+    // Without normal bins every facing is the plain distribution.
+    let plain = EnvLight::new(&tiny_sun(16), EnvLightOptions::new());
+    assert_eq!(plain.facing(Vec3::Y), Facing::ANY);
+}
+
+/// `E = ∫ luminance(L) max(0, n·ω) dω`, by an 8 × 8 midpoint rule in every texel.
+fn exact_irradiance(cube: &CubeMap, nrm: Vec3) -> f64 {
+    let n = cube.size();
+    let m = 8;
+    let mut e = 0.0f64;
+    for f in 0..6 {
+        for y in 0..n {
+            for x in 0..n {
+                let l = luminance(cube.texel(f, x, y)) as f64;
+                for j in 0..m {
+                    for i in 0..m {
+                        let a = 2.0 * (x as f32 + (i as f32 + 0.5) / m as f32) / n as f32 - 1.0;
+                        let b = 2.0 * (y as f32 + (j as f32 + 0.5) / m as f32) / n as f32 - 1.0;
+                        let d = cube_face_to_dir(f, a, b).normalize();
+                        e += l
+                            * d.dot(nrm).max(0.0) as f64
+                            * cube_jacobian(a, b) as f64
+                            * (2.0 / (n * m) as f64).powi(2);
+                    }
+                }
+            }
+        }
+    }
+    e
+}
+
+#[test]
+fn mis_irradiance_is_unbiased_and_less_noisy_per_normal() {
+    // Irradiance E = ∫ L max(0, n·ω) dω by MIS of cosine sampling and environment sampling (one
+    // sample each, power heuristic), as `World::li` combines them, with the plain, the
+    // compensated and the compensated per-normal distributions (the last two as `mis-comp` and
+    // `mis-normal`): all within 4 standard errors of the exact value, and the per-normal one
+    // with the lowest variance on every normal.
+    let cube = shipped("forest_256.hdr", 32);
+    let plain = EnvLight::new(&cube, EnvLightOptions::new());
+    let comp = EnvLight::new(&cube, EnvLightOptions { compensated: true, ..EnvLightOptions::new() });
+    let light = binned(&cube, 0.0, true);
+    let mut total = [0.0f64; 3];
+    for nrm in normals() {
+        let exact = exact_irradiance(&cube, nrm);
+        let (t, b) = orthonormal_basis(nrm);
+        let mut vars = [0.0f64; 3];
+        let runs = [(&plain, Facing::ANY), (&comp, Facing::ANY), (&light, light.facing(nrm))];
+        for (k, (env, f)) in runs.into_iter().enumerate() {
+            let mut rng = Rng::new(5);
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            let count = 100_000;
+            for _ in 0..count {
+                let mut v = 0.0f64;
+                let w = cosine_hemisphere(rng.next_vec2());
+                let d = t * w.x + b * w.y + nrm * w.z;
+                let p_bsdf = w.z / std::f32::consts::PI;
+                if p_bsdf > 0.0 {
+                    let wt = power_heuristic(p_bsdf, env.pdf_facing(d, f));
+                    v += (luminance(env.radiance(d)) * w.z * wt / p_bsdf) as f64;
+                }
+                if let Some(e) = env.sample_facing(f, rng.next_f32(), rng.next_vec2()) {
+                    let c = e.dir.dot(nrm);
+                    if c > 0.0 {
+                        let wt = power_heuristic(e.pdf, c / std::f32::consts::PI);
+                        v += (luminance(e.radiance) * c * wt / e.pdf) as f64;
+                    }
+                }
+                s += v;
+                s2 += v * v;
+            }
+            let mean = s / count as f64;
+            let var = s2 / count as f64 - mean * mean;
+            let se = (var / count as f64).sqrt();
+            assert!((mean - exact).abs() < 4.0 * se, "normal {nrm}, run {k}: {mean} vs exact {exact} (se {se})");
+            vars[k] = var / (exact * exact);
+        }
+        eprintln!(
+            "normal {nrm}: relative variance plain {:.4}, compensated {:.4}, per-normal {:.4}",
+            vars[0], vars[1], vars[2]
+        );
+        // Never worse than compensation alone: under the downward normal nothing the
+        // compensated light samples is above the horizon, so the bin falls back to the light's
+        // own distribution and the estimate is the same (the same numbers give the same
+        // samples). Each variance from 100,000 samples is good to a few per cent.
+        assert!(vars[2] <= 1.02 * vars[1], "normal {nrm}: {vars:?}");
+        for k in 0..3 {
+            total[k] += vars[k];
+        }
+    }
+    eprintln!("over the normals: {total:?}");
+    // Summed over the five normals: measured 3.5× lower than compensation alone (seed 5, with
+    // independent numbers); the bound 2× fails only if the binning stops paying.
+    assert!(total[1] > 2.0 * total[2], "{total:?}");
+}
