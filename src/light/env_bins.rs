@@ -171,8 +171,8 @@ impl NormalBins {
     #[inline]
     pub fn sample(&self, bin: u32, u: Vec2) -> (usize, usize, usize, Vec2) {
         let c = self.c;
-        let (cx, row, _, r) = self.per_bin[bin as usize].sample_discrete(u);
-        let (tx, ty, _, r) = self.in_cell[row * c + cx].sample_discrete(r);
+        let (cx, row, r) = self.per_bin[bin as usize].sample_cell(u);
+        let (tx, ty, r) = self.in_cell[row * c + cx].sample_cell(r);
         let (face, cy) = (row / c, row % c);
         (face, self.edge[cx] as usize + tx, self.edge[cy] as usize + ty, r)
     }

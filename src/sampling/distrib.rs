@@ -196,10 +196,18 @@ impl Distribution2D {
     /// Chooses a cell: returns `(col, row, pmf, u_remapped)`.
     #[inline]
     pub fn sample_discrete(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
-        let (row, _, ry) = self.marginal.sample_discrete(u.y);
+        let (col, row, r) = self.sample_cell(u);
+        (col, row, self.pmf(col, row), r)
+    }
+
+    /// [`Self::sample_discrete`] without reading the cell's pmf (a cache miss on large grids,
+    /// wasted when the caller does not need it): `(col, row, u_remapped)`.
+    #[inline]
+    pub fn sample_cell(&self, u: Vec2) -> (usize, usize, Vec2) {
+        let (row, ry) = sample_cdf(&self.marginal.cdf, u.y);
         let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
         let (col, rx) = if self.row_sums[row] > 0.0 { sample_cdf(cdf, u.x) } else { (0, u.x) };
-        (col, row, self.pmf(col, row), Vec2::new(rx, ry))
+        (col, row, Vec2::new(rx, ry))
     }
 
     /// Samples a point of [0, 1)² with density `nu · nv · pmf` of its cell: `(uv, pdf)`.
