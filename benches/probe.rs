@@ -90,9 +90,13 @@ fn main() {
     println!("convert 2048×1024 lat-long → 6×512² cube: {:.3} s; cube → lat-long: {:.3} s; round trip {:.3} s (target < 1 s on 2 cores)", t_to_cube, t_back, t_to_cube + t_back);
 
     let shared = std::sync::Arc::new(cube.clone());
-    for (name, o) in
-        [("cdf", EnvLightOptions::new()), ("alias", EnvLightOptions { alias: true, ..EnvLightOptions::new() })]
-    {
+    // The renderer's default (mis-normal): compensated CDF plus the per-normal tables.
+    let normal = EnvLightOptions { compensated: true, normal_bins: true, ..EnvLightOptions::new() };
+    for (name, o) in [
+        ("cdf", EnvLightOptions::new()),
+        ("alias", EnvLightOptions { alias: true, ..EnvLightOptions::new() }),
+        ("compensated cdf + normal bins (renderer)", normal),
+    ] {
         let t_build = best_of(7, || EnvLight::from_shared(shared.clone(), o));
         println!(
             "env light build (distribution over a shared cube), 6×512² texels, {name}: {:.1} ms (target < 30 ms)",
@@ -120,6 +124,21 @@ fn main() {
             tp / t_base
         );
     }
+    // Per-normal sampling, each sample for its own normal (as at successive shading points).
+    let light = EnvLight::new(&cube, normal);
+    let facings: Vec<_> = dirs.iter().map(|&d| light.facing(d)).collect();
+    let vs: Vec<f32> = (0..n).map(|_| rng.next_f32()).collect();
+    let ts = best_of(5, || {
+        (0..n).map(|i| light.sample_facing(facings[i], vs[i], us[i]).map_or(0.0, |s| s.pdf)).sum::<f32>()
+    });
+    let tp = best_of(5, || (0..n).map(|i| light.pdf_facing(dirs[(i + 1) % n], facings[i])).sum::<f32>());
+    println!(
+        "env normal bins: sample_facing {:.1} M/s ({:.2}× baseline time), pdf_facing {:.1} M/s ({:.2}× baseline time), 1 thread",
+        n as f64 / ts / 1e6,
+        ts / t_base,
+        n as f64 / tp / 1e6,
+        tp / t_base
+    );
     // The same on a 6×64² cube, whose tables fit in L2: the compute-bound rate.
     let small = to_cube(&Source::LatLong(&ll), 64, 0.0);
     for (name, o) in

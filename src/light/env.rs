@@ -259,11 +259,8 @@ impl EnvLight {
         };
         let black = sampler.is_zero();
         // The per-normal tables refine the light's own distribution (compensated or not).
-        let bins = if opts.normal_bins && !black {
-            NormalBins::new(n, |f, x, y| sampler.pmf(x, f * n + y), |f, x, y| cube.texel_dir(f, x, y))
-        } else {
-            None
-        };
+        let bins =
+            if opts.normal_bins && !black { NormalBins::new(n, |f, x, y| sampler.pmf(x, f * n + y)) } else { None };
         EnvLight {
             cube,
             n,

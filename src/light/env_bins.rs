@@ -11,8 +11,9 @@
 //!   power), by a marginal/conditional CDF per cell.
 //! - Normals are binned like cube texels, [`BINS`]² bins per face. For each bin with centre
 //!   normal `n_b`, a distribution over the cells has weights `Σ_s max(0, n_b · D_s)` over the
-//!   cell's 4 × 4 sub-cells `s`, with `D_s = Σ_texels weight · ω` (the clamp per sub-cell keeps
-//!   the part of a cell above the horizon when the horizon cuts it).
+//!   cell's 4 × 4 sub-cells `s`, with `D_s = P_s ω_s`, the sub-cell's probability times the
+//!   direction to its centre (the clamp per sub-cell keeps the part of a cell above the
+//!   horizon when the horizon cuts it).
 //! - A defensive share [`DEFENSIVE`] of the samples comes from the light's own distribution
 //!   over the whole sphere (Hesterberg 1995, "Weighted average importance sampling and
 //!   defensive mixture distributions"): every texel that distribution can pick keeps at least
@@ -85,13 +86,8 @@ pub(crate) struct NormalBins {
 
 impl NormalBins {
     /// Builds the tables of an `n × n × 6` cube whose light samples texel `(face, x, y)` with
-    /// probability `pmf(face, x, y)`, with texel-centre directions `dir(face, x, y)` (unit).
-    /// `None` if every pmf is 0.
-    pub fn new(
-        n: usize,
-        pmf: impl Fn(usize, usize, usize) -> f32 + Sync,
-        dir: impl Fn(usize, usize, usize) -> Vec3 + Sync,
-    ) -> Option<Self> {
+    /// probability `pmf(face, x, y)`. `None` if every pmf is 0.
+    pub fn new(n: usize, pmf: impl Fn(usize, usize, usize) -> f32 + Sync) -> Option<Self> {
         use rayon::prelude::*;
         let pmf = &pmf;
         let c = CELLS.min(n);
@@ -99,18 +95,29 @@ impl NormalBins {
         let cell_of: Vec<u16> = (0..n).map(|x| (x * c / n) as u16).collect();
         let sub_of: Vec<usize> = (0..n).map(|x| x * c * SUB / n).collect();
         let edge: Vec<u16> = (0..=c).map(|i| (i * n).div_ceil(c) as u16).collect();
-        // Sub-cell moments: probability, and probability times direction.
+        // Sub-cell moments: the probability `P_s`, and `P_s ω_s` with `ω_s` the direction to the
+        // sub-cell's centre (a sub-cell spans under 3°: the weights need not be exact, only the
+        // pdf that goes with them).
+        let m = c * SUB;
+        let sub_edge: Vec<f64> = (0..=m).map(|i| (i * n).div_ceil(m) as f64).collect();
         let mut sub = vec![(0f64, DVec3::ZERO); cells * SUB * SUB];
+        let slot = |f: usize, sx: usize, sy: usize| {
+            ((f * c + sy / SUB) * c + sx / SUB) * SUB * SUB + (sy % SUB) * SUB + sx % SUB
+        };
         for f in 0..6 {
             for y in 0..n {
+                let row = (f * c + cell_of[y] as usize) * c;
                 for x in 0..n {
-                    let p = pmf(f, x, y) as f64;
-                    if p > 0.0 {
-                        let k = (f * c + cell_of[y] as usize) * c + cell_of[x] as usize;
-                        let s = &mut sub[k * SUB * SUB + (sub_of[y] % SUB) * SUB + sub_of[x] % SUB];
-                        s.0 += p;
-                        s.1 += dir(f, x, y).as_dvec3() * p;
-                    }
+                    let k = (row + cell_of[x] as usize) * SUB * SUB + (sub_of[y] % SUB) * SUB + sub_of[x] % SUB;
+                    sub[k].0 += pmf(f, x, y) as f64;
+                }
+            }
+            for sy in 0..m {
+                for sx in 0..m {
+                    let centre = |e: &[f64], i: usize| (e[i] + e[i + 1]) / n as f64 - 1.0;
+                    let d = cube_face_to_dir(f, centre(&sub_edge, sx) as f32, centre(&sub_edge, sy) as f32);
+                    let s = &mut sub[slot(f, sx, sy)];
+                    s.1 = d.normalize().as_dvec3() * s.0;
                 }
             }
         }
