@@ -37,6 +37,17 @@ fn normals() -> Vec<Vec3> {
     vec![Vec3::Y, -Vec3::Y, Vec3::X, Vec3::new(0.3, 0.8, -0.5).normalize(), Vec3::new(-0.6, -0.2, 0.77).normalize()]
 }
 
+/// `(normal, mirror direction, lobe weight)`: each normal with the cosine set alone, the lobe
+/// set alone around a mirror direction off the normal, and half and half.
+fn facings() -> Vec<(Vec3, Vec3, f32)> {
+    let mut v = Vec::new();
+    for n in normals() {
+        let r = (n + Vec3::new(0.3, 0.4, -0.2)).normalize();
+        v.extend([(n, r, 0.0), (n, r, 1.0), (n, r, 0.5)]);
+    }
+    v
+}
+
 /// Each texel's probability under `pdf` (exact: pdf · dω/da db is constant in a texel, so the
 /// texel centre gives it), indexed `(face · n + y) · n + x`.
 fn texel_probs(cube: &CubeMap, pdf: impl Fn(Vec3) -> f32) -> Vec<f64> {
@@ -95,33 +106,38 @@ fn chi2_facing_sampler_per_normal() {
     // texel-aligned cells (exact), each for normals at the poles, on the horizon and tilted.
     let forest = shipped("forest_256.hdr", 32);
     let sun = tiny_sun(32);
-    // 30 tests of a correct sampler: at p > 0.01 each, one would fail by chance about one
-    // time in four, so each must pass at the Bonferroni level 0.01 / 30 (a p-value scan of
-    // the forest cases, 4 seeds × 10 cases at 10⁶ samples, looked uniform: smallest 0.005).
-    let level = SIGNIFICANCE / 30.0;
+    // 90 tests of a correct sampler: at p > 0.01 each, one would fail by chance more often
+    // than not, so each must pass at the Bonferroni level 0.01 / 90 (a p-value scan of the
+    // forest cases, 4 seeds × 10 cases at 10⁶ samples, looked uniform: smallest 0.005).
+    // Each normal is tested with the cosine set, the lobe set around a mirror direction, and
+    // an even mixture of the two.
+    let level = SIGNIFICANCE / 90.0;
     for (rot, comp) in [(0.0, false), (37.0, false), (0.0, true)] {
         let (lf, ls) = (binned(&forest, rot, comp), binned(&sun, rot, comp));
-        for n in normals() {
-            let f = lf.facing(n);
-            if rot == 0.0 {
-                // Cells of half a texel: tests the density within texels too.
+        for (n, r, w) in facings() {
+            let f = lf.facing_lobe(n, r, w);
+            if rot == 0.0 && !comp {
+                // Cells of half a texel: tests the density within texels too. (Not for the
+                // compensated light, whose zero texels border positive ones: a sample within
+                // rounding of such an edge can be binned by the grid into the zero cell.)
                 let mut rng = Rng::new(12);
-                let r = Chi2Test::cube(64).run(
+                let res = Chi2Test::cube(64).run(
                     400_000,
                     7,
                     |u| lf.sample_facing(f, rng.next_f32(), u).map(|s| s.dir),
                     |d| lf.pdf_facing(d, f),
                 );
-                assert!(r.p_value > level, "forest, normal {n}, compensated {comp}: {r:?}");
+                assert!(res.p_value > level, "forest, normal {n}, lobe {r} × {w}, compensated {comp}: {res:?}");
             } else {
                 // Rotated, the texel edges cut such cells and the quadrature misjudges them
-                // (p = 0.001 with 24 × 24 points per cell): exact cells in the light's frame.
+                // (p = 0.001 with 24 × 24 points per cell): exact cells in the light's frame,
+                // binned by the light's own texel attribution.
                 let p = aligned_chi2(&lf, f, &lf, f, &forest, rot, 400_000);
-                assert!(p > level, "forest, normal {n}, rotation {rot}: p = {p}");
+                assert!(p > level, "forest, normal {n}, lobe {r} × {w}, rotation {rot}: p = {p}");
             }
-            let f = ls.facing(n);
+            let f = ls.facing_lobe(n, r, w);
             let p = aligned_chi2(&ls, f, &ls, f, &sun, rot, 400_000);
-            assert!(p > level, "tiny sun, normal {n}, rotation {rot}, compensated {comp}: p = {p}");
+            assert!(p > level, "tiny sun, normal {n}, lobe {r} × {w}, rotation {rot}, compensated {comp}: p = {p}");
         }
     }
 }
@@ -137,7 +153,7 @@ fn chi2_rejects_another_bins_pdf() {
 
 #[test]
 fn every_bin_is_normalised_and_positive_wherever_there_is_radiance() {
-    // Every one of the NORMAL_BINS distributions sums to 1 over the texels (exactly, up to f32
+    // Every one of the NORMAL_BINS distributions of both sets sums to 1 over the texels (exactly, up to f32
     // rounding of the pmf: within 1e-4), on face sizes that the cells divide evenly and that
     // they do not (5 < CELLS, 12 = 8 + 4), and each gives every texel with radiance a positive
     // probability (the defensive share): at least DEFENSIVE × its plain probability. The
@@ -166,6 +182,18 @@ fn every_bin_is_normalised_and_positive_wherever_there_is_radiance() {
             let f = comp.facing(bin_centre(b));
             let total: f64 = texel_probs(&cube, |d| comp.pdf_facing(d, f)).iter().sum();
             assert!((total - 1.0).abs() < 1e-4, "{name}, compensated, bin {b}: Σ p = {total}");
+            // The lobe set's bin (with the normal's cosine bin set to a bin far away).
+            for (env, what) in [(&light, "plain"), (&comp, "compensated")] {
+                let f = env.facing_lobe(-bin_centre(b), bin_centre(b), 1.0);
+                let p = texel_probs(&cube, |d| env.pdf_facing(d, f));
+                let total: f64 = p.iter().sum();
+                assert!((total - 1.0).abs() < 1e-4, "{name}, {what}, lobe bin {b}: Σ p = {total}");
+                if what == "plain" {
+                    for (k, (&q, &q0)) in p.iter().zip(&plain).enumerate() {
+                        assert!(q >= 0.999 * DEFENSIVE as f64 * q0, "{name}, lobe bin {b}, texel {k}: {q} < ε × {q0}");
+                    }
+                }
+            }
         }
     }
 }
@@ -175,8 +203,8 @@ fn sampled_pdf_equals_pdf_of_the_direction() {
     for (cube, rot, comp) in [(shipped("city_512.hdr", 64), 0.0, true), (tiny_sun(16), 37.0, false)] {
         let light = binned(&cube, rot, comp);
         let mut rng = Rng::new(11);
-        for n in normals() {
-            let f = light.facing(n);
+        for (n, r, w) in facings() {
+            let f = light.facing_lobe(n, r, w);
             for _ in 0..20_000 {
                 let s = light.sample_facing(f, rng.next_f32(), rng.next_vec2()).unwrap();
                 let p = light.pdf_facing(s.dir, f);

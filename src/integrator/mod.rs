@@ -7,8 +7,8 @@
 //! Every [`Strategy`] is an unbiased estimator of the same image:
 //! - `mis`: light sampling + BSDF sampling, power heuristic; `mis-comp` the same with the
 //!   MIS-compensated environment distribution; `mis-normal` with that distribution weighted by
-//!   the cosine to the surface normal's bin ([`crate::light::env_bins`]) at surfaces that only
-//!   reflect;
+//!   the cosine to the surface normal's bin, or on metals by `cos⁴` around the mirror
+//!   direction's bin ([`crate::light::env_bins`]), at surfaces that only reflect;
 //! - `env`: light sampling only for emitters (BSDF sampling only extends paths);
 //! - `bsdf`: BSDF sampling only; emitters are found by chance;
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
@@ -475,7 +475,14 @@ impl World {
             }
             // Next-event estimation.
             let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
-                self.env.facing(sf.n)
+                // Metals (a BSDF that samples its glossy lobe with probability ≥ 0.99) draw from
+                // the lobe set around the mirror direction, the rest from the cosine set: on the
+                // rough-metal sphere 0.73× the relMSE of the cosine set; mixing the two by the
+                // lobe probability on dielectrics made the plane and sphere and the demo worse
+                // (BENCHMARKS.md, session 8).
+                let metal = sf.bsdf.p_spec(wo_l.z) >= 0.99;
+                let w = if metal { 1.0 } else { 0.0 };
+                self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
             } else {
                 Facing::ANY
             };

@@ -24,7 +24,7 @@
 //!
 //! Rotation about +Y and an intensity scale are applied on the fly, without rebuilding.
 
-use super::env_bins::{normal_bin, NormalBins, DEFENSIVE};
+use super::env_bins::{normal_bin, NormalBins, DEFENSIVE, NORMAL_BINS};
 use crate::image::luminance;
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
 use crate::probe::CubeMap;
@@ -48,14 +48,22 @@ pub struct EnvLightOptions {
 }
 
 /// Which distribution light sampling draws from at a surface: the plain one ([`Facing::ANY`])
-/// or that of a bin of normals ([`EnvLight::facing`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Facing(u32);
+/// or that of a bin of normals, possibly mixed with that of a bin of mirror directions
+/// ([`EnvLight::facing`], [`EnvLight::facing_lobe`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Facing {
+    /// Cosine-set bin of the normal (`u32::MAX`: the plain distribution).
+    n: u32,
+    /// Lobe-set bin of the mirror direction.
+    r: u32,
+    /// Weight of the lobe set in the mixture.
+    w: f32,
+}
 
 impl Facing {
     /// The distribution over the whole sphere (for surfaces that transmit, and for lights
     /// built without normal bins).
-    pub const ANY: Facing = Facing(u32::MAX);
+    pub const ANY: Facing = Facing { n: u32::MAX, r: 0, w: 0.0 };
 }
 
 impl EnvLightOptions {
@@ -366,8 +374,20 @@ impl EnvLight {
     /// the light has no normal bins.
     #[inline]
     pub fn facing(&self, n: Vec3) -> Facing {
+        self.facing_lobe(n, n, 0.0)
+    }
+
+    /// [`Self::facing`], mixed with weight `w` (in [0, 1]) with the lobe set's distribution
+    /// around mirror direction `r` (unit, world space): `max(0, r_b · ω)^4`-weighted, for the
+    /// glossy part of a BSDF.
+    #[inline]
+    pub fn facing_lobe(&self, n: Vec3, r: Vec3, w: f32) -> Facing {
         match &self.bins {
-            Some(_) => Facing(normal_bin(self.to_local(n)) as u32),
+            Some(_) => Facing {
+                n: normal_bin(self.to_local(n)) as u32,
+                r: if w > 0.0 { normal_bin(self.to_local(r)) as u32 } else { 0 },
+                w: w.clamp(0.0, 1.0),
+            },
             None => Facing::ANY,
         }
     }
@@ -377,7 +397,7 @@ impl EnvLight {
     fn pmf_facing(&self, facing: Facing, face: usize, x: usize, y: usize) -> f32 {
         let p = self.sampler.pmf(x, face * self.n + y);
         match (&self.bins, facing) {
-            (Some(b), f) if f != Facing::ANY => p * b.factor(f.0, face, x, y),
+            (Some(b), f) if f != Facing::ANY => p * b.factor_mix(f.n, f.r, f.w, face, x, y),
             _ => p,
         }
     }
@@ -450,7 +470,10 @@ impl EnvLight {
         // The texel, its plain pmf and the fractions left for the point within it.
         let (x, row, plain, r) = match bins {
             Some(b) if v >= DEFENSIVE => {
-                let (face, x, y, r) = b.sample(facing.0, u);
+                // The rest of v chooses the set.
+                let lobe = (v - DEFENSIVE) < facing.w * (1.0 - DEFENSIVE);
+                let bin = if lobe { NORMAL_BINS as u32 + facing.r } else { facing.n };
+                let (face, x, y, r) = b.sample(bin, u);
                 (x, face * n + y, self.sampler.pmf(x, face * n + y), r)
             }
             _ => match &self.sampler {
@@ -463,7 +486,7 @@ impl EnvLight {
         };
         let (face, y) = (row / n, row % n);
         let pmf = match bins {
-            Some(b) => plain * b.factor(facing.0, face, x, y),
+            Some(b) => plain * b.factor_mix(facing.n, facing.r, facing.w, face, x, y),
             None => plain,
         };
         if pmf <= 0.0 {

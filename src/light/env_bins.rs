@@ -14,6 +14,10 @@
 //!   cell's 4 × 4 sub-cells `s`, with `D_s = P_s ω_s`, the sub-cell's probability times the
 //!   direction to its centre (the clamp per sub-cell keeps the part of a cell above the
 //!   horizon when the horizon cuts it).
+//! - A second, **lobe** set over the same bins weights the cells by `max(0, r_b · ω)^4`
+//!   ([`LOBE_POWER`]) around a mirror direction `r_b`, for metals, whose BSDF is a glossy lobe
+//!   around the mirror direction rather than a cosine around the normal (a power of 4 is about
+//!   as narrow as bins 13° apart can aim: 16 and 64 were worse on the rough-metal sphere).
 //! - A defensive share [`DEFENSIVE`] of the samples comes from the light's own distribution
 //!   over the whole sphere (Hesterberg 1995, "Weighted average importance sampling and
 //!   defensive mixture distributions"): every texel that distribution can pick keeps at least
@@ -22,8 +26,9 @@
 //!
 //! The mixture's pmf of texel `t` in cell `c` for bin `b` is
 //! `P(t) · ((1 − ε) P_b(c) / P(c) + ε)`, with `P` the light's own pmf and `P(c) = Σ_{t∈c} P(t)`:
-//! the light's pdf times one factor per (bin, cell), [`NormalBins::factor`]. Directions are
-//! drawn from the pdf that is evaluated, so the estimate is unbiased for any weights.
+//! the light's pdf times one factor per (bin, cell), `NormalBins::factor_mix` (which also
+//! mixes a cosine bin with a lobe bin). Directions are drawn from the pdf that is evaluated,
+//! so the estimate is unbiased for any weights.
 //!
 //! Both stages (cell, then texel) are inverse CDFs of the same two numbers (marginal row,
 //! conditional column), which keeps stratified (Sobol) numbers stratified over directions.
@@ -32,7 +37,7 @@
 //!
 //! Measured (16 spp, four seeds, BENCHMARKS.md): with MIS compensation these bins cut the
 //! relMSE of the Lambert sphere 2.4× against compensation alone, of the rough-metal sphere
-//! 1.15×, of the plane and sphere 1.15×.
+//! 1.6× (the lobe set; the cosine set alone 1.15×), of the plane and sphere 1.15×.
 
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir};
 use crate::sampling::distrib::Distribution2D;
@@ -43,6 +48,8 @@ pub const CELLS: usize = 8;
 /// Normal bins per cube-face edge (odd, so that the axes, the normals of floors and walls,
 /// are bin centres): `6 · BINS²` bins.
 pub const BINS: usize = 7;
+/// The lobe set's kernel: `max(0, r_b · ω)^LOBE_POWER` around a mirror direction `r_b`.
+pub const LOBE_POWER: i32 = 4;
 /// Share of the samples drawn from the plain power distribution.
 pub const DEFENSIVE: f32 = 0.05;
 /// Sub-cells per cell edge, for the cosine weights.
@@ -78,9 +85,10 @@ pub(crate) struct NormalBins {
     edge: Vec<u16>,
     /// Per cell: its texels in proportion to the light's pmf.
     in_cell: Vec<Distribution2D>,
-    /// Per normal bin: the cells (`c` columns by `6c` rows, face-major) by cosine-weighted pmf.
+    /// Per bin, for the cosine set (bins `0..NORMAL_BINS`, by normal) and then the lobe set
+    /// (by mirror direction): the cells (`c` columns by `6c` rows, face-major) by weighted pmf.
     per_bin: Vec<Distribution2D>,
-    /// `(1 − ε) P_b(c) / P(c) + ε` per bin and cell (bin-major).
+    /// `(1 − ε) P_b(c) / P(c) + ε` per bin (both sets) and cell (bin-major).
     factor: Vec<f32>,
 }
 
@@ -134,18 +142,29 @@ impl NormalBins {
                 Distribution2D::from_weights(w, xs.len(), ys.len())
             })
             .collect();
-        let (per_bin, factor): (Vec<Distribution2D>, Vec<Vec<f32>>) = (0..NORMAL_BINS)
+        let (per_bin, factor): (Vec<Distribution2D>, Vec<Vec<f32>>) = (0..2 * NORMAL_BINS)
             .into_par_iter()
             .map(|b| {
-                let nb = bin_centre(b).as_dvec3();
-                let mut w: Vec<f64> =
-                    sub.chunks(SUB * SUB).map(|s| s.iter().map(|s| nb.dot(s.1).max(0.0)).sum()).collect();
+                let nb = bin_centre(b % NORMAL_BINS).as_dvec3();
+                // P_s · max(0, n_b · ω_s)^k, k = 1 (cosine set) or LOBE_POWER (lobe set).
+                let k = if b < NORMAL_BINS { 1 } else { LOBE_POWER };
+                let weight = |s: &(f64, DVec3)| {
+                    if s.0 > 0.0 {
+                        s.0 * (nb.dot(s.1) / s.0).max(0.0).powi(k)
+                    } else {
+                        0.0
+                    }
+                };
+                let mut w: Vec<f64> = sub.chunks(SUB * SUB).map(|s| s.iter().map(weight).sum()).collect();
                 if w.iter().all(|&x| x <= 0.0) {
                     // Nothing the light samples above this bin's horizon (a compensated light
                     // under a surface facing the dim ground): the light's own distribution.
                     w.clone_from(&cell_pmf);
                 }
-                let table = Distribution2D::from_weights(w.iter().map(|&x| x as f32).collect(), c, 6 * c);
+                // Normalised in f64 first: a bin that sees only dim texels through the lobe's
+                // fourth power can have weights below f32's normal range.
+                let total: f64 = w.iter().sum();
+                let table = Distribution2D::from_weights(w.iter().map(|&x| (x / total) as f32).collect(), c, 6 * c);
                 let eps = DEFENSIVE as f64;
                 let factor = (0..cells)
                     .map(|k| {
@@ -162,13 +181,19 @@ impl NormalBins {
         Some(NormalBins { c, cell_of, edge, in_cell, per_bin, factor: factor.concat() })
     }
 
-    /// The factor that turns the light's pmf of texel `(face, x, y)` into bin `bin`'s mixture
-    /// pmf.
+    /// The factor that turns the light's pmf of texel `(face, x, y)` into the pmf of the
+    /// mixture `(1 − w)` × cosine bin `bn` + `w` × lobe bin `br` (each with its defensive share).
     #[inline]
-    pub fn factor(&self, bin: u32, face: usize, x: usize, y: usize) -> f32 {
+    pub fn factor_mix(&self, bn: u32, br: u32, w: f32, face: usize, x: usize, y: usize) -> f32 {
         let c = self.c;
         let cell = (face * c + self.cell_of[y] as usize) * c + self.cell_of[x] as usize;
-        self.factor[bin as usize * 6 * c * c + cell]
+        let fn_ = self.factor[bn as usize * 6 * c * c + cell];
+        if w <= 0.0 {
+            return fn_;
+        }
+        let fr = self.factor[(NORMAL_BINS + br as usize) * 6 * c * c + cell];
+        // Not fn + w (fr − fn): that cancels to 0 when w = 1 and fn ≫ fr.
+        (1.0 - w) * fn_ + w * fr
     }
 
     /// Chooses a texel from bin `bin`'s cell distribution (not the defensive part): the texel

@@ -33,9 +33,18 @@ fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
     }
     if acc > 0.0 {
         let inv = (1.0 / acc) as f32;
-        for i in 0..n {
-            cdf[i + 1] *= inv;
-            func[i] *= inv;
+        if inv.is_finite() {
+            for i in 0..n {
+                cdf[i + 1] *= inv;
+                func[i] *= inv;
+            }
+        } else {
+            // Weights so small (subnormal) that 1 / Σ overflows f32: scale in f64.
+            let inv = 1.0 / acc;
+            for i in 0..n {
+                cdf[i + 1] = (cdf[i + 1] as f64 * inv) as f32;
+                func[i] = (func[i] as f64 * inv) as f32;
+            }
         }
     } else {
         for i in 0..=n {
@@ -232,6 +241,18 @@ mod tests {
     use super::*;
     use crate::sampling::chi2::chi2_discrete;
     use crate::sampling::rng::Rng;
+
+    #[test]
+    fn subnormal_weights_give_a_finite_normalised_distribution() {
+        // 1 / Σw overflows f32 here; the pmf must still be finite and sum to 1.
+        let w = [1e-41f32, 3e-41, 0.0, 2e-41];
+        let d = Distribution1D::new(&w);
+        let total: f64 = (0..w.len()).map(|i| d.pmf(i) as f64).sum();
+        assert!((0..w.len()).all(|i| d.pmf(i).is_finite()), "{:?}", (0..w.len()).map(|i| d.pmf(i)).collect::<Vec<_>>());
+        assert!((total - 1.0).abs() < 1e-3, "Σ pmf = {total}");
+        let (i, p, _) = d.sample_discrete(0.5);
+        assert!(i == 1 && p.is_finite() && p > 0.0, "{i} {p}");
+    }
 
     #[test]
     fn discrete_1d_matches_weights() {
