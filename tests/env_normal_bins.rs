@@ -3,28 +3,18 @@
 //! bin, sample/pdf agreement, positivity wherever there is radiance, unbiasedness of the MIS
 //! irradiance estimate, and the variance it saves.
 
+mod common;
+use common::{shipped_cube, tiny_sun};
 use glam::Vec3;
-use relight::image::{luminance, Limits};
+use relight::image::luminance;
 use relight::light::env_bins::{bin_centre, DEFENSIVE, NORMAL_BINS};
 use relight::light::{EnvLight, EnvLightOptions, Facing};
 use relight::probe::mapping::{cube_face_to_dir, cube_jacobian, rotate_y};
-use relight::probe::{read_probe_source, CubeMap, InputMapping};
+use relight::probe::CubeMap;
 use relight::sampling::chi2::{chi2_discrete, Chi2Test, SIGNIFICANCE};
 use relight::sampling::power_heuristic;
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::{cosine_hemisphere, orthonormal_basis};
-
-fn shipped(name: &str, n: usize) -> CubeMap {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes").join(name);
-    read_probe_source(&p, InputMapping::Auto, &Limits { max_pixels: 1 << 27 }).unwrap().to_cube(Some(n), 0.0)
-}
-
-/// Sky of radiance (0.5, 0.7, 1) plus one texel of radiance 2e4 (the "sun").
-fn tiny_sun(n: usize) -> CubeMap {
-    let mut t = CubeMap::constant(n, Vec3::new(0.5, 0.7, 1.0)).texels().to_vec();
-    t[(2 * n + n / 3) * n + n / 2] = Vec3::splat(2e4); // face +Y
-    CubeMap::new(n, t)
-}
 
 /// Normal bins over the plain power distribution (the positivity tests need it) or, as
 /// `relight render` builds them, over the compensated one.
@@ -104,7 +94,7 @@ fn aligned_chi2(
 fn chi2_facing_sampler_per_normal() {
     // The forest probe on a spherical-cell grid (quadrature), the one-texel sun on
     // texel-aligned cells (exact), each for normals at the poles, on the horizon and tilted.
-    let forest = shipped("forest_256.hdr", 32);
+    let forest = shipped_cube("forest_256.hdr", 32);
     let sun = tiny_sun(32);
     // 90 tests of a correct sampler: at p > 0.01 each, one would fail by chance more often
     // than not, so each must pass at the Bonferroni level 0.01 / 90 (a p-value scan of the
@@ -145,7 +135,7 @@ fn chi2_facing_sampler_per_normal() {
 #[test]
 fn chi2_rejects_another_bins_pdf() {
     // The test can fail: samples for the upward normal, judged by the downward normal's pdf.
-    let cube = shipped("forest_256.hdr", 32);
+    let cube = shipped_cube("forest_256.hdr", 32);
     let light = binned(&cube, 0.0, true);
     let p = aligned_chi2(&light, light.facing(Vec3::Y), &light, light.facing(-Vec3::Y), &cube, 0.0, 100_000);
     assert!(p < 1e-6, "p = {p}");
@@ -163,9 +153,11 @@ fn every_bin_is_normalised_and_positive_wherever_there_is_radiance() {
         sparse[i] = Vec3::new(1e-4, 0.0, 0.0);
     }
     sparse[500] = Vec3::splat(1e3);
-    for (name, cube) in
-        [("forest", shipped("forest_256.hdr", 16)), ("tiny sun", tiny_sun(5)), ("sparse", CubeMap::new(12, sparse))]
-    {
+    for (name, cube) in [
+        ("forest", shipped_cube("forest_256.hdr", 16)),
+        ("tiny sun", tiny_sun(5)),
+        ("sparse", CubeMap::new(12, sparse)),
+    ] {
         let light = binned(&cube, 0.0, false);
         let comp = binned(&cube, 0.0, true);
         let plain = texel_probs(&cube, |d| light.pdf(d));
@@ -200,7 +192,7 @@ fn every_bin_is_normalised_and_positive_wherever_there_is_radiance() {
 
 #[test]
 fn sampled_pdf_equals_pdf_of_the_direction() {
-    for (cube, rot, comp) in [(shipped("city_512.hdr", 64), 0.0, true), (tiny_sun(16), 37.0, false)] {
+    for (cube, rot, comp) in [(shipped_cube("city_512.hdr", 64), 0.0, true), (tiny_sun(16), 37.0, false)] {
         let light = binned(&cube, rot, comp);
         let mut rng = Rng::new(11);
         for (n, r, w) in facings() {
@@ -252,7 +244,7 @@ fn mis_irradiance_is_unbiased_and_less_noisy_per_normal() {
     // compensated and the compensated per-normal distributions (the last two as `mis-comp` and
     // `mis-normal`): all within 4 standard errors of the exact value, and the per-normal one
     // with the lowest variance on every normal.
-    let cube = shipped("forest_256.hdr", 32);
+    let cube = shipped_cube("forest_256.hdr", 32);
     let plain = EnvLight::new(&cube, EnvLightOptions::new());
     let comp = EnvLight::new(&cube, EnvLightOptions { compensated: true, ..EnvLightOptions::new() });
     let light = binned(&cube, 0.0, true);

@@ -1,31 +1,21 @@
 //! Environment importance sampling (issue 3): chi-square goodness of fit, normalisation,
 //! sample/pdf agreement, unbiasedness and variance, degenerate probes.
 
+mod common;
+use common::{shipped_cube, tiny_sun};
 use glam::{Vec2, Vec3};
-use relight::image::{luminance, Limits};
+use relight::image::luminance;
 use relight::light::{EnvLight, EnvLightOptions};
 use relight::probe::mapping::{cube_face_to_dir, cube_jacobian};
-use relight::probe::{read_probe_source, CubeMap, InputMapping};
+use relight::probe::CubeMap;
 use relight::sampling::chi2::{chi2_discrete, Chi2Test, SIGNIFICANCE};
 use relight::sampling::power_heuristic;
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::{cosine_hemisphere, uniform_sphere, UNIFORM_SPHERE_PDF};
 
-fn shipped(name: &str, n: usize) -> CubeMap {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes").join(name);
-    read_probe_source(&p, InputMapping::Auto, &Limits { max_pixels: 1 << 27 }).unwrap().to_cube(Some(n), 0.0)
-}
-
 fn cube_fn(n: usize, f: impl Fn(Vec3) -> Vec3 + Sync) -> CubeMap {
     let c0 = CubeMap::constant(n, Vec3::ZERO);
     CubeMap::from_fn(n, |face, x, y| f(c0.texel_dir(face, x, y)))
-}
-
-/// Sky of radiance (0.5, 0.7, 1) plus one texel of radiance 2e4 (the "sun").
-fn tiny_sun(n: usize) -> CubeMap {
-    let mut t = CubeMap::constant(n, Vec3::new(0.5, 0.7, 1.0)).texels().to_vec();
-    t[(2 * n + n / 3) * n + n / 2] = Vec3::splat(2e4); // face +Y
-    CubeMap::new(n, t)
 }
 
 fn opts(alias: bool, compensated: bool) -> EnvLightOptions {
@@ -67,7 +57,7 @@ fn aligned_chi2(sampled: &EnvLight, claimed: &EnvLight, cube: &CubeMap, n_sample
 #[test]
 fn chi2_env_sampler_on_a_real_probe() {
     // forest_256.hdr: a real capture (CC0), shipped. Spherical grid, pdf integrated by quadrature.
-    let cube = shipped("forest_256.hdr", 32);
+    let cube = shipped_cube("forest_256.hdr", 32);
     for alias in [false, true] {
         let light = EnvLight::new(&cube, opts(alias, false));
         // Cube-face cells, 2×2 per texel: texel edges fall on cell edges.
@@ -79,7 +69,7 @@ fn chi2_env_sampler_on_a_real_probe() {
 #[test]
 fn chi2_env_sampler_on_sunny_probes() {
     // A real sunny probe and a synthetic one-texel sun, on texel-aligned grids.
-    for (name, cube) in [("city_512.hdr", shipped("city_512.hdr", 64)), ("tiny sun", tiny_sun(64))] {
+    for (name, cube) in [("city_512.hdr", shipped_cube("city_512.hdr", 64)), ("tiny sun", tiny_sun(64))] {
         for alias in [false, true] {
             let light = EnvLight::new(&cube, opts(alias, false));
             let p = aligned_chi2(&light, &light, &cube, 1_000_000, 3);
@@ -117,7 +107,7 @@ fn pdf_integrates_to_one() {
     // inside each), for a real probe, a constant one and the one-texel sun, plain and
     // compensated, CDF and alias: within 0.1% (measured: within 1e-6).
     for (name, cube) in [
-        ("forest", shipped("forest_256.hdr", 32)),
+        ("forest", shipped_cube("forest_256.hdr", 32)),
         ("constant", CubeMap::constant(8, Vec3::ONE)),
         ("tiny sun", tiny_sun(32)),
     ] {
@@ -131,14 +121,14 @@ fn pdf_integrates_to_one() {
     }
     // A θ/φ quadrature (independent of the cube parameterisation) agrees to 1%: it converges
     // slowly across the pdf's texel-edge jumps, which is why the tests above use face cells.
-    let light = EnvLight::new(&shipped("forest_256.hdr", 32), opts(false, false));
+    let light = EnvLight::new(&shipped_cube("forest_256.hdr", 32), opts(false, false));
     let total: f64 = Chi2Test::new(512, 1024).quadrature(2).expected_probs(&|d| light.pdf(d)).iter().sum();
     assert!((total - 1.0).abs() < 1e-2, "θ/φ quadrature: {total}");
 }
 
 #[test]
 fn sampled_pdf_equals_pdf_of_the_direction() {
-    for (cube, rot) in [(shipped("city_512.hdr", 64), 0.0), (tiny_sun(16), 37.0)] {
+    for (cube, rot) in [(shipped_cube("city_512.hdr", 64), 0.0), (tiny_sun(16), 37.0)] {
         for alias in [false, true] {
             for compensated in [false, true] {
                 let light = EnvLight::new(&cube, EnvLightOptions { rotate_y_deg: rot, ..opts(alias, compensated) });
@@ -166,7 +156,7 @@ fn exact_lum_power(cube: &CubeMap) -> f64 {
 
 #[test]
 fn importance_sampled_power_is_unbiased_and_far_less_noisy() {
-    let cube = shipped("city_512.hdr", 64);
+    let cube = shipped_cube("city_512.hdr", 64);
     let light = EnvLight::new(&cube, opts(false, false));
     let exact = exact_lum_power(&cube);
     let n = 200_000;
@@ -200,7 +190,7 @@ fn mis_compensation_stays_unbiased_and_is_measured() {
     // environment sampling (power heuristic, one sample each), with plain and compensated
     // environment distributions. Both must agree with the exact value within 4 standard errors,
     // and the compensated one must have the lower variance.
-    let cube = shipped("city_512.hdr", 32);
+    let cube = shipped_cube("city_512.hdr", 32);
     let n = cube.size();
     let mut exact = 0.0f64;
     let m = 8;
@@ -324,7 +314,7 @@ fn distribution_is_positive_wherever_radiance_is() {
         t[i] = Vec3::new(1e-6, 0.0, 0.0);
     }
     t[100] = Vec3::splat(1e4);
-    for cube in [shipped("city_512.hdr", 64), CubeMap::new(16, t)] {
+    for cube in [shipped_cube("city_512.hdr", 64), CubeMap::new(16, t)] {
         for alias in [false, true] {
             let light = EnvLight::new(&cube, opts(alias, false));
             let mut rng = Rng::new(3);

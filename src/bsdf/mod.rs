@@ -224,6 +224,13 @@ impl Bsdf {
         }
     }
 
+    /// True when the core BSDF samples only its GGX lobe (metals, and dielectrics with no
+    /// diffuse weight): [`Self::p_spec`] is 1 for every direction.
+    #[inline]
+    pub fn only_glossy(&self) -> bool {
+        matches!(self.select, LobeSelect::Fixed(p) if p >= 1.0)
+    }
+
     /// A white Lambertian BSDF of albedo `c` (metallic 0, specular 0).
     pub fn lambert(c: Vec3) -> Bsdf {
         Bsdf::new(c, 0.0, 1.0, 0.0, Vec3::ONE, 1.5)

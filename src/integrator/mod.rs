@@ -383,7 +383,9 @@ impl World {
         // Each bounce's light-sample numbers are drawn as soon as its ray is known to hit,
         // before the surface is evaluated (the same draws in the same order as drawing them at
         // their use: nothing is drawn in between), so that the environment bin they select is
-        // on its way from memory meanwhile. Drawing them before tracing, as until session 7,
+        // on its way from memory meanwhile (for a light built with alias tables; since session
+        // 8 `relight render` builds inverse CDFs, whose texel is known only after the search,
+        // and the prefetch is a no-op there). Drawing them before tracing, as until session 7,
         // gave the prefetch a whole traversal of lead but spent the draws on every escaping
         // ray: this is 4.8% fewer instructions per sample (Lambert sphere; 5.0% on the demo),
         // at the same speed within this machine's noise (sphere medians 0.855 s both, 12
@@ -475,13 +477,12 @@ impl World {
             }
             // Next-event estimation.
             let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
-                // Metals (a BSDF that samples its glossy lobe with probability ≥ 0.99) draw from
-                // the lobe set around the mirror direction, the rest from the cosine set: on the
-                // rough-metal sphere 0.73× the relMSE of the cosine set; mixing the two by the
-                // lobe probability on dielectrics made the plane and sphere and the demo worse
-                // (BENCHMARKS.md, session 8).
-                let metal = sf.bsdf.p_spec(wo_l.z) >= 0.99;
-                let w = if metal { 1.0 } else { 0.0 };
+                // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
+                // the mirror direction, the rest from the cosine set: on the rough-metal sphere
+                // 0.73× the relMSE of the cosine set; mixing the two by the lobe probability on
+                // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
+                // session 8).
+                let w = if sf.bsdf.only_glossy() { 1.0 } else { 0.0 };
                 self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
             } else {
                 Facing::ANY

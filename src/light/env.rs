@@ -37,7 +37,9 @@ use glam::{Vec2, Vec3};
 pub struct EnvLightOptions {
     /// Use MIS-compensated weights (only unbiased together with BSDF sampling under MIS).
     pub compensated: bool,
-    /// Use alias tables (O(1)) instead of inverse-CDF binary search for the discrete choice.
+    /// Use alias tables (O(1)) instead of inverse-CDF binary search for the discrete choice:
+    /// faster per sample, but they send neighbouring numbers to unrelated texels, so stratified
+    /// (Sobol) numbers lose their stratification; `relight render` uses the CDF.
     pub alias: bool,
     /// Rotation about +Y in degrees (counter-clockwise seen from above).
     pub rotate_y_deg: f32,
@@ -417,7 +419,7 @@ impl EnvLight {
     }
 
     /// Starts loading the alias bin that [`Self::sample`] of `u` will read first (a cache hint,
-    /// issued a ray's traversal ahead of the light sample).
+    /// issued a ray's traversal ahead of the light sample; nothing for a light built with CDFs).
     #[inline]
     pub fn prefetch_sample(&self, u: Vec2) {
         if let TexelSampler::Alias(a) = &self.sampler {

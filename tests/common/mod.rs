@@ -113,3 +113,22 @@ pub fn opts(
         progress: false,
     }
 }
+
+/// A shipped probe (`probes/NAME`) resampled to a cube of `n`² texels a face.
+pub fn shipped_cube(name: &str, n: usize) -> relight::probe::CubeMap {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("probes").join(name);
+    relight::probe::read_probe_source(
+        &p,
+        relight::probe::InputMapping::Auto,
+        &relight::image::Limits { max_pixels: 1 << 27 },
+    )
+    .unwrap()
+    .to_cube(Some(n), 0.0)
+}
+
+/// Sky of radiance (0.5, 0.7, 1) plus one texel of radiance 2e4 (the "sun") on face +Y.
+pub fn tiny_sun(n: usize) -> relight::probe::CubeMap {
+    let mut t = relight::probe::CubeMap::constant(n, Vec3::new(0.5, 0.7, 1.0)).texels().to_vec();
+    t[(2 * n + n / 3) * n + n / 2] = Vec3::splat(2e4);
+    relight::probe::CubeMap::new(n, t)
+}
