@@ -114,10 +114,8 @@ impl NormalBins {
         };
         for f in 0..6 {
             for y in 0..n {
-                let row = (f * c + cell_of[y] as usize) * c;
                 for x in 0..n {
-                    let k = (row + cell_of[x] as usize) * SUB * SUB + (sub_of[y] % SUB) * SUB + sub_of[x] % SUB;
-                    sub[k].0 += pmf(f, x, y) as f64;
+                    sub[slot(f, sub_of[x], sub_of[y])].0 += pmf(f, x, y) as f64;
                 }
             }
             for sy in 0..m {
