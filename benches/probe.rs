@@ -109,6 +109,16 @@ fn main() {
     let us: Vec<Vec2> = (0..n).map(|_| rng.next_vec2()).collect();
     let t_base = best_of(5, || us.iter().map(|&u| uniform_sphere(u).x).sum::<f32>());
     println!("baseline: uniform_sphere {:.1} M/s (1 thread)", n as f64 / t_base / 1e6);
+    // One line of sampling and pdf rates for `n` calls each, with their times against the baseline.
+    let rates = |what: &str, pdf: &str, ts: f64, tp: f64, note: &str| {
+        println!(
+            "env {what} {:.1} M/s ({:.2}× baseline time), {pdf} {:.1} M/s ({:.2}× baseline time), 1 thread{note}",
+            n as f64 / ts / 1e6,
+            ts / t_base,
+            n as f64 / tp / 1e6,
+            tp / t_base
+        );
+    };
     let dirs: Vec<Vec3> = us.iter().map(|&u| uniform_sphere(u)).collect();
     for (name, o) in
         [("cdf", EnvLightOptions::new()), ("alias", EnvLightOptions { alias: true, ..EnvLightOptions::new() })]
@@ -116,13 +126,7 @@ fn main() {
         let light = EnvLight::new(&cube, o);
         let ts = best_of(5, || us.iter().map(|&u| light.sample(u).map_or(0.0, |s| s.pdf)).sum::<f32>());
         let tp = best_of(5, || dirs.iter().map(|&d| light.pdf(d)).sum::<f32>());
-        println!(
-            "env {name}: sample {:.1} M/s ({:.2}× baseline time), pdf {:.1} M/s ({:.2}× baseline time), 1 thread (target > 20 M/s per core)",
-            n as f64 / ts / 1e6,
-            ts / t_base,
-            n as f64 / tp / 1e6,
-            tp / t_base
-        );
+        rates(&format!("{name}: sample"), "pdf", ts, tp, " (target > 20 M/s per core)");
     }
     // Per-normal sampling, each sample for its own normal (as at successive shading points).
     let light = EnvLight::new(&cube, normal);
@@ -132,13 +136,7 @@ fn main() {
         (0..n).map(|i| light.sample_facing(facings[i], vs[i], us[i]).map_or(0.0, |s| s.pdf)).sum::<f32>()
     });
     let tp = best_of(5, || (0..n).map(|i| light.pdf_facing(dirs[(i + 1) % n], facings[i])).sum::<f32>());
-    println!(
-        "env normal bins: sample_facing {:.1} M/s ({:.2}× baseline time), pdf_facing {:.1} M/s ({:.2}× baseline time), 1 thread",
-        n as f64 / ts / 1e6,
-        ts / t_base,
-        n as f64 / tp / 1e6,
-        tp / t_base
-    );
+    rates("normal bins: sample_facing", "pdf_facing", ts, tp, "");
     // The same on a 6×64² cube, whose tables fit in L2: the compute-bound rate.
     let small = to_cube(&Source::LatLong(&ll), 64, 0.0);
     for (name, o) in

@@ -4,12 +4,12 @@
 //! irradiance estimate, and the variance it saves.
 
 mod common;
-use common::{shipped_cube, tiny_sun};
+use common::{exact_irradiance, shipped_cube, sparse_cube, texel_probs, tiny_sun};
 use glam::Vec3;
 use relight::image::luminance;
 use relight::light::env_bins::{bin_centre, DEFENSIVE, NORMAL_BINS};
 use relight::light::{EnvLight, EnvLightOptions, Facing};
-use relight::probe::mapping::{cube_face_to_dir, cube_jacobian, rotate_y};
+use relight::probe::mapping::rotate_y;
 use relight::probe::CubeMap;
 use relight::sampling::chi2::{chi2_discrete, Chi2Test, SIGNIFICANCE};
 use relight::sampling::power_heuristic;
@@ -36,24 +36,6 @@ fn facings() -> Vec<(Vec3, Vec3, f32)> {
         v.extend([(n, r, 0.0), (n, r, 1.0), (n, r, 0.5)]);
     }
     v
-}
-
-/// Each texel's probability under `pdf` (exact: pdf · dω/da db is constant in a texel, so the
-/// texel centre gives it), indexed `(face · n + y) · n + x`.
-fn texel_probs(cube: &CubeMap, pdf: impl Fn(Vec3) -> f32) -> Vec<f64> {
-    let n = cube.size();
-    let area = (2.0 / n as f64).powi(2);
-    let mut p = vec![0.0; 6 * n * n];
-    for f in 0..6 {
-        for y in 0..n {
-            for x in 0..n {
-                let (a, b) = cube.texel_center_ab(x, y);
-                let d = cube_face_to_dir(f, a, b).normalize();
-                p[(f * n + y) * n + x] = pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
-            }
-        }
-    }
-    p
 }
 
 /// Chi-square of `sampled`'s facing-`fs` samples against `claimed`'s facing-`fc` pdf, on cells
@@ -148,15 +130,10 @@ fn every_bin_is_normalised_and_positive_wherever_there_is_radiance() {
     // they do not (5 < CELLS, 12 = 8 + 4), and each gives every texel with radiance a positive
     // probability (the defensive share): at least DEFENSIVE × its plain probability. The
     // compensated light is normalised too (its zero texels are BSDF sampling's).
-    let mut sparse = vec![Vec3::ZERO; 6 * 12 * 12];
-    for i in (0..sparse.len()).step_by(29) {
-        sparse[i] = Vec3::new(1e-4, 0.0, 0.0);
-    }
-    sparse[500] = Vec3::splat(1e3);
     for (name, cube) in [
         ("forest", shipped_cube("forest_256.hdr", 16)),
         ("tiny sun", tiny_sun(5)),
-        ("sparse", CubeMap::new(12, sparse)),
+        ("sparse", sparse_cube(12, 29, 1e-4, 500, 1e3)),
     ] {
         let light = binned(&cube, 0.0, false);
         let comp = binned(&cube, 0.0, true);
@@ -209,32 +186,6 @@ fn sampled_pdf_equals_pdf_of_the_direction() {
     // Without normal bins every facing is the plain distribution.
     let plain = EnvLight::new(&tiny_sun(16), EnvLightOptions::new());
     assert_eq!(plain.facing(Vec3::Y), Facing::ANY);
-}
-
-/// `E = ∫ luminance(L) max(0, n·ω) dω`, by an 8 × 8 midpoint rule in every texel.
-fn exact_irradiance(cube: &CubeMap, nrm: Vec3) -> f64 {
-    let n = cube.size();
-    let m = 8;
-    let mut e = 0.0f64;
-    for f in 0..6 {
-        for y in 0..n {
-            for x in 0..n {
-                let l = luminance(cube.texel(f, x, y)) as f64;
-                for j in 0..m {
-                    for i in 0..m {
-                        let a = 2.0 * (x as f32 + (i as f32 + 0.5) / m as f32) / n as f32 - 1.0;
-                        let b = 2.0 * (y as f32 + (j as f32 + 0.5) / m as f32) / n as f32 - 1.0;
-                        let d = cube_face_to_dir(f, a, b).normalize();
-                        e += l
-                            * d.dot(nrm).max(0.0) as f64
-                            * cube_jacobian(a, b) as f64
-                            * (2.0 / (n * m) as f64).powi(2);
-                    }
-                }
-            }
-        }
-    }
-    e
 }
 
 #[test]

@@ -2,11 +2,10 @@
 //! sample/pdf agreement, unbiasedness and variance, degenerate probes.
 
 mod common;
-use common::{shipped_cube, tiny_sun};
+use common::{exact_irradiance, shipped_cube, sparse_cube, texel_probs, tiny_sun};
 use glam::{Vec2, Vec3};
 use relight::image::luminance;
 use relight::light::{EnvLight, EnvLightOptions};
-use relight::probe::mapping::{cube_face_to_dir, cube_jacobian};
 use relight::probe::CubeMap;
 use relight::sampling::chi2::{chi2_discrete, Chi2Test, SIGNIFICANCE};
 use relight::sampling::power_heuristic;
@@ -32,16 +31,13 @@ fn aligned_chi2(sampled: &EnvLight, claimed: &EnvLight, cube: &CubeMap, n_sample
         let (f, x, y) = cube.texel_of(d);
         (f * g + y / 4) * g + x / 4
     };
+    // The texels' probabilities (exact: see `texel_probs`), summed over each cell.
+    let tp = texel_probs(cube, |d| claimed.pdf(d));
     let mut probs = vec![0.0f64; 6 * g * g];
     for f in 0..6 {
         for y in 0..n {
             for x in 0..n {
-                // The texel's probability: integrate the pdf over the texel in face coordinates
-                // (pdf · dω/dadb is constant inside a texel, so the midpoint is exact).
-                let (a, b) = cube.texel_center_ab(x, y);
-                let d = cube_face_to_dir(f, a, b).normalize();
-                let area = (2.0 / n as f64).powi(2);
-                probs[(f * g + y / 4) * g + x / 4] += claimed.pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
+                probs[(f * g + y / 4) * g + x / 4] += tp[(f * n + y) * n + x];
             }
         }
     }
@@ -191,24 +187,7 @@ fn mis_compensation_stays_unbiased_and_is_measured() {
     // environment distributions. Both must agree with the exact value within 4 standard errors,
     // and the compensated one must have the lower variance.
     let cube = shipped_cube("city_512.hdr", 32);
-    let n = cube.size();
-    let mut exact = 0.0f64;
-    let m = 8;
-    for f in 0..6 {
-        for y in 0..n {
-            for x in 0..n {
-                let l = luminance(cube.texel(f, x, y)) as f64;
-                for j in 0..m {
-                    for i in 0..m {
-                        let a = 2.0 * (x as f32 + (i as f32 + 0.5) / m as f32) / n as f32 - 1.0;
-                        let b = 2.0 * (y as f32 + (j as f32 + 0.5) / m as f32) / n as f32 - 1.0;
-                        let d = cube_face_to_dir(f, a, b).normalize();
-                        exact += l * d.y.max(0.0) as f64 * cube_jacobian(a, b) as f64 * (2.0 / (n * m) as f64).powi(2);
-                    }
-                }
-            }
-        }
-    }
+    let exact = exact_irradiance(&cube, Vec3::Y);
     let mut vars = Vec::new();
     for compensated in [false, true] {
         let light = EnvLight::new(&cube, opts(false, compensated));
@@ -309,12 +288,7 @@ fn distribution_is_positive_wherever_radiance_is() {
     // The light looks up the radiance it samples (piecewise-constant texels), so every
     // direction with positive radiance has a positive pdf: checked on a real probe with a wide
     // dynamic range and on a probe of mostly black texels with a few dim ones.
-    let mut t = vec![Vec3::ZERO; 6 * 16 * 16];
-    for i in (0..t.len()).step_by(37) {
-        t[i] = Vec3::new(1e-6, 0.0, 0.0);
-    }
-    t[100] = Vec3::splat(1e4);
-    for cube in [shipped_cube("city_512.hdr", 64), CubeMap::new(16, t)] {
+    for cube in [shipped_cube("city_512.hdr", 64), sparse_cube(16, 37, 1e-6, 100, 1e4)] {
         for alias in [false, true] {
             let light = EnvLight::new(&cube, opts(alias, false));
             let mut rng = Rng::new(3);

@@ -132,3 +132,62 @@ pub fn tiny_sun(n: usize) -> relight::probe::CubeMap {
     t[(2 * n + n / 3) * n + n / 2] = Vec3::splat(2e4);
     relight::probe::CubeMap::new(n, t)
 }
+
+/// A cube of `n`² texels a face, black but for a dim red texel (`dim`) every `step` texels and
+/// one bright white one (`hot`) at index `hot_at`: a wide dynamic range with many zeros.
+pub fn sparse_cube(n: usize, step: usize, dim: f32, hot_at: usize, hot: f32) -> relight::probe::CubeMap {
+    let mut t = vec![Vec3::ZERO; 6 * n * n];
+    for i in (0..t.len()).step_by(step) {
+        t[i] = Vec3::new(dim, 0.0, 0.0);
+    }
+    t[hot_at] = Vec3::splat(hot);
+    relight::probe::CubeMap::new(n, t)
+}
+
+/// Each texel's probability under solid-angle density `pdf`, indexed `(face · n + y) · n + x`:
+/// exact for a pdf that is piecewise constant in texels up to the cube Jacobian, since
+/// `pdf · dω/da db` is then constant in a texel and its centre gives it.
+pub fn texel_probs(cube: &relight::probe::CubeMap, pdf: impl Fn(Vec3) -> f32) -> Vec<f64> {
+    use relight::probe::mapping::{cube_face_to_dir, cube_jacobian};
+    let n = cube.size();
+    let area = (2.0 / n as f64).powi(2);
+    let mut p = vec![0.0; 6 * n * n];
+    for f in 0..6 {
+        for y in 0..n {
+            for x in 0..n {
+                let (a, b) = cube.texel_center_ab(x, y);
+                let d = cube_face_to_dir(f, a, b).normalize();
+                p[(f * n + y) * n + x] = pdf(d) as f64 * cube_jacobian(a, b) as f64 * area;
+            }
+        }
+    }
+    p
+}
+
+/// `E = ∫ luminance(L) max(0, n·ω) dω` over a cube's texels, by an 8 × 8 midpoint rule in
+/// every texel.
+pub fn exact_irradiance(cube: &relight::probe::CubeMap, nrm: Vec3) -> f64 {
+    use relight::probe::mapping::{cube_face_to_dir, cube_jacobian};
+    let n = cube.size();
+    let m = 8;
+    let mut e = 0.0f64;
+    for f in 0..6 {
+        for y in 0..n {
+            for x in 0..n {
+                let l = relight::image::luminance(cube.texel(f, x, y)) as f64;
+                for j in 0..m {
+                    for i in 0..m {
+                        let a = 2.0 * (x as f32 + (i as f32 + 0.5) / m as f32) / n as f32 - 1.0;
+                        let b = 2.0 * (y as f32 + (j as f32 + 0.5) / m as f32) / n as f32 - 1.0;
+                        let d = cube_face_to_dir(f, a, b).normalize();
+                        e += l
+                            * d.dot(nrm).max(0.0) as f64
+                            * cube_jacobian(a, b) as f64
+                            * (2.0 / (n * m) as f64).powi(2);
+                    }
+                }
+            }
+        }
+    }
+    e
+}
