@@ -414,7 +414,7 @@ impl EnvLight {
         crate::mem::prefetch(self.cube.texels().as_ptr().wrapping_add(i));
         match &self.sampler {
             TexelSampler::Alias(a) => crate::mem::prefetch(a.pmf.as_ptr().wrapping_add(i)),
-            TexelSampler::Cdf(_) => {}
+            TexelSampler::Cdf(c) => c.prefetch_pmf(x, face * self.n + y),
         }
     }
 

@@ -46,6 +46,11 @@ fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
                 func[i] = (func[i] as f64 * inv) as f32;
             }
         }
+        // The CDF is 1 from the last positive weight on, so that no u < 1 lands in the
+        // zero-weight intervals after it (rounding leaves the running sum an ulp short).
+        if let Some(last) = func.iter().rposition(|&w| w > 0.0) {
+            cdf[last + 1..].fill(1.0);
+        }
     } else {
         for i in 0..=n {
             cdf[i] = i as f32 / n as f32;
@@ -55,12 +60,24 @@ fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
     acc
 }
 
+/// CDFs up to this many entries are searched by a linear count rather than by bisection.
+const SHORT_CDF: usize = 80;
+
 /// Finds the interval `i` with `cdf[i] <= u < cdf[i + 1]` and returns it with `u` remapped to
 /// [0, 1) within the interval, so that one random number can be reused.
 #[inline]
 fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
     let n = cdf.len() - 1;
-    let i = cdf.partition_point(|&c| c <= u).saturating_sub(1).min(n - 1);
+    // The number of entries `<= u` (the CDF is non-decreasing, so this is the binary search's
+    // partition point). Up to SHORT_CDF entries it is counted by a linear scan, which the
+    // compiler vectorises: its loads are independent, where each step of a binary search waits
+    // for the previous one's (the normal-bin light's CDFs have 9 to 65 entries).
+    let count = if cdf.len() <= SHORT_CDF {
+        cdf.iter().map(|&c| (c <= u) as usize).sum()
+    } else {
+        cdf.partition_point(|&c| c <= u)
+    };
+    let i = count.saturating_sub(1).min(n - 1);
     let w = cdf[i + 1] - cdf[i];
     let r = if w > 0.0 { ((u - cdf[i]) / w).clamp(0.0, ONE_MINUS_EPSILON) } else { 0.0 };
     (i, r)
@@ -202,6 +219,12 @@ impl Distribution2D {
         self.pmf[row * self.nu + col]
     }
 
+    /// Starts loading the pmf of cell `(col, row)` (a cache hint; any indices are safe).
+    #[inline]
+    pub fn prefetch_pmf(&self, col: usize, row: usize) {
+        crate::mem::prefetch(self.pmf.as_ptr().wrapping_add(row * self.nu + col));
+    }
+
     /// Chooses a cell: returns `(col, row, pmf, u_remapped)`.
     #[inline]
     pub fn sample_discrete(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
@@ -252,6 +275,25 @@ mod tests {
         assert!((total - 1.0).abs() < 1e-3, "Σ pmf = {total}");
         let (i, p, _) = d.sample_discrete(0.5);
         assert!(i == 1 && p.is_finite() && p > 0.0, "{i} {p}");
+    }
+
+    #[test]
+    fn short_cdfs_are_searched_like_long_ones() {
+        // The linear count used up to SHORT_CDF entries must find the interval bisection finds,
+        // also on flat runs (zero weights) and at the CDF's exact values; and no u < 1 may land
+        // in a zero-weight interval, trailing ones included (n = 8 ends with one).
+        let mut rng = Rng::new(7);
+        for n in [1, 2, 3, 8, 9, 64, SHORT_CDF - 1] {
+            let w: Vec<f32> = (0..n).map(|i| if i % 3 == 1 { 0.0 } else { rng.next_f32() }).collect();
+            let d = Distribution1D::new(&w);
+            let mut us: Vec<f32> = d.cdf.clone();
+            us.extend((0..200).map(|_| rng.next_f32()));
+            for u in us.into_iter().filter(|u| *u < 1.0) {
+                let i = d.cdf.partition_point(|&c| c <= u).saturating_sub(1).min(n - 1);
+                assert_eq!(sample_cdf(&d.cdf, u).0, i, "n = {n}, u = {u}");
+                assert!(d.pmf(i) > 0.0, "n = {n}, u = {u}: chose a zero-weight interval");
+            }
+        }
     }
 
     #[test]
