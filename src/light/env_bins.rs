@@ -10,8 +10,8 @@
 //!   texel is chosen in proportion to the light's texel weights (power, or MIS-compensated
 //!   power), by a marginal/conditional CDF per cell.
 //! - Normals are binned like cube texels, [`BINS`]² bins per face. For each bin with centre
-//!   normal `n_b`, a distribution over the cells has weights `Σ_s max(0, n_b · D_s)` over the
-//!   cell's 4 × 4 sub-cells `s`, with `D_s = P_s ω_s`, the sub-cell's probability times the
+//!   normal `n_b`, a distribution over the cells has weights `Σ_s P_s max(0, n_b · ω_s)` over
+//!   the cell's 4 × 4 sub-cells `s`, with `P_s` the sub-cell's probability and `ω_s` the
 //!   direction to its centre (the clamp per sub-cell keeps the part of a cell above the
 //!   horizon when the horizon cuts it).
 //! - A second, **lobe** set over the same bins weights the cells by `max(0, r_b · ω)^4`
@@ -41,7 +41,7 @@
 
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir};
 use crate::sampling::distrib::Distribution2D;
-use glam::{DVec3, Vec2, Vec3};
+use glam::{Vec2, Vec3};
 
 /// Cells per cube-face edge (fewer when the face has fewer texels).
 pub const CELLS: usize = 8;
@@ -103,34 +103,37 @@ impl NormalBins {
         let cell_of: Vec<u16> = (0..n).map(|x| (x * c / n) as u16).collect();
         let sub_of: Vec<usize> = (0..n).map(|x| x * c * SUB / n).collect();
         let edge: Vec<u16> = (0..=c).map(|i| (i * n).div_ceil(c) as u16).collect();
-        // Sub-cell moments: the probability `P_s`, and `P_s ω_s` with `ω_s` the direction to the
-        // sub-cell's centre (a sub-cell spans under 3°: the weights need not be exact, only the
-        // pdf that goes with them).
+        // Sub-cells: their probability `P_s` and the unit direction `ω_s` to their centre (a
+        // sub-cell spans under 3°: the weights need not be exact, only the pdf that goes with
+        // them), as columns in cell order, so that the per-bin loops below vectorise.
         let m = c * SUB;
         let sub_edge: Vec<f64> = (0..=m).map(|i| (i * n).div_ceil(m) as f64).collect();
-        let mut sub = vec![(0f64, DVec3::ZERO); cells * SUB * SUB];
+        let subs = cells * SUB * SUB;
+        let mut sub_p = vec![0f64; subs];
+        let (mut sub_x, mut sub_y, mut sub_z) = (vec![0f32; subs], vec![0f32; subs], vec![0f32; subs]);
         let slot = |f: usize, sx: usize, sy: usize| {
             ((f * c + sy / SUB) * c + sx / SUB) * SUB * SUB + (sy % SUB) * SUB + sx % SUB
         };
         for f in 0..6 {
             for y in 0..n {
                 for x in 0..n {
-                    sub[slot(f, sub_of[x], sub_of[y])].0 += pmf(f, x, y) as f64;
+                    sub_p[slot(f, sub_of[x], sub_of[y])] += pmf(f, x, y) as f64;
                 }
             }
             for sy in 0..m {
                 for sx in 0..m {
-                    let centre = |e: &[f64], i: usize| (e[i] + e[i + 1]) / n as f64 - 1.0;
-                    let d = cube_face_to_dir(f, centre(&sub_edge, sx) as f32, centre(&sub_edge, sy) as f32);
-                    let s = &mut sub[slot(f, sx, sy)];
-                    s.1 = d.normalize().as_dvec3() * s.0;
+                    let centre = |i: usize| ((sub_edge[i] + sub_edge[i + 1]) / n as f64 - 1.0) as f32;
+                    let d = cube_face_to_dir(f, centre(sx), centre(sy)).normalize();
+                    let i = slot(f, sx, sy);
+                    (sub_x[i], sub_y[i], sub_z[i]) = (d.x, d.y, d.z);
                 }
             }
         }
-        let cell_pmf: Vec<f64> = sub.chunks(SUB * SUB).map(|s| s.iter().map(|s| s.0).sum()).collect();
+        let cell_pmf: Vec<f64> = sub_p.chunks(SUB * SUB).map(|s| s.iter().sum()).collect();
         if cell_pmf.iter().all(|&p| p <= 0.0) {
             return None;
         }
+        let sub_p: Vec<f32> = sub_p.iter().map(|&p| p as f32).collect();
         let in_cell: Vec<Distribution2D> = (0..cells)
             .into_par_iter()
             .map(|k| {
@@ -143,17 +146,22 @@ impl NormalBins {
         let (per_bin, factor): (Vec<Distribution2D>, Vec<Vec<f32>>) = (0..2 * NORMAL_BINS)
             .into_par_iter()
             .map(|b| {
-                let nb = bin_centre(b % NORMAL_BINS).as_dvec3();
-                // P_s · max(0, n_b · ω_s)^k, k = 1 (cosine set) or LOBE_POWER (lobe set).
-                let k = if b < NORMAL_BINS { 1 } else { LOBE_POWER };
-                let weight = |s: &(f64, DVec3)| {
-                    if s.0 > 0.0 {
-                        s.0 * (nb.dot(s.1) / s.0).max(0.0).powi(k)
-                    } else {
-                        0.0
-                    }
-                };
-                let mut w: Vec<f64> = sub.chunks(SUB * SUB).map(|s| s.iter().map(weight).sum()).collect();
+                let nb = bin_centre(b % NORMAL_BINS);
+                // Σ_s P_s · max(0, n_b · ω_s)^k per cell, k = 1 (cosine set) or LOBE_POWER
+                // (lobe set), added in f64 over the cell's sub-cells.
+                let lobe = b >= NORMAL_BINS;
+                let mut w: Vec<f64> = (0..cells)
+                    .map(|k| {
+                        let r = k * SUB * SUB..(k + 1) * SUB * SUB;
+                        let mut acc = 0f64;
+                        for i in r {
+                            let d = (nb.x * sub_x[i] + nb.y * sub_y[i] + nb.z * sub_z[i]).max(0.0);
+                            let d = if lobe { d.powi(LOBE_POWER) } else { d };
+                            acc += (sub_p[i] * d) as f64;
+                        }
+                        acc
+                    })
+                    .collect();
                 if w.iter().all(|&x| x <= 0.0) {
                     // Nothing the light samples above this bin's horizon (a compensated light
                     // under a surface facing the dim ground): the light's own distribution.
