@@ -378,8 +378,11 @@ impl World {
         // outside every volume).
         let mut sigma = Vec3::ZERO;
         let strategy = st.strategy;
-        let occluded =
-            |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, |t, u, v| self.accept(t, u, v));
+        // Every hit counts when no material has alpha (the usual case): the hit tests then skip
+        // the per-triangle material lookup.
+        let opaque = self.scene.materials.iter().all(|m| m.alpha == AlphaMode::Opaque);
+        let accept = |t: u32, u: f32, v: f32| opaque || self.accept(t, u, v);
+        let occluded = |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, accept);
         // Each bounce's light-sample numbers are drawn as soon as its ray is known to hit,
         // before the surface is evaluated (the same draws in the same order as drawing them at
         // their use: nothing is drawn in between), so that the environment bin they select is
@@ -402,7 +405,7 @@ impl World {
         };
         for depth in 1..=st.max_depth {
             *rays += 1;
-            let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v));
+            let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, accept);
             let Some(hit) = hit else {
                 if sigma != Vec3::ZERO {
                     // Escaping from inside an open volume: absorbed over an infinite path.
