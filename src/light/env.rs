@@ -237,6 +237,7 @@ impl EnvLight {
     /// Builds the light from a shared cube map without copying it (unless it holds NaN,
     /// infinite or negative texels, which are then replaced by 0 in a private copy).
     pub fn from_shared(cube: std::sync::Arc<CubeMap>, opts: EnvLightOptions) -> Self {
+        use rayon::prelude::*;
         let (cube, weights, power, total) = match Self::weights(&cube) {
             Some((w, p, t)) => (cube, w, p, t),
             None => {
@@ -256,8 +257,12 @@ impl EnvLight {
         if opts.compensated && total > 0.0 {
             // Subtract the solid-angle-weighted mean luminance, total / 4π.
             let mean = (total / (4.0 * std::f64::consts::PI)) as f32;
-            let comp: Vec<f32> =
-                texels.iter().enumerate().map(|(i, t)| (luminance(*t) - mean).max(0.0) * sa[i % nn]).collect();
+            let mut comp = vec![0f32; texels.len()];
+            comp.par_chunks_mut(nn).zip(texels.par_chunks(nn)).for_each(|(w, t)| {
+                for ((w, t), sa) in w.iter_mut().zip(t).zip(sa) {
+                    *w = (luminance(*t) - mean).max(0.0) * sa;
+                }
+            });
             if comp.iter().any(|&w| w > 0.0) {
                 weights = comp;
             }

@@ -109,26 +109,33 @@ impl NormalBins {
         let m = c * SUB;
         let sub_edge: Vec<f64> = (0..=m).map(|i| (i * n).div_ceil(m) as f64).collect();
         let subs = cells * SUB * SUB;
-        let mut sub_p = vec![0f64; subs];
-        let (mut sub_x, mut sub_y, mut sub_z) = (vec![0f32; subs], vec![0f32; subs], vec![0f32; subs]);
-        let slot = |f: usize, sx: usize, sy: usize| {
-            ((f * c + sy / SUB) * c + sx / SUB) * SUB * SUB + (sy % SUB) * SUB + sx % SUB
-        };
-        for f in 0..6 {
-            for y in 0..n {
-                for x in 0..n {
-                    sub_p[slot(f, sub_of[x], sub_of[y])] += pmf(f, x, y) as f64;
+        let (mut sub_p, mut sub_x, mut sub_y, mut sub_z) =
+            (vec![0f64; subs], vec![0f32; subs], vec![0f32; subs], vec![0f32; subs]);
+        // The slot of sub-cell (sx, sy) within its face's run (faces are contiguous).
+        let slot = |sx: usize, sy: usize| ((sy / SUB) * c + sx / SUB) * SUB * SUB + (sy % SUB) * SUB + sx % SUB;
+        let per_face = subs / 6;
+        sub_p
+            .par_chunks_mut(per_face)
+            .zip(sub_x.par_chunks_mut(per_face))
+            .zip(sub_y.par_chunks_mut(per_face))
+            .zip(sub_z.par_chunks_mut(per_face))
+            .enumerate()
+            .for_each(|(f, (((p, dx), dy), dz))| {
+                for y in 0..n {
+                    let row = &mut p[slot(0, sub_of[y])..];
+                    for x in 0..n {
+                        row[slot(sub_of[x], 0)] += pmf(f, x, y) as f64;
+                    }
                 }
-            }
-            for sy in 0..m {
-                for sx in 0..m {
-                    let centre = |i: usize| ((sub_edge[i] + sub_edge[i + 1]) / n as f64 - 1.0) as f32;
-                    let d = cube_face_to_dir(f, centre(sx), centre(sy)).normalize();
-                    let i = slot(f, sx, sy);
-                    (sub_x[i], sub_y[i], sub_z[i]) = (d.x, d.y, d.z);
+                for sy in 0..m {
+                    for sx in 0..m {
+                        let centre = |i: usize| ((sub_edge[i] + sub_edge[i + 1]) / n as f64 - 1.0) as f32;
+                        let d = cube_face_to_dir(f, centre(sx), centre(sy)).normalize();
+                        let i = slot(sx, sy);
+                        (dx[i], dy[i], dz[i]) = (d.x, d.y, d.z);
+                    }
                 }
-            }
-        }
+            });
         let cell_pmf: Vec<f64> = sub_p.chunks(SUB * SUB).map(|s| s.iter().sum()).collect();
         if cell_pmf.iter().all(|&p| p <= 0.0) {
             return None;
@@ -139,7 +146,10 @@ impl NormalBins {
             .map(|k| {
                 let (f, cy, cx) = (k / (c * c), (k / c) % c, k % c);
                 let (xs, ys) = (edge[cx] as usize..edge[cx + 1] as usize, edge[cy] as usize..edge[cy + 1] as usize);
-                let w: Vec<f32> = ys.clone().flat_map(|y| xs.clone().map(move |x| pmf(f, x, y))).collect();
+                let mut w = Vec::with_capacity(xs.len() * ys.len());
+                for y in ys.clone() {
+                    w.extend(xs.clone().map(|x| pmf(f, x, y)));
+                }
                 Distribution2D::from_weights(w, xs.len(), ys.len())
             })
             .collect();
