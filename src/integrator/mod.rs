@@ -7,8 +7,9 @@
 //! Every [`Strategy`] is an unbiased estimator of the same image:
 //! - `mis`: light sampling + BSDF sampling, power heuristic; `mis-comp` the same with the
 //!   MIS-compensated environment distribution; `mis-normal` with that distribution weighted by
-//!   the cosine to the surface normal's bin, or on metals by `cos⁴` around the mirror
-//!   direction's bin ([`crate::light::env_bins`]), at surfaces that only reflect;
+//!   the cosine to the surface normal's bin, on metals mostly by `cos⁴` around the mirror
+//!   direction's bin ([`METAL_LOBE_SHARE`], [`crate::light::env_bins`]), at surfaces that
+//!   only reflect;
 //! - `env`: light sampling only for emitters (BSDF sampling only extends paths);
 //! - `bsdf`: BSDF sampling only; emitters are found by chance;
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
@@ -22,6 +23,12 @@ use crate::sampling::sobol::Sampler;
 use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF};
 use crate::scene::{AlphaMode, Material, Scene};
 use glam::{Vec2, Vec3, Vec4};
+
+/// Share of a metal's environment light samples drawn from the lobe set of its mirror
+/// direction (the rest from the cosine set of its normal; [`crate::light::env_bins`]).
+/// Rough-metal sphere, relMSE at 16 spp over 4 seeds, by share 1 / 0.95 / 0.9 / 0.85 / 0.75 /
+/// 0.5: 0.0121 / 0.0110 / 0.0109 / 0.0110 / 0.0113 / 0.0127 (BENCHMARKS.md, session 9).
+pub const METAL_LOBE_SHARE: f32 = 0.9;
 
 /// The estimator used for each pixel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, clap::ValueEnum, serde::Serialize)]
@@ -480,12 +487,13 @@ impl World {
             }
             // Next-event estimation.
             let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
-                // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
-                // the mirror direction, the rest from the cosine set: on the rough-metal sphere
-                // 0.73× the relMSE of the cosine set; mixing the two by the lobe probability on
-                // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
-                // session 8).
-                let w = if sf.bsdf.only_glossy() { 1.0 } else { 0.0 };
+                // Metals (a BSDF that samples only its glossy lobe) draw mostly from the lobe set
+                // around the mirror direction (METAL_LOBE_SHARE), the rest from the cosine set:
+                // on the rough-metal sphere 0.73× the relMSE of the cosine set (session 8), and
+                // 0.90× that again with a tenth of the samples left to the cosine set (session
+                // 9); mixing the two by the lobe probability on dielectrics made the plane and
+                // sphere and the demo worse (BENCHMARKS.md, session 8).
+                let w = if sf.bsdf.only_glossy() { METAL_LOBE_SHARE } else { 0.0 };
                 self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
             } else {
                 Facing::ANY
