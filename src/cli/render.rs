@@ -51,8 +51,8 @@ pub struct RenderArgs {
     pub max_depth: u32,
     /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
     /// dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at a surface
-    /// that only reflects, weights the rest by the cosine to the surface normal (on metals, for 90%
-    /// of the samples, by cos^4 around the mirror direction; one distribution per bin of
+    /// that only reflects, weights the rest by the cosine to the surface normal (on smooth metals,
+    /// for most samples, by cos^16 around the mirror direction; one distribution per bin of
     /// directions, with 5% of samples from the whole sphere); mis-comp is the compensation alone,
     /// mis the plain power distribution.
     /// BENCHMARKS.md has the relative MSE of each.

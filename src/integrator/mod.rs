@@ -7,9 +7,9 @@
 //! Every [`Strategy`] is an unbiased estimator of the same image:
 //! - `mis`: light sampling + BSDF sampling, power heuristic; `mis-comp` the same with the
 //!   MIS-compensated environment distribution; `mis-normal` with that distribution weighted by
-//!   the cosine to the surface normal's bin, on metals mostly by `cos⁴` around the mirror
-//!   direction's bin ([`METAL_LOBE_SHARE`], [`crate::light::env_bins`]), at surfaces that
-//!   only reflect;
+//!   the cosine to the surface normal's bin, on metals mixed with one weighted by `cos¹⁶`
+//!   around the mirror direction's bin ([`metal_lobe_share`], [`crate::light::env_bins`]), at
+//!   surfaces that only reflect;
 //! - `env`: light sampling only for emitters (BSDF sampling only extends paths);
 //! - `bsdf`: BSDF sampling only; emitters are found by chance;
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
@@ -24,11 +24,22 @@ use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis, uniform_hemisp
 use crate::scene::{AlphaMode, Material, Scene};
 use glam::{Vec2, Vec3, Vec4};
 
-/// Share of a metal's environment light samples drawn from the lobe set of its mirror
-/// direction (the rest from the cosine set of its normal; [`crate::light::env_bins`]).
-/// Rough-metal sphere, relMSE at 16 spp over 4 seeds, by share 1 / 0.95 / 0.9 / 0.85 / 0.75 /
-/// 0.5: 0.0121 / 0.0110 / 0.0109 / 0.0110 / 0.0113 / 0.0127 (BENCHMARKS.md, session 9).
-pub const METAL_LOBE_SHARE: f32 = 0.9;
+/// Share of a smooth metal's environment light samples drawn from the lobe set of its mirror
+/// direction (the rest from the cosine set of its normal; [`crate::light::env_bins`]); see
+/// [`metal_lobe_share`].
+pub const METAL_LOBE_SHARE: f32 = 0.85;
+
+/// The share of a metal's environment light samples drawn from the lobe set, by GGX `α`
+/// (roughness `r = √α`): [`METAL_LOBE_SHARE`] up to `r = 0.3`, falling smoothly to 0 at
+/// `r = 0.7`, where the BSDF lobe is as wide as the cosine set's. Measured on metal spheres
+/// under the forest probe (relMSE at 16 spp over 4 seeds, lobe power 16; BENCHMARKS.md,
+/// session 9), the best shares were about 0.9 at `r = 0.1`, 0.8 at `r = 0.3` and 0.15 at
+/// `r = 0.6`: a fixed share of 0.8 had 3.3× the error of 0.15 at `r = 0.6`.
+#[inline]
+pub fn metal_lobe_share(alpha: f32) -> f32 {
+    let t = ((alpha.sqrt() - 0.3) / 0.4).clamp(0.0, 1.0);
+    METAL_LOBE_SHARE * (1.0 - t * t * (3.0 - 2.0 * t))
+}
 
 /// The estimator used for each pixel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, clap::ValueEnum, serde::Serialize)]
@@ -487,13 +498,14 @@ impl World {
             }
             // Next-event estimation.
             let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
-                // Metals (a BSDF that samples only its glossy lobe) draw mostly from the lobe set
-                // around the mirror direction (METAL_LOBE_SHARE), the rest from the cosine set:
-                // on the rough-metal sphere 0.73× the relMSE of the cosine set (session 8), and
-                // 0.90× that again with a tenth of the samples left to the cosine set (session
-                // 9); mixing the two by the lobe probability on dielectrics made the plane and
-                // sphere and the demo worse (BENCHMARKS.md, session 8).
-                let w = if sf.bsdf.only_glossy() { METAL_LOBE_SHARE } else { 0.0 };
+                // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
+                // the mirror direction and the cosine set of the normal, mixed by roughness
+                // (`metal_lobe_share`), the rest from the cosine set alone: on the rough-metal
+                // sphere 0.73× the relMSE of the cosine set with the lobe set alone (session 8),
+                // 0.53× with the mixture (session 9); mixing the two by the lobe probability on
+                // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
+                // session 8).
+                let w = if sf.bsdf.only_glossy() { metal_lobe_share(sf.bsdf.alpha) } else { 0.0 };
                 self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
             } else {
                 Facing::ANY

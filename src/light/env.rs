@@ -385,7 +385,7 @@ impl EnvLight {
     }
 
     /// [`Self::facing`], mixed with weight `w` (in [0, 1]) with the lobe set's distribution
-    /// around mirror direction `r` (unit, world space): `max(0, r_b · ω)^4`-weighted, for the
+    /// around mirror direction `r` (unit, world space): `max(0, r_b · ω)^16`-weighted, for the
     /// glossy part of a BSDF.
     #[inline]
     pub fn facing_lobe(&self, n: Vec3, r: Vec3, w: f32) -> Facing {

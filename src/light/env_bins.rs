@@ -14,10 +14,12 @@
 //!   the cell's 4 × 4 sub-cells `s`, with `P_s` the sub-cell's probability and `ω_s` the
 //!   direction to its centre (the clamp per sub-cell keeps the part of a cell above the
 //!   horizon when the horizon cuts it).
-//! - A second, **lobe** set over the same bins weights the cells by `max(0, r_b · ω)^4`
+//! - A second, **lobe** set over the same bins weights the cells by `max(0, r_b · ω)^16`
 //!   ([`LOBE_POWER`]) around a mirror direction `r_b`, for metals, whose BSDF is a glossy lobe
-//!   around the mirror direction rather than a cosine around the normal (a power of 4 is about
-//!   as narrow as bins 13° apart can aim: 16 and 64 were worse on the rough-metal sphere).
+//!   around the mirror direction rather than a cosine around the normal. The integrator mixes
+//!   it with the normal's cosine bin (a share that falls with roughness), which covers what a
+//!   lobe aimed at a bin centre 13° off misses: alone, powers above 4 were worse (session 8);
+//!   mixed, 16 was best (4 / 8 / 12 / 16 / 24 on the rough-metal sphere, BENCHMARKS.md).
 //! - A defensive share [`DEFENSIVE`] of the samples comes from the light's own distribution
 //!   over the whole sphere (Hesterberg 1995, "Weighted average importance sampling and
 //!   defensive mixture distributions"): every texel that distribution can pick keeps at least
@@ -50,7 +52,7 @@ pub const CELLS: usize = 8;
 /// are bin centres): `6 · BINS²` bins.
 pub const BINS: usize = 7;
 /// The lobe set's kernel: `max(0, r_b · ω)^LOBE_POWER` around a mirror direction `r_b`.
-pub const LOBE_POWER: i32 = 4;
+pub const LOBE_POWER: i32 = 16;
 /// Share of the samples drawn from the plain power distribution.
 pub const DEFENSIVE: f32 = 0.05;
 /// Sub-cells per cell edge, for the cosine weights.
