@@ -118,6 +118,48 @@ fn lambertian_plane_under_a_constant_sky_matches_the_closed_form() {
 }
 
 #[test]
+fn alpha_mask_and_blend_occluders_let_the_right_share_of_light_through() {
+    // The plane of the sky test (ρ = 0.5) under a sky of radiance 1 over the upper hemisphere,
+    // with a black sheet (albedo 0) at height 1 covering it, seen from above through the sheet:
+    // - MASK with alpha below the cutoff: the sheet is a hole everywhere, so the image is the
+    //   plane, ρ Ls = 0.5;
+    // - MASK with alpha above it: the sheet is opaque and black, 0;
+    // - BLEND with alpha 0.25: camera rays pass with probability 0.75, and so do the plane's
+    //   rays to the sky, 0.75 · 0.5 · 0.75 = 0.28125.
+    // The sheet is 100 m wide at 1 m: it hides the sky only below 1.2° of elevation, which
+    // carries 4e-4 of the irradiance. The BLEND coverage is a hash of the hit point, uniform
+    // over the sheet, so its mean is within the stated 2% of 0.75 per crossing.
+    let cube = {
+        let c0 = CubeMap::constant(16, Vec3::ZERO);
+        CubeMap::from_fn(16, |f, x, y| if c0.texel_dir(f, x, y).y > 0.0 { Vec3::ONE } else { Vec3::ZERO })
+    };
+    let cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
+    let cases = [
+        (0.2, relight::scene::AlphaMode::Mask(0.5), 0.5),
+        (0.8, relight::scene::AlphaMode::Mask(0.5), 0.0),
+        (0.25, relight::scene::AlphaMode::Blend, 0.28125),
+    ];
+    for (alpha, mode, expected) in cases {
+        let mut scene = plane_scene(0.5);
+        let mut sheet = lambert(0.0);
+        sheet.base_color.w = alpha;
+        sheet.alpha = mode;
+        sheet.double_sided = true;
+        scene.materials.push(sheet);
+        quad(Vec3::new(-50.0, 1.0, 50.0), Vec3::new(100.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -100.0), 1.0)
+            .add_to(&mut scene, 1);
+        for s in [Strategy::MisNormal, Strategy::Bsdf] {
+            let env = EnvLight::new(&cube, env_opts(s));
+            let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
+            assert!(!world.opaque, "a scene with alpha counted as opaque");
+            let (m, se) = mean_se(4, |seed| render(&world, &cam, &opts(8, 8, 64, seed, s, 2)).image);
+            let tol = 4.0 * se.max(1e-4) + 0.02 * expected;
+            assert!((m - expected).abs() < tol, "{:?}, {}: {m} ± {se} vs {expected}", mode, s.name());
+        }
+    }
+}
+
+#[test]
 fn lambertian_plane_under_a_square_panel_matches_the_form_factor() {
     // A square emitter of side 2a = 1 at height h = 1 above the origin, radiance Le = 3,
     // emitting downwards; black environment. The irradiance below its centre is

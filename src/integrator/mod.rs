@@ -105,6 +105,10 @@ pub struct World {
     pub background: Background,
     /// Ray-offset scale (relative to the scene's size).
     pub eps: f32,
+    /// True when no material has alpha (MASK or BLEND): every hit then counts, and the hit tests
+    /// skip the per-triangle material lookup. Derived from `scene` when the world is built, as
+    /// `accel` and `area` are.
+    pub opaque: bool,
 }
 
 /// Integrator settings.
@@ -396,10 +400,7 @@ impl World {
         // outside every volume).
         let mut sigma = Vec3::ZERO;
         let strategy = st.strategy;
-        // Every hit counts when no material has alpha (the usual case): the hit tests then skip
-        // the per-triangle material lookup.
-        let opaque = self.scene.materials.iter().all(|m| m.alpha == AlphaMode::Opaque);
-        let accept = |t: u32, u: f32, v: f32| opaque || self.accept(t, u, v);
+        let accept = |t: u32, u: f32, v: f32| self.opaque || self.accept(t, u, v);
         let occluded = |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, accept);
         // Each bounce's light-sample numbers are drawn as soon as its ray is known to hit,
         // before the surface is evaluated (the same draws in the same order as drawing them at

@@ -39,8 +39,8 @@
 //!
 //! Measured (16 spp, four seeds, BENCHMARKS.md): with MIS compensation these bins cut the
 //! relMSE of the Lambert sphere 2.4× against compensation alone, of the rough-metal sphere
-//! 1.8× (90% of its samples from the lobe set; the cosine set alone 1.15×), of the plane and
-//! sphere 1.15×.
+//! 2.2× (its cosine bin mixed with the lobe set by roughness; the cosine set alone 1.15×), of
+//! the plane and sphere 1.15×.
 
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir};
 use crate::sampling::distrib::Distribution2D;

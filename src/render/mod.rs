@@ -27,7 +27,8 @@ pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, backgro
         None => (1.0, 1.0),
     };
     let p_env = env_probability(select, crate::image::luminance(env.power()) as f64, area.power, radius);
-    World { scene, accel, env, area, p_env, background, eps: 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6 }
+    let opaque = scene.materials.iter().all(|m| m.alpha == crate::scene::AlphaMode::Opaque);
+    World { scene, accel, env, area, p_env, background, eps: 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6, opaque }
 }
 
 /// Render settings.
