@@ -90,6 +90,12 @@ fn white_furnace_every_strategy() {
     assert!(img.pixels.iter().all(|p| p.x <= 1.1), "a GGX pixel gained energy");
 }
 
+/// A 6×16² cube of radiance `ls` over the upper hemisphere and black below.
+fn upper_sky(ls: f32) -> CubeMap {
+    let c0 = CubeMap::constant(16, Vec3::ZERO);
+    CubeMap::from_fn(16, |f, x, y| if c0.texel_dir(f, x, y).y > 0.0 { Vec3::splat(ls) } else { Vec3::ZERO })
+}
+
 fn plane_scene(albedo: f32) -> Scene {
     let mut scene = Scene::default();
     scene.materials.push(lambert(albedo));
@@ -102,10 +108,7 @@ fn plane_scene(albedo: f32) -> Scene {
 fn lambertian_plane_under_a_constant_sky_matches_the_closed_form() {
     // Sky of radiance Ls = 2 over the upper hemisphere, black below: E = π Ls, so the plane's
     // radiance is ρ Ls = 0.5 · 2 = 1 for every strategy.
-    let cube = {
-        let c0 = CubeMap::constant(16, Vec3::ZERO);
-        CubeMap::from_fn(16, |f, x, y| if c0.texel_dir(f, x, y).y > 0.0 { Vec3::splat(2.0) } else { Vec3::ZERO })
-    };
+    let cube = upper_sky(2.0);
     // The cube's upper hemisphere is made of whole texels of the ±X/±Z faces' upper halves and
     // the +Y face, so the sky is exactly the hemisphere (n even).
     let cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
@@ -129,10 +132,7 @@ fn alpha_mask_and_blend_occluders_let_the_right_share_of_light_through() {
     // The sheet is 100 m wide at 1 m: it hides the sky only below 1.2° of elevation, which
     // carries 4e-4 of the irradiance. The BLEND coverage is a hash of the hit point, uniform
     // over the sheet, so its mean is within the stated 2% of 0.75 per crossing.
-    let cube = {
-        let c0 = CubeMap::constant(16, Vec3::ZERO);
-        CubeMap::from_fn(16, |f, x, y| if c0.texel_dir(f, x, y).y > 0.0 { Vec3::ONE } else { Vec3::ZERO })
-    };
+    let cube = upper_sky(1.0);
     let cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
     let cases = [
         (0.2, relight::scene::AlphaMode::Mask(0.5), 0.5),
