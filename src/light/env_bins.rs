@@ -18,8 +18,9 @@
 //!   ([`LOBE_POWER`]) around a mirror direction `r_b`, for metals, whose BSDF is a glossy lobe
 //!   around the mirror direction rather than a cosine around the normal. The integrator mixes
 //!   it with the normal's cosine bin (a share that falls with roughness), which covers what a
-//!   lobe aimed at a bin centre 13° off misses: alone, powers above 4 were worse (session 8);
-//!   mixed, 16 was best (4 / 8 / 12 / 16 / 24 on the rough-metal sphere, BENCHMARKS.md).
+//!   lobe aimed at a bin centre several degrees off misses: alone, powers above 4 were worse
+//!   (7² bins, session 8); mixed, 16 was best (4 / 8 / 12 / 16 / 24 on the rough-metal sphere,
+//!   BENCHMARKS.md).
 //! - A defensive share [`DEFENSIVE`] of the samples comes from the light's own distribution
 //!   over the whole sphere (Hesterberg 1995, "Weighted average importance sampling and
 //!   defensive mixture distributions"): every texel that distribution can pick keeps at least
@@ -49,8 +50,9 @@ use glam::{Vec2, Vec3};
 /// Cells per cube-face edge (fewer when the face has fewer texels).
 pub const CELLS: usize = 8;
 /// Normal bins per cube-face edge (odd, so that the axes, the normals of floors and walls,
-/// are bin centres): `6 · BINS²` bins.
-pub const BINS: usize = 7;
+/// are bin centres): `6 · BINS²` bins. 9 against 7: 1–3% less relMSE on every refs scene at
+/// the same render time, the build 2–3 ms longer (BENCHMARKS.md, session 9).
+pub const BINS: usize = 9;
 /// The lobe set's kernel: `max(0, r_b · ω)^LOBE_POWER` around a mirror direction `r_b`.
 pub const LOBE_POWER: i32 = 16;
 /// Share of the samples drawn from the plain power distribution.
