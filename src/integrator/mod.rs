@@ -225,9 +225,13 @@ impl World {
         a
     }
 
-    /// Whether a hit counts (alpha MASK and BLEND; opaque always).
+    /// Whether a hit counts (alpha MASK and BLEND; opaque always). In a scene without alpha
+    /// ([`World::opaque`]) every hit counts, without the per-triangle material lookup.
     #[inline]
     pub fn accept(&self, tri: u32, u: f32, v: f32) -> bool {
+        if self.opaque {
+            return true;
+        }
         let m = &self.scene.materials[self.scene.mesh.material(tri) as usize];
         match m.alpha {
             AlphaMode::Opaque => true,
@@ -400,7 +404,7 @@ impl World {
         // outside every volume).
         let mut sigma = Vec3::ZERO;
         let strategy = st.strategy;
-        let accept = |t: u32, u: f32, v: f32| self.opaque || self.accept(t, u, v);
+        let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
         let occluded = |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, accept);
         // Each bounce's light-sample numbers are drawn as soon as its ray is known to hit,
         // before the surface is evaluated (the same draws in the same order as drawing them at
@@ -500,12 +504,12 @@ impl World {
             // Next-event estimation.
             let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
                 // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
-                // the mirror direction and the cosine set of the normal, mixed by roughness
-                // (`metal_lobe_share`), the rest from the cosine set alone: on the rough-metal
-                // sphere 0.73× the relMSE of the cosine set with the lobe set alone (session 8),
-                // 0.53× with the mixture (session 9); mixing the two by the lobe probability on
+                // the mirror direction mixed with the cosine set of the normal, by roughness
+                // (`metal_lobe_share`); everything else from the cosine set. On the rough-metal
+                // sphere: 0.73× the relMSE of the cosine set with the lobe set alone (session 8),
+                // 0.53× with the mixture (session 9). Mixing the two by the lobe probability on
                 // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
-                // session 8).
+                // sessions 8 and 9).
                 let w = if sf.bsdf.only_glossy() { metal_lobe_share(sf.bsdf.alpha) } else { 0.0 };
                 self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
             } else {
