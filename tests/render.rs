@@ -10,7 +10,7 @@ use relight::image::Image;
 use relight::integrator::{Background, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
-use relight::render::{build_world, render};
+use relight::render::{build_world, render, RenderOptions};
 use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::scene::demo::{quad, sphere};
 use relight::scene::{Camera, Material, Scene};
@@ -157,6 +157,93 @@ fn alpha_mask_and_blend_occluders_let_the_right_share_of_light_through() {
             assert!((m - expected).abs() < tol, "{:?}, {}: {m} ± {se} vs {expected}", mode, s.name());
         }
     }
+}
+
+/// `opts` with `split` paths per camera sample.
+fn split_opts(w: usize, h: usize, spp: u32, seed: u64, s: Strategy, max_depth: u32, split: u32) -> RenderOptions {
+    let mut o = opts(w, h, spp, seed, s, max_depth);
+    o.settings.split = split;
+    o
+}
+
+#[test]
+fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
+    // Several paths per camera sample (`--split`) share the first hit: its emission and
+    // punctual lights count once, and the paths average. Closed forms with 3 paths per sample
+    // (a count that is no power of two) in three strategies: the white furnace (expected 1
+    // everywhere, within 0.03 as in `white_furnace_every_strategy`) and the sky plane
+    // (ρ Ls = 1, within 4 standard errors of six seeds).
+    let mut furnace = Scene::default();
+    furnace.materials.push(lambert(1.0));
+    sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut furnace, 0);
+    let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
+    let sky_cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
+    for s in [Strategy::MisNormal, Strategy::Bsdf, Strategy::Env] {
+        let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), env_opts(s));
+        let world = build_world(furnace.clone(), env, LightSelect::Power, Background::Probe);
+        let m = mean(&render(&world, &cam, &split_opts(16, 16, 16, 1, s, 16, 3)).image);
+        assert!((m - 1.0).abs() < 0.03, "{}: furnace mean {m} with 3 paths per sample", s.name());
+        let env = EnvLight::new(&upper_sky(2.0), env_opts(s));
+        let world = build_world(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
+        let (m, se) = mean_se(6, |seed| render(&world, &sky_cam, &split_opts(8, 8, 8, seed, s, 2, 3)).image);
+        assert!((m - 1.0).abs() < 4.0 * se.max(1e-4), "{}: sky plane {m} ± {se} with 3 paths per sample", s.name());
+    }
+    // A point light (intensity 8, 2 m above the plane, L = ρ/π · I/d²: exact up to the pixel
+    // footprint, 2e-3) and an emissive panel seen directly (its emission, 2, exactly): counted
+    // once, not once per path.
+    let mut scene = plane_scene(0.5);
+    scene.lights.push(relight::scene::PunctualLight {
+        kind: relight::scene::PunctualKind::Point,
+        position: Vec3::new(0.0, 2.0, 0.0),
+        direction: Vec3::NEG_Y,
+        intensity: Vec3::splat(8.0),
+    });
+    let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
+    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let cam_p = Camera::look_at("c", Vec3::new(0.0, 0.6, 3.0), Vec3::ZERO, 0.002);
+    let m = mean(&render(&world, &cam_p, &split_opts(2, 2, 4, 0, Strategy::MisNormal, 2, 4)).image) as f32;
+    let expected = 0.5 / std::f32::consts::PI * 8.0 / 4.0;
+    assert!((m - expected).abs() < 2e-3 * expected, "point light {m} vs {expected} with 4 paths per sample");
+    let mut scene = Scene::default();
+    scene.materials.push(Material { emissive: Vec3::splat(2.0), ..lambert(0.0) });
+    quad(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), 1.0).add_to(&mut scene, 0);
+    let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
+    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let cam_e = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.2);
+    let img = render(&world, &cam_e, &split_opts(4, 4, 4, 0, Strategy::MisNormal, 8, 4)).image;
+    assert!(img.pixels.iter().all(|p| (p.x - 2.0).abs() < 1e-5), "emitter seen directly: {:?}", img.pixels[0]);
+}
+
+#[test]
+fn split_paths_cut_the_error_like_more_samples() {
+    // A Lambertian sphere (albedo 0.8) under a sky over the upper hemisphere, BSDF sampling
+    // alone: the error against a 512-spp render at 8 spp with 4 paths per sample must be near
+    // that of 32 spp (the same number of paths; measured 1.24, the silhouette pixels' coverage
+    // noise being the camera samples', which paths do not split) and well below that of
+    // 8 spp with one path (ideal ratio 0.25; the bound 0.45 fails if the paths shared numbers,
+    // which would leave the error of one path).
+    let mut scene = Scene::default();
+    scene.materials.push(lambert(0.8));
+    sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
+    let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8);
+    let env = EnvLight::new(&upper_sky(1.0), env_opts(Strategy::Bsdf));
+    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let img = |spp: u32, split: u32, seed: u64| {
+        render(&world, &cam, &split_opts(16, 16, spp, seed, Strategy::Bsdf, 4, split)).image
+    };
+    let reference = img(512, 1, 99);
+    let mse = |spp: u32, split: u32| -> f64 {
+        (0..4u64)
+            .map(|seed| {
+                let im = img(spp, split, seed);
+                im.pixels.iter().zip(&reference.pixels).map(|(a, b)| ((a.x - b.x) as f64).powi(2)).sum::<f64>()
+            })
+            .sum::<f64>()
+    };
+    let (one, four, more) = (mse(8, 1), mse(8, 4), mse(32, 1));
+    eprintln!("mse: 8 spp {one:.3e}, 8 spp × 4 paths {four:.3e}, 32 spp {more:.3e}");
+    assert!(four < 0.45 * one, "4 paths per sample: {four:.3e} against one path {one:.3e}");
+    assert!(four < 1.5 * more && more < 1.5 * four, "4 paths per sample {four:.3e} against 32 spp {more:.3e}");
 }
 
 #[test]
@@ -466,6 +553,8 @@ fn render_bad_input_gives_clear_errors() {
         vec!["--eye", "1,2"],
         vec!["--camera", "7"],
         vec!["--background", "pink"],
+        vec!["--split", "0"],
+        vec!["--split", "65"],
     ] {
         let mut a = vec!["render", "--quiet", "-o", &out];
         a.extend(args.iter().copied());

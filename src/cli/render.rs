@@ -49,6 +49,13 @@ pub struct RenderArgs {
     /// Maximum number of path segments, as Mitsuba 3's max_depth (1: emitters seen directly, 2: direct light).
     #[arg(long, default_value_t = 16)]
     pub max_depth: u32,
+    /// Paths per camera sample: each camera ray's first hit is shaded by N paths (N light
+    /// samples and N BSDF samples there, each path continued), so that one camera ray, its
+    /// traversal and its surface evaluation serve N paths. The lighting noise is that of N times
+    /// the samples, for less time (at 4, 1.2-1.4x less than 4x the samples on the refs scenes;
+    /// BENCHMARKS.md); --spp still counts camera samples, which alone smooth edges and textures.
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub split: u32,
     /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
     /// dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at a surface
     /// that only reflects, weights the rest by the cosine to the surface normal (on smooth metals,
@@ -187,6 +194,9 @@ pub(crate) fn choose_camera(
     Ok(cam)
 }
 
+/// Most paths per camera sample (`--split`).
+pub const MAX_SPLIT: u32 = 64;
+
 /// Runs `relight render`.
 pub fn run(a: RenderArgs) -> Result<()> {
     let (w, h) = parse_size(&a.size)?;
@@ -195,6 +205,9 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     if a.max_depth == 0 {
         bail!("--max-depth must be at least 1");
+    }
+    if !(1..=MAX_SPLIT).contains(&a.split) {
+        bail!("--split must be 1 to {MAX_SPLIT}, not {}", a.split);
     }
     let limits = a.limits.limits();
     let background = match a.background.as_str() {
@@ -228,20 +241,24 @@ pub fn run(a: RenderArgs) -> Result<()> {
         spp_per_pass: a.pass_spp,
         time_limit: a.time_limit.map(std::time::Duration::from_secs_f64),
         seed: a.seed,
-        settings: Settings { strategy: a.strategy, max_depth: a.max_depth, ..Settings::default() },
+        settings: Settings { strategy: a.strategy, max_depth: a.max_depth, split: a.split, ..Settings::default() },
         sampler: a.sampler,
         progress: !a.quiet,
     };
     crate::image::atomic::check_parent(&a.output)?;
     // Everything that changes the image: a checkpoint only resumes the same render.
-    let key = serde_json::json!({
+    let mut key = serde_json::json!({
         "scene": a.input.scene.as_ref().map(|p| p.display().to_string()), "probe": a.input.probe.as_ref().map(|p| p.display().to_string()),
         "probe_mapping": format!("{:?}", a.input.probe_mapping), "rotate_y": a.input.rotate_y, "probe_intensity": a.input.probe_intensity,
         "background": a.background, "camera": [&a.input.camera, &a.input.eye, &a.input.target], "fov": a.input.fov, "size": [w, h], "seed": a.seed,
         "max_depth": a.max_depth, "strategy": a.strategy.name(), "light_select": format!("{:?}", a.light_select),
         "sampler": format!("{:?}", a.sampler),
-    })
-    .to_string();
+    });
+    if a.split != 1 {
+        // Only when set, so that checkpoints from before the flag still resume.
+        key["split"] = a.split.into();
+    }
+    let key = key.to_string();
     let film = match &a.resume {
         Some(p) => {
             let (film, k) = crate::render::checkpoint::load(p)?;

@@ -14,7 +14,7 @@
 //! - `bsdf`: BSDF sampling only; emitters are found by chance;
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
 
-use crate::accel::Accel;
+use crate::accel::{Accel, Hit};
 use crate::bsdf::{Bsdf, Layers};
 use crate::light::area::AreaLights;
 use crate::light::{EnvLight, Facing};
@@ -124,11 +124,14 @@ pub struct Settings {
     /// Starting at 4 made fireflies (β/q of paths that survive with small q); 6 had 0.65×
     /// (demo) and 0.92× (plane and sphere) the relMSE of 4 at 64 spp for 2–4% more rays.
     pub rr_depth: u32,
+    /// Paths per camera sample: each camera ray's first hit is shaded by this many paths (see
+    /// [`World::li`]); at least 1.
+    pub split: u32,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { strategy: Strategy::Mis, max_depth: 16, rr_depth: 6 }
+        Settings { strategy: Strategy::Mis, max_depth: 16, rr_depth: 6, split: 1 }
     }
 }
 
@@ -393,29 +396,97 @@ impl World {
         (1.0 - self.p_env) * self.area.pdf_area(tri) * dist2 / cos
     }
 
-    /// Radiance along a camera ray; `rays` counts rays traced.
-    pub fn li(&self, mut o: Vec3, mut d: Vec3, rng: &mut Sampler, st: &Settings, rays: &mut u64) -> Vec3 {
+    /// Radiance arriving along a camera ray of direction `d` whose closest hit is `first` (from
+    /// [`Self::camera_hit`]), averaged over `paths` paths that share that hit: the first hit's
+    /// emission and punctual lights are counted once, and each path `k` samples a light and a
+    /// BSDF direction there and goes on from it, with the numbers of `sampler(k)` (splitting,
+    /// as Arnold's per-hit sample counts: one camera ray, its traversal and its surface
+    /// evaluation serve `paths` estimates of the light leaving the hit). `rays` counts rays
+    /// traced.
+    #[allow(clippy::too_many_arguments)]
+    pub fn li(
+        &self,
+        d: Vec3,
+        first: Option<Hit>,
+        paths: u32,
+        sampler: impl Fn(u32) -> Sampler,
+        st: &Settings,
+        rays: &mut u64,
+    ) -> Vec3 {
+        *rays += 1;
+        let Some(hit) = first else {
+            return match self.background {
+                Background::Probe => self.env.radiance_smooth(d),
+                Background::Color(c) => c,
+            };
+        };
+        let wo = -d;
+        let sf = self.surface(hit.tri, hit.uv, wo);
+        // Seen directly: light sampling never competes for it.
+        let mut l = sf.emission;
+        if st.max_depth <= 1 || sf.unlit {
+            return l;
+        }
+        let wo_l = sf.to_local(wo);
+        if wo_l.z <= 0.0 {
+            return l;
+        }
+        // The camera is outside every volume.
+        l += self.punctual(&sf, wo_l, Vec3::ZERO, rays);
+        let paths = paths.max(1);
+        let mut sum = Vec3::ZERO;
+        for k in 0..paths {
+            sum += self.path_from(&sf, wo, wo_l, &mut sampler(k), st, rays);
+        }
+        l + sum / paths as f32
+    }
+
+    /// The closest hit of a camera ray, as [`Self::li`] takes it.
+    #[inline]
+    pub fn camera_hit(&self, o: Vec3, d: Vec3) -> Option<Hit> {
+        self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v))
+    }
+
+    /// Light from punctual lights (delta: only explicit sampling reaches them, in every
+    /// strategy) reflected at `sf` towards local `wo_l`, `sigma` the medium on the `wo` side.
+    fn punctual(&self, sf: &Surface, wo_l: Vec3, sigma: Vec3, rays: &mut u64) -> Vec3 {
+        let mut sum = Vec3::ZERO;
+        for pl in &self.scene.lights {
+            let (wi, dist, li) = pl.incident(sf.p);
+            let wi_l = sf.to_local(wi);
+            if li == Vec3::ZERO || !sf.side_ok(wi, wi_l) {
+                continue;
+            }
+            let f = sf.bsdf.eval(wo_l, wi_l);
+            if f == Vec3::ZERO {
+                continue;
+            }
+            *rays += 1;
+            let org = self.offset(sf.p, sf.ng, wi);
+            let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
+            if !self.accel.occluded(org, wi, 0.0, tmax, |t, u, v| self.accept(t, u, v)) {
+                let tr = transmittance(sf.medium_after(wi, sigma), dist);
+                sum += f * tr * wi_l.z.abs() * li;
+            }
+        }
+        sum
+    }
+
+    /// The rest of a path from the camera ray's hit `sf0` (seen along `-wo`, local `wo_l`):
+    /// light sampling and BSDF sampling there, then segment after segment as far as
+    /// `st.max_depth`, with throughput 1 at `sf0`.
+    fn path_from(&self, sf0: &Surface, wo: Vec3, wo_l: Vec3, rng: &mut Sampler, st: &Settings, rays: &mut u64) -> Vec3 {
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
-        let mut prev_pdf = 0.0f32; // BSDF/direction pdf of the last bounce (for MIS)
-        let mut prev_facing = Facing::ANY; // the environment distribution light sampling used there
-        let mut prev_p = o;
+        let mut prev_pdf; // BSDF/direction pdf of the last bounce (for MIS)
+        let mut prev_facing; // the environment distribution light sampling used there
+        let mut prev_p;
         // Absorption coefficient of the medium the current segment runs through (the camera is
         // outside every volume).
         let mut sigma = Vec3::ZERO;
         let strategy = st.strategy;
         let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
         let occluded = |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, accept);
-        // Each bounce's light-sample numbers are drawn as soon as its ray is known to hit,
-        // before the surface is evaluated (the same draws in the same order as drawing them at
-        // their use: nothing is drawn in between), so that the environment bin they select is
-        // on its way from memory meanwhile (for a light built with alias tables; since session
-        // 8 `relight render` builds inverse CDFs, whose texel is known only after the search,
-        // and the prefetch is a no-op there). Drawing them before tracing, as until session 7,
-        // gave the prefetch a whole traversal of lead but spent the draws on every escaping
-        // ray: this is 4.8% fewer instructions per sample (Lambert sphere; 5.0% on the demo),
-        // at the same speed within this machine's noise (sphere medians 0.855 s both, 12
-        // alternating rounds; demo 1.44 → 1.37 s, 8 rounds).
         let draw_nee = |rng: &mut Sampler| {
             strategy.nee().then(|| {
                 let u_sel = rng.next_1d();
@@ -426,81 +497,13 @@ impl World {
                 (u_sel, u)
             })
         };
-        for depth in 1..=st.max_depth {
-            *rays += 1;
-            let hit = self.accel.closest(o, d, 0.0, f32::INFINITY, accept);
-            let Some(hit) = hit else {
-                if sigma != Vec3::ZERO {
-                    // Escaping from inside an open volume: absorbed over an infinite path.
-                    beta *= transmittance(sigma, f32::INFINITY);
-                }
-                if depth == 1 {
-                    l += beta
-                        * match self.background {
-                            Background::Probe => self.env.radiance_smooth(d),
-                            Background::Color(c) => c,
-                        };
-                } else {
-                    let (le, pdf) = self.env.radiance_pdf_facing(d, prev_facing);
-                    let w = match strategy {
-                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => {
-                            power_heuristic(prev_pdf, self.p_env * pdf)
-                        }
-                        Strategy::Env => 0.0,
-                        _ => 1.0,
-                    };
-                    if w > 0.0 {
-                        l += beta * le * w;
-                    }
-                }
-                break;
-            };
-            if sigma != Vec3::ZERO {
-                beta *= transmittance(sigma, hit.t);
-            }
-            let nee_u = draw_nee(rng); // before the surface: see `draw_nee`
-            let wo = -d;
-            let sf = self.surface(hit.tri, hit.uv, wo);
-            if sf.emission != Vec3::ZERO {
-                // Emitters that light sampling cannot pick (unlit surfaces) always count in full.
-                let pl = if depth == 1 { 0.0 } else { self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng) };
-                let w = if pl <= 0.0 {
-                    1.0
-                } else {
-                    match strategy {
-                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => power_heuristic(prev_pdf, pl),
-                        Strategy::Env => 0.0,
-                        _ => 1.0,
-                    }
-                };
-                l += beta * sf.emission * w;
-            }
-            if depth >= st.max_depth || sf.unlit {
-                break;
-            }
-            let wo_l = sf.to_local(wo);
-            if wo_l.z <= 0.0 {
-                break;
-            }
-            // Punctual lights (delta: only explicit sampling reaches them, in every strategy).
-            for pl in &self.scene.lights {
-                let (wi, dist, li) = pl.incident(sf.p);
-                let wi_l = sf.to_local(wi);
-                if li == Vec3::ZERO || !sf.side_ok(wi, wi_l) {
-                    continue;
-                }
-                let f = sf.bsdf.eval(wo_l, wi_l);
-                if f == Vec3::ZERO {
-                    continue;
-                }
-                *rays += 1;
-                let org = self.offset(sf.p, sf.ng, wi);
-                let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
-                if !occluded(org, wi, tmax) {
-                    let tr = transmittance(sf.medium_after(wi, sigma), dist);
-                    l += beta * f * tr * wi_l.z.abs() * li;
-                }
-            }
+        let (mut o, mut d);
+        let (mut wo, mut wo_l) = (wo, wo_l);
+        let mut owned;
+        let mut sf = sf0;
+        let mut depth = 1;
+        loop {
+            // At the surface of segment `depth`, its emission and punctual lights counted.
             // Next-event estimation.
             let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
                 // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
@@ -515,7 +518,7 @@ impl World {
             } else {
                 Facing::ANY
             };
-            if let Some((u_sel, u)) = nee_u {
+            if let Some((u_sel, u)) = draw_nee(rng) {
                 let mis = strategy != Strategy::Env;
                 if u_sel < self.p_env {
                     if let Some(s) = self.env.sample_facing(facing, u_sel / self.p_env, u) {
@@ -619,6 +622,55 @@ impl World {
             // If the ray escapes, its radiance and pdf are read from here: start loading them
             // while the ray is traced.
             self.env.prefetch(d);
+            depth += 1;
+            // Segment `depth`.
+            *rays += 1;
+            let Some(hit) = self.accel.closest(o, d, 0.0, f32::INFINITY, accept) else {
+                if sigma != Vec3::ZERO {
+                    // Escaping from inside an open volume: absorbed over an infinite path.
+                    beta *= transmittance(sigma, f32::INFINITY);
+                }
+                let (le, pdf) = self.env.radiance_pdf_facing(d, prev_facing);
+                let w = match strategy {
+                    Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => {
+                        power_heuristic(prev_pdf, self.p_env * pdf)
+                    }
+                    Strategy::Env => 0.0,
+                    _ => 1.0,
+                };
+                if w > 0.0 {
+                    l += beta * le * w;
+                }
+                break;
+            };
+            if sigma != Vec3::ZERO {
+                beta *= transmittance(sigma, hit.t);
+            }
+            wo = -d;
+            owned = self.surface(hit.tri, hit.uv, wo);
+            sf = &owned;
+            if sf.emission != Vec3::ZERO {
+                // Emitters that light sampling cannot pick (unlit surfaces) always count in full.
+                let pl = self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng);
+                let w = if pl <= 0.0 {
+                    1.0
+                } else {
+                    match strategy {
+                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => power_heuristic(prev_pdf, pl),
+                        Strategy::Env => 0.0,
+                        _ => 1.0,
+                    }
+                };
+                l += beta * sf.emission * w;
+            }
+            if depth >= st.max_depth || sf.unlit {
+                break;
+            }
+            wo_l = sf.to_local(wo);
+            if wo_l.z <= 0.0 {
+                break;
+            }
+            l += beta * self.punctual(sf, wo_l, sigma, rays);
         }
         l
     }

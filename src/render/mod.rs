@@ -135,7 +135,9 @@ pub fn render_pass(
                 let j = rng.next_2d();
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
                 let (o, d) = camera.ray(p);
-                let l = world.li(o, d, &mut rng, &opts.settings, &mut r);
+                let hit = world.camera_hit(o, d);
+                let split = opts.settings.split;
+                let l = world.li(d, hit, split, |k| pixel.split(s, k, split), &opts.settings, &mut r);
                 if l.is_finite() {
                     *acc += l.as_dvec3();
                 } else {

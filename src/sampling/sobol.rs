@@ -159,6 +159,21 @@ impl PixelSampler {
     }
 }
 
+impl PixelSampler {
+    /// The numbers of path `k` of the `n` that share sample `index`'s camera ray (see
+    /// [`crate::integrator::World::li`]): everything after the pixel position, which is the
+    /// first pair of sample `index`, comes from sample `index · n + k` past its own first pair.
+    /// The `n` paths of a pixel's `spp` samples are then `n · spp` consecutive Sobol points for
+    /// every later pair, as stratified as that many samples. For `n = 1` this is sample `index`
+    /// after its pixel position, exactly.
+    #[inline]
+    pub fn split(&self, index: u32, k: u32, n: u32) -> Sampler {
+        let mut s = self.sample(index.wrapping_mul(n).wrapping_add(k));
+        s.next_2d();
+        s
+    }
+}
+
 impl Sampler {
     /// The stream of sample `index` of pixel `pixel` under `seed`.
     #[inline]
@@ -216,6 +231,38 @@ mod tests {
             let (index, seed) = (rng.next_u64() as u32 >> (rng.next_u64() % 32), rng.next_u64() as u32);
             assert_eq!(sobol_owen_2d(index, seed), reference(index, seed), "index {index} seed {seed}");
         }
+    }
+
+    #[test]
+    fn split_paths_continue_their_sample_and_stratify_together() {
+        for kind in [SamplerKind::Sobol, SamplerKind::Random] {
+            let px = PixelSampler::new(kind, 5, 77);
+            // One path per sample: the sample's own numbers after its pixel position.
+            for s in 0..8 {
+                let (mut a, mut b) = (px.sample(s), px.split(s, 0, 1));
+                a.next_2d();
+                for _ in 0..6 {
+                    assert_eq!(a.next_2d(), b.next_2d(), "{kind:?} sample {s}");
+                    assert_eq!(a.next_1d(), b.next_1d(), "{kind:?} sample {s}");
+                }
+            }
+        }
+        // Four paths per sample, 16 samples: the pairs after the pixel position of the 64
+        // paths are 64 consecutive points of one shuffled, scrambled Sobol sequence, so each
+        // cell of an 8×8 grid holds exactly one (for every later pair, with its own scramble).
+        let px = PixelSampler::new(SamplerKind::Sobol, 9, 1234);
+        let mut paths: Vec<Sampler> = (0..16).flat_map(|s| (0..4).map(move |k| px.split(s, k, 4))).collect();
+        for pair in 1..4 {
+            let mut cells = [0u32; 64];
+            for p in &mut paths {
+                let u = p.next_2d();
+                cells[(u.y * 8.0) as usize * 8 + (u.x * 8.0) as usize] += 1;
+            }
+            assert!(cells.iter().all(|&c| c == 1), "pair {pair}: {cells:?}");
+        }
+        // The paths' 1D numbers are distinct streams.
+        let firsts: std::collections::HashSet<u32> = paths.iter_mut().map(|p| p.next_1d().to_bits()).collect();
+        assert_eq!(firsts.len(), 64);
     }
 
     #[test]
