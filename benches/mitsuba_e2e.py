@@ -2,7 +2,7 @@
 """End to end against Mitsuba 3 (issue 8): time to reach the same relative MSE.
 
     python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
-                                   [--scenes a,b] [--spp 4,16,64] [--repeat 3]
+                                   [--scenes a,b] [--spp 4,16,64] [--relight-spp 1,2,4] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
                                    [--mitsuba-geometry analytic|mesh] [--seeds 4]
 
@@ -29,9 +29,15 @@ with the same conventions):
    20-40% of relight's error, and the demo's single-seed values at 16 spp range over 8x (sun
    caustics off its polished spheres). The summary also gives the ratio from medians over
    seeds, which those rare paths do not move.
-3. Time to equal relative MSE: the target is Mitsuba's error at the middle spp; relight's spp for
-   that error comes from a log-log fit of its own error curve, its time from its measured time
-   per spp. Reported as the ratio relight time / Mitsuba time (below 1: relight is faster).
+3. Time to equal relative MSE: the target is Mitsuba's error at the middle of `--spp`; relight's
+   spp for that error is interpolated (log-log) between the two of its points, `--relight-spp`,
+   that bracket it, and its time between theirs. Since session 10 relight reaches Mitsuba's
+   16-spp error at 1-2 spp, below the default list, so pass e.g. `--relight-spp 1,2,4,8`: when
+   even relight's fewest spp beat the target, the time of that point bounds the ratio (marked
+   "≤"); beyond its most spp the script extrapolates a log-log fit of its points ("*"). (A fit
+   extrapolated downwards flatters relight: at low spp its error grows faster than the fit
+   over 4-64 spp says.) Reported as the ratio relight time / Mitsuba time (below 1: relight is
+   faster).
 
 Geometry: `../shared/refs/mitsuba_render.py` gives Mitsuba analytic spheres, while relight traces
 the GLB's 192x96 UV-sphere meshes (36,480 triangles each). `--mitsuba-geometry mesh` renders the
@@ -80,7 +86,8 @@ def main():
     ap.add_argument("--data", default=os.path.join(REPO, "../shared/data"))
     ap.add_argument("--threads", default="1", help="1 (one core) or all")
     ap.add_argument("--scenes", default="sphere_diffuse,sphere_rough_metal,plane_and_sphere,demo")
-    ap.add_argument("--spp", default="4,16,64")
+    ap.add_argument("--spp", default="4,16,64", help="Mitsuba's spp; the middle one sets the target error")
+    ap.add_argument("--relight-spp", help="relight's spp (default: --spp); choose them to bracket the target")
     ap.add_argument("--ref-spp-relight", type=int, default=2048)
     ap.add_argument("--ref-spp-mitsuba", type=int, default=8192)
     ap.add_argument("--keep", help="write the work folder here instead of a temporary one")
@@ -119,6 +126,7 @@ def main():
     mi_threads = "2" if one else str(os.cpu_count())
     rl_threads = ["--threads", "1"] if one else []
     spps = [int(s) for s in a.spp.split(",")]
+    rl_spps = [int(s) for s in (a.relight_spp or a.spp).split(",")]
 
     def res(scene):
         return "256x144" if scene == "demo" else "256x256"
@@ -140,8 +148,7 @@ def main():
                           "--max-depth", "8", "-o", path, "--quiet"] + list(threads) + list(extra))
         return float(re.search(r"render ([0-9.]+) s", o).group(1))
 
-    print("| scene | refs agree (relMSE, object) | spp | Mitsuba s | relight s | Mitsuba relMSE | relight relMSE "
-          "| per-seed range: Mitsuba, relight |")
+    print("| scene | refs agree (relMSE, object) | renderer | spp | s | relMSE (mean over seeds) | median | per-seed range |")
     print("|---|---|---|---|---|---|---|---|")
     summary = []
     for scene in a.scenes.split(","):
@@ -171,45 +178,61 @@ def main():
         agree = relmse(R, M, np.repeat(obj[..., None], 3, -1))
         lum_ratio = float((R[obj] @ [0.2126, 0.7152, 0.0722]).mean() / (M[obj] @ [0.2126, 0.7152, 0.0722]).mean())
         mitsuba(scene, 1, os.path.join(out, "warm.exr"))  # LLVM kernel cache
-        rows = []
-        for spp in spps:
-            p_mi = os.path.join(out, "%s.mi%s%d.exr" % (scene, geo, spp))
-            p_rl = os.path.join(out, "%s.rl%d.exr" % (scene, spp))
-            # Alternating, fastest of --repeat: the machine is shared and noisy.
-            t_mi, t_rl = math.inf, math.inf
-            for _ in range(a.repeat):
-                t_mi = min(t_mi, mitsuba(scene, spp, p_mi))
-                t_rl = min(t_rl, relight(glb, res(scene), spp, p_rl))
-            e_mi = [relmse(exrio.read_rgb(p_mi), M)]
-            e_rl = [relmse(exrio.read_rgb(p_rl), R)]
+        # (renderer, spp) points: Mitsuba at --spp, relight at --relight-spp (default the same).
+        points = [("mi", n) for n in spps] + [("rl", n) for n in rl_spps]
+        path = {("mi", n): os.path.join(out, "%s.mi%s%d.exr" % (scene, geo, n)) for n in spps}
+        path.update({("rl", n): os.path.join(out, "%s.rl%d.exr" % (scene, n)) for n in rl_spps})
+        # Alternating rounds, fastest of --repeat per point: the machine is shared and noisy.
+        best = {p: math.inf for p in points}
+        for _ in range(a.repeat):
+            for p in points:
+                run_one = mitsuba if p[0] == "mi" else (lambda sc, n, q: relight(glb, res(sc), n, q))
+                best[p] = min(best[p], run_one(scene, p[1], path[p]))
+        rows = {"mi": [], "rl": []}
+        for p in points:
+            kind, n = p
+            ref = M if kind == "mi" else R
+            errs = [relmse(exrio.read_rgb(path[p]), ref)]
             for seed in range(1, a.seeds):
-                q_mi = os.path.join(out, "%s.mi%s%d.s%d.exr" % (scene, geo, spp, seed))
-                q_rl = os.path.join(out, "%s.rl%d.s%d.exr" % (scene, spp, seed))
-                mitsuba(scene, spp, q_mi, threads=str(os.cpu_count()), pinned=[], seed=seed)
-                relight(glb, res(scene), spp, q_rl, extra=["--seed", str(seed)], pinned=[], threads=[])
-                e_mi.append(relmse(exrio.read_rgb(q_mi), M))
-                e_rl.append(relmse(exrio.read_rgb(q_rl), R))
-            spread = "%.2g-%.2g | %.2g-%.2g" % (min(e_mi), max(e_mi), min(e_rl), max(e_rl))
-            med_mi, med_rl = float(np.median(e_mi)), float(np.median(e_rl))
-            e_mi, e_rl = float(np.mean(e_mi)), float(np.mean(e_rl))
-            rows.append((spp, t_mi, t_rl, e_mi, e_rl, med_mi, med_rl))
-            print("| %s | %.2e (lum %.4f) | %d | %.3f | %.3f | %.3e | %.3e | %s |"
-                  % (scene, agree, lum_ratio, spp, t_mi, t_rl, e_mi, e_rl, spread), flush=True)
-        # log-log fit of relight's error curve: log e = c + s log spp (mean relMSE over seeds;
-        # the same with medians over seeds, which rare fireflies do not move)
-        xs = np.log([r[0] for r in rows])
-        mid = rows[len(rows) // 2]
-        t_per_spp_rl = sum(r[2] for r in rows) / sum(r[0] for r in rows)
+                q = os.path.join(out, "%s.%s%s%d.s%d.exr" % (scene, kind, geo if kind == "mi" else "", n, seed))
+                if kind == "mi":
+                    mitsuba(scene, n, q, threads=str(os.cpu_count()), pinned=[], seed=seed)
+                else:
+                    relight(glb, res(scene), n, q, extra=["--seed", str(seed)], pinned=[], threads=[])
+                errs.append(relmse(exrio.read_rgb(q), ref))
+            rows[kind].append((n, best[p], float(np.mean(errs)), float(np.median(errs))))
+            print("| %s | %.2e (lum %.4f) | %s | %d | %.3f | %.3e | %.3e | %.2g-%.2g |"
+                  % (scene, agree, lum_ratio, "Mitsuba" if kind == "mi" else "relight", n, best[p], np.mean(errs),
+                     np.median(errs), min(errs), max(errs)), flush=True)
+        mid = rows["mi"][len(spps) // 2]
+        rl = rows["rl"]
 
-        def time_to(col_rl, col_mi):
-            s, c = np.polyfit(xs, np.log([r[col_rl] for r in rows]), 1)
-            spp_rl = math.exp((math.log(mid[col_mi]) - c) / s)
-            return spp_rl, spp_rl * t_per_spp_rl, s
+        def time_to(col):
+            """relight's spp and time for Mitsuba's error at the middle spp (column `col`: 2 mean,
+            3 median over seeds): log-log interpolation between relight's two points that bracket
+            it, its time interpolated linearly between theirs. If relight's fewest spp already
+            beat the target, that point (an upper bound on the time, marked "≤"); if its most
+            spp do not, the log-log fit of all its points and its time per spp there ("*")."""
+            target = mid[col]
+            for (n0, t0, *e0), (n1, t1, *e1) in zip(rl, rl[1:]):
+                a0, a1 = e0[col - 2], e1[col - 2]
+                if a0 >= target >= a1:
+                    f = 0.0 if a0 == a1 else math.log(a0 / target) / math.log(a0 / a1)
+                    n = math.exp(math.log(n0) + f * math.log(n1 / n0))
+                    return n, t0 + (t1 - t0) * (n - n0) / (n1 - n0), ""
+            if rl[0][col] <= target:
+                # Already below the target at relight's fewest spp: that point's time bounds it.
+                return rl[0][0], rl[0][1], "≤"
+            sl, c = np.polyfit(np.log([r[0] for r in rl]), np.log([r[col] for r in rl]), 1)
+            n = math.exp((math.log(target) - c) / sl)
+            return n, n * rl[-1][1] / rl[-1][0], "*"
 
-        spp_rl, t_rl, s = time_to(4, 3)
-        _, t_med, _ = time_to(6, 5)
-        summary.append((scene, agree, mid[0], mid[1], mid[3], spp_rl, t_rl, t_rl / mid[1], s,
-                        t_per_spp_rl / (sum(r[1] for r in rows) / sum(r[0] for r in rows)), t_med / mid[1]))
+        spp_rl, t_rl, flag = time_to(2)
+        _, t_med, flag_med = time_to(3)
+        slope = float(np.polyfit(np.log([r[0] for r in rl]), np.log([r[2] for r in rl]), 1)[0])
+        per_spp = (sum(r[1] for r in rl) / sum(r[0] for r in rl)) / (sum(r[1] for r in rows["mi"]) / sum(spps))
+        summary.append((scene, agree, mid[0], mid[1], mid[2], spp_rl, t_rl, t_rl / mid[1], slope, per_spp,
+                        t_med / mid[1], flag, flag_med))
     print()
     print("threads=%s variant=%s geometry=%s; target = Mitsuba's relMSE at %d spp"
           % (a.threads, a.variant, a.mitsuba_geometry, spps[len(spps) // 2]))
@@ -217,8 +240,10 @@ def main():
           "| relight error slope | time per spp ratio | time ratio by median relMSE |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in summary:
-        print("| %s | %.2e | %.3f | %.3e | %.1f | %.3f | **%.2f** | %.2f | %.2f | %.2f |"
-              % (r[0], r[1], r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10]))
+        print("| %s | %.2e | %.3f | %.3e | %.2f | %.3f | **%.2f%s** | %.2f | %.2f | %.2f%s |"
+              % (r[0], r[1], r[3], r[4], r[5], r[6], r[7], r[11], r[8], r[9], r[10], r[12]))
+    print("≤: relight's fewest spp already beat the target, so its time there bounds the ratio; "
+          "*: beyond relight's most spp, extrapolated by the log-log fit (--relight-spp sets them)")
     print("RESULT work=%s" % work)
 
 
