@@ -2,7 +2,10 @@
 //! (power heuristic, Veach 1997) between light sampling (environment texels and emissive
 //! triangles) and BSDF sampling, with Russian roulette. Depth follows Mitsuba 3's `max_depth`:
 //! the number of path segments, so 1 shows only emitters seen directly and 2 is direct
-//! lighting.
+//! lighting. A camera ray's first hit may be shared by several paths ([`Settings::split`],
+//! `--split`; splitting as in Arvo and Kirk, "Particle Transport and Image Synthesis",
+//! SIGGRAPH 1990): its traversal and surface evaluation, a quarter to two fifths of a one-path
+//! sample on the refs scenes, are then paid once for all of them.
 //!
 //! Every [`Strategy`] is an unbiased estimator of the same image:
 //! - `mis`: light sampling + BSDF sampling, power heuristic; `mis-comp` the same with the
@@ -487,6 +490,11 @@ impl World {
         let strategy = st.strategy;
         let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
         let occluded = |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, accept);
+        // A bounce's light-sample numbers, drawn where they are used. (Until session 9 they were
+        // drawn before the surface evaluation, so that an alias-table light's bin would be on
+        // its way from memory meanwhile; `relight render` builds inverse CDFs, for which
+        // `prefetch_sample` is a no-op, and the first hit's surface is now evaluated once for
+        // all the paths that share it.)
         let draw_nee = |rng: &mut Sampler| {
             strategy.nee().then(|| {
                 let u_sel = rng.next_1d();
