@@ -128,7 +128,7 @@ pub struct Settings {
     /// (demo) and 0.92× (plane and sphere) the relMSE of 4 at 64 spp for 2–4% more rays.
     pub rr_depth: u32,
     /// Paths per camera sample: each camera ray's first hit is shaded by this many paths (see
-    /// [`World::li`]); at least 1.
+    /// [`World::li`]); at least 1. 1 here; `relight render` defaults to 4 (`--split`).
     pub split: u32,
 }
 

@@ -126,6 +126,7 @@ pub fn render_pass(
     let first = film.first_sample + film.spp;
     let rays = AtomicU64::new(0);
     let dropped = AtomicU64::new(0);
+    let split = opts.settings.split;
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let (mut r, mut dr) = (0u64, 0u64);
         for (x, acc) in row.iter_mut().enumerate() {
@@ -136,7 +137,6 @@ pub fn render_pass(
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
                 let (o, d) = camera.ray(p);
                 let hit = world.camera_hit(o, d);
-                let split = opts.settings.split;
                 let l = world.li(d, hit, split, |k| pixel.split(s, k, split), &opts.settings, &mut r);
                 if l.is_finite() {
                     *acc += l.as_dvec3();

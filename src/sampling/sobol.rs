@@ -157,9 +157,7 @@ impl PixelSampler {
             pair: 0,
         }
     }
-}
 
-impl PixelSampler {
     /// The numbers of path `k` of the `n` that share sample `index`'s camera ray (see
     /// [`crate::integrator::World::li`]): everything after the pixel position, which is the
     /// first pair of sample `index`, comes from sample `index · n + k` past its own first pair.
