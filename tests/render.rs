@@ -25,6 +25,14 @@ fn lambert(c: f32) -> Material {
     }
 }
 
+/// A unit Lambertian sphere of albedo `albedo` at the origin (32 × 16 segments).
+fn lambert_sphere(albedo: f32) -> Scene {
+    let mut scene = Scene::default();
+    scene.materials.push(lambert(albedo));
+    sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
+    scene
+}
+
 fn mean(img: &Image) -> f64 {
     img.pixels.iter().map(|p| p.x as f64).sum::<f64>() / img.pixels.len() as f64
 }
@@ -60,9 +68,7 @@ fn env_opts(s: Strategy) -> EnvLightOptions {
 fn white_furnace_every_strategy() {
     // A white Lambertian sphere (albedo 1) in a constant environment of radiance 1: every
     // pixel (sphere or background) has expected value 1.
-    let mut scene = Scene::default();
-    scene.materials.push(lambert(1.0));
-    sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
+    let scene = lambert_sphere(1.0);
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
     for s in ALL {
         let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), env_opts(s));
@@ -173,9 +179,7 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
     // (a count that is no power of two) in three strategies: the white furnace (expected 1
     // everywhere, within 0.03 as in `white_furnace_every_strategy`) and the sky plane
     // (ρ Ls = 1, within 4 standard errors of six seeds).
-    let mut furnace = Scene::default();
-    furnace.materials.push(lambert(1.0));
-    sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut furnace, 0);
+    let furnace = lambert_sphere(1.0);
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
     let sky_cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
     for s in [Strategy::MisNormal, Strategy::Bsdf, Strategy::Env] {
@@ -222,9 +226,7 @@ fn split_paths_cut_the_error_like_more_samples() {
     // noise being the camera samples', which paths do not split) and well below that of
     // 8 spp with one path (ideal ratio 0.25; the bound 0.45 fails if the paths shared numbers,
     // which would leave the error of one path).
-    let mut scene = Scene::default();
-    scene.materials.push(lambert(0.8));
-    sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
+    let scene = lambert_sphere(0.8);
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8);
     let env = EnvLight::new(&upper_sky(1.0), env_opts(Strategy::Bsdf));
     let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
