@@ -26,6 +26,7 @@
 
 use super::env_bins::{normal_bin, NormalBins, DEFENSIVE, NORMAL_BINS};
 use crate::image::luminance;
+use crate::intdiv::DivU32;
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
 use crate::probe::CubeMap;
 use crate::sampling::alias::AliasTable;
@@ -219,6 +220,8 @@ impl TexelSampler {
 pub struct EnvLight {
     cube: std::sync::Arc<CubeMap>,
     n: usize,
+    /// Division by `n` (row of texels → face and texel row).
+    n_div: DivU32,
     sampler: TexelSampler,
     rot_deg: f32,
     scale: f32,
@@ -279,6 +282,7 @@ impl EnvLight {
         EnvLight {
             cube,
             n,
+            n_div: DivU32::new((n as u32).max(1)),
             sampler,
             rot_deg: opts.rotate_y_deg,
             scale: if opts.intensity.is_finite() { opts.intensity.max(0.0) } else { 1.0 },
@@ -491,7 +495,8 @@ impl EnvLight {
                 }
             },
         };
-        let (face, y) = (row / n, row % n);
+        let (face, y) = self.n_div.div_rem(row as u32);
+        let (face, y) = (face as usize, y as usize);
         let pmf = match bins {
             Some(b) => plain * b.factor_mix(facing.n, facing.r, facing.w, face, x, y),
             None => plain,

@@ -43,6 +43,7 @@
 //! 2.2× (its cosine bin mixed with the lobe set by roughness; the cosine set alone 1.15×), of
 //! the plane and sphere 1.15×.
 
+use crate::intdiv::DivU32;
 use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir};
 use crate::sampling::distrib::Distribution2D;
 use glam::{Vec2, Vec3};
@@ -84,6 +85,8 @@ pub fn bin_centre(b: usize) -> Vec3 {
 #[derive(Clone, Debug)]
 pub(crate) struct NormalBins {
     c: usize,
+    /// Division by `c` (row of cells → face and cell row).
+    c_div: DivU32,
     /// Cell coordinate of texel coordinate `x` (or `y`): `x · c / n`.
     cell_of: Vec<u16>,
     /// First texel coordinate of each cell coordinate, and `n`.
@@ -199,7 +202,15 @@ impl NormalBins {
                 (table, factor)
             })
             .unzip();
-        Some(NormalBins { c, cell_of, edge, in_cell, per_bin, factor: factor.concat() })
+        Some(NormalBins {
+            c,
+            c_div: DivU32::new((c as u32).max(1)),
+            cell_of,
+            edge,
+            in_cell,
+            per_bin,
+            factor: factor.concat(),
+        })
     }
 
     /// The factor that turns the light's pmf of texel `(face, x, y)` into the pmf of the
@@ -226,7 +237,8 @@ impl NormalBins {
         let c = self.c;
         let (cx, row, r) = self.per_bin[bin as usize].sample_cell(u);
         let (tx, ty, r) = self.in_cell[row * c + cx].sample_cell(r);
-        let (face, cy) = (row / c, row % c);
+        let (face, cy) = self.c_div.div_rem(row as u32);
+        let (face, cy) = (face as usize, cy as usize);
         (face, self.edge[cx] as usize + tx, self.edge[cy] as usize + ty, r)
     }
 }
