@@ -478,25 +478,29 @@ impl EnvLight {
         }
         let n = self.n;
         let bins = self.bins.as_ref().filter(|_| facing != Facing::ANY);
-        // The texel, its plain pmf and the fractions left for the point within it.
-        let (x, row, plain, r) = match bins {
+        // The texel, its plain pmf and the fractions left for the point within it. The bins give
+        // the face and row directly; the whole sphere's distribution gives its row of the
+        // 6n-row stack, which is split here.
+        let (face, x, y, plain, r) = match bins {
             Some(b) if v >= DEFENSIVE => {
                 // The rest of v chooses the set.
                 let lobe = (v - DEFENSIVE) < facing.w * (1.0 - DEFENSIVE);
                 let bin = if lobe { NORMAL_BINS as u32 + facing.r } else { facing.n };
                 let (face, x, y, r) = b.sample(bin, u);
-                (x, face * n + y, self.sampler.pmf(x, face * n + y), r)
+                (face, x, y, self.sampler.pmf(x, face * n + y), r)
             }
-            _ => match &self.sampler {
-                TexelSampler::Cdf(d) => d.sample_discrete(u),
-                TexelSampler::Alias(a) => {
-                    let (x, row, b, r) = a.sample(u);
-                    (x, row, b.pmf, r)
-                }
-            },
+            _ => {
+                let (x, row, plain, r) = match &self.sampler {
+                    TexelSampler::Cdf(d) => d.sample_discrete(u),
+                    TexelSampler::Alias(a) => {
+                        let (x, row, b, r) = a.sample(u);
+                        (x, row, b.pmf, r)
+                    }
+                };
+                let (face, y) = self.n_div.div_rem(row as u32);
+                (face as usize, x, y as usize, plain, r)
+            }
         };
-        let (face, y) = self.n_div.div_rem(row as u32);
-        let (face, y) = (face as usize, y as usize);
         let pmf = match bins {
             Some(b) => plain * b.factor_mix(facing.n, facing.r, facing.w, face, x, y),
             None => plain,

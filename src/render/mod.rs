@@ -137,7 +137,15 @@ pub fn render_pass(
                 let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
                 let (o, d) = camera.ray(p);
                 let hit = world.camera_hit(o, d);
-                let l = world.li(d, hit, split, |k| pixel.split(s, k, split), &opts.settings, &mut r);
+                // One path: the sample's own stream goes on (it is `pixel.split(s, 0, 1)`).
+                let l = world.li(
+                    d,
+                    hit,
+                    split,
+                    |k| if split == 1 { rng.clone() } else { pixel.split(s, k, split) },
+                    &opts.settings,
+                    &mut r,
+                );
                 if l.is_finite() {
                     *acc += l.as_dvec3();
                 } else {
