@@ -214,15 +214,17 @@ def main():
             beat the target, that point (an upper bound on the time, marked "≤"); if its most
             spp do not, the log-log fit of all its points and its time per spp there ("*")."""
             target = mid[col]
+            if rl[0][col] <= target:
+                # Already below the target at relight's fewest spp: that point's time bounds it.
+                # (Checked first: a later point's error can be above the target again when a
+                # firefly seed lands there, as on the demo; the first crossing counts.)
+                return rl[0][0], rl[0][1], "≤"
             for (n0, t0, *e0), (n1, t1, *e1) in zip(rl, rl[1:]):
                 a0, a1 = e0[col - 2], e1[col - 2]
                 if a0 >= target >= a1:
                     f = 0.0 if a0 == a1 else math.log(a0 / target) / math.log(a0 / a1)
                     n = math.exp(math.log(n0) + f * math.log(n1 / n0))
                     return n, t0 + (t1 - t0) * (n - n0) / (n1 - n0), ""
-            if rl[0][col] <= target:
-                # Already below the target at relight's fewest spp: that point's time bounds it.
-                return rl[0][0], rl[0][1], "≤"
             sl, c = np.polyfit(np.log([r[0] for r in rl]), np.log([r[col] for r in rl]), 1)
             n = math.exp((math.log(target) - c) / sl)
             return n, n * rl[-1][1] / rl[-1][0], "*"

@@ -7,10 +7,12 @@ use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::Bsdf;
 use relight::image::Image;
+use relight::integrator::World;
 use relight::integrator::{Background, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
-use relight::render::{build_world, render, RenderOptions};
+use relight::render::edges::pixel_is_edge;
+use relight::render::{build_world, render, EdgeMask, RenderOptions};
 use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::scene::demo::{quad, sphere};
 use relight::scene::{Camera, Material, Scene};
@@ -222,8 +224,9 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
 fn split_paths_cut_the_error_like_more_samples() {
     // A Lambertian sphere (albedo 0.8) under a sky over the upper hemisphere, BSDF sampling
     // alone: the error against a 512-spp render at 8 spp with 4 paths per sample must be near
-    // that of 32 spp (the same number of paths; measured 1.24, the silhouette pixels' coverage
-    // noise being the camera samples', which paths do not split) and well below that of
+    // that of 32 spp (the same number of paths; measured 0.97, the silhouette's pixels taking 4
+    // camera samples of one path each; 1.24 when every pixel is split alike, since splitting
+    // leaves the coverage noise of the camera samples) and well below that of
     // 8 spp with one path (ideal ratio 0.25; the bound 0.45 fails if the paths shared numbers,
     // which would leave the error of one path).
     let scene = lambert_sphere(0.8);
@@ -469,6 +472,99 @@ fn same_image_with_one_and_two_threads() {
     assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&c).unwrap());
 }
 
+/// The demo scene under its shipped probe (resampled to a 64² cube), and its camera.
+fn demo_world() -> (World, Camera) {
+    let path = std::path::Path::new("demo.glb");
+    let scene =
+        relight::scene::gltf_import::import_gltf_bytes(relight::scene::demo::DEMO_GLB, path, &Default::default())
+            .unwrap();
+    let limits = relight::image::Limits::default();
+    let (img, info) = relight::image::io::decode_image(relight::scene::demo::DEMO_PROBE_HDR, path, &limits).unwrap();
+    let probe = relight::probe::load::probe_from_image(path, img, info, relight::probe::InputMapping::Latlong).unwrap();
+    let env = EnvLight::new(&probe.to_cube(Some(64), 0.0), EnvLightOptions::new());
+    let cam = scene.cameras[0].clone();
+    (build_world(scene, env, LightSelect::Power, Background::Probe), cam)
+}
+
+/// Whether each pixel of a `w × h` image is an edge pixel by the rule of `EdgeMask::find`,
+/// with a ray through every pixel corner (the mask traces a quarter of them where the image is
+/// smooth).
+fn edge_pixels_traced_at_every_corner(world: &World, cam: &Camera, w: usize, h: usize) -> Vec<bool> {
+    let rays = cam.rays(w as f32 / h as f32);
+    let corner = |x: usize, y: usize| {
+        let (o, d) = rays.ray(Vec2::new(x as f32 / w as f32, y as f32 / h as f32));
+        world.appearance(o, d)
+    };
+    let c: Vec<Vec<_>> = (0..=h).map(|y| (0..=w).map(|x| corner(x, y)).collect()).collect();
+    let mut edge = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let q = [c[y][x], c[y][x + 1], c[y + 1][x], c[y + 1][x + 1]];
+            edge.push(pixel_is_edge(&q));
+        }
+    }
+    edge
+}
+
+#[test]
+fn edge_pixels_are_where_the_corners_differ_and_take_camera_samples() {
+    // The mask: on a sphere against the background it is exactly the pixels whose corners see
+    // different things; on the demo (textures, creases, thin gaps between spheres) it may miss
+    // features that touch no corner of a 2×2 block, at most 2% of the edge pixels, and marks
+    // nothing the full rule does not.
+    let scene = lambert_sphere(0.8);
+    let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8);
+    let env = EnvLight::new(&upper_sky(1.0), env_opts(Strategy::MisNormal));
+    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let (w, h) = (24, 24);
+    let at = |m: &EdgeMask| (0..w * h).map(|i| m.is_edge(i % w, i / w)).collect::<Vec<_>>();
+    let mask = EdgeMask::find(&world, &cam.rays(1.0), w, h);
+    let full = edge_pixels_traced_at_every_corner(&world, &cam, w, h);
+    let wrong = at(&mask).iter().zip(&full).filter(|(a, b)| a != b).count();
+    assert_eq!(wrong, 0, "sphere: {wrong} pixels differ from the rule traced at every corner");
+    let n = mask.count();
+    // The silhouette: a ring one to two pixels wide around a disc 14 pixels across.
+    assert!(n > 40 && n < 200, "sphere: {n} edge pixels of {}", w * h);
+    let (demo, demo_cam) = demo_world();
+    let (dw, dh) = (97, 55); // odd sizes: the last block column and row are one pixel wide
+    let full = edge_pixels_traced_at_every_corner(&demo, &demo_cam, dw, dh);
+    let dm = EdgeMask::find(&demo, &demo_cam.rays(dw as f32 / dh as f32), dw, dh);
+    let found: Vec<bool> = (0..dw * dh).map(|i| dm.is_edge(i % dw, i / dw)).collect();
+    assert!(found.iter().zip(&full).all(|(f, e)| !f || *e), "demo: the mask marks a pixel the full rule does not");
+    let (nf, ne) = (found.iter().filter(|&&e| e).count(), full.iter().filter(|&&e| e).count());
+    eprintln!("sphere {n} edge pixels; demo {nf} found, {ne} by every corner");
+    assert!(nf as f64 >= 0.98 * ne as f64 && nf < dw * dh, "demo: {nf} edge pixels found, {ne} by every corner");
+
+    // The render: pixels off the mask take the same samples with and without the rule (bit
+    // for bit); edge pixels take 4 camera samples of one path instead of one of 4 paths, and
+    // their error against a 1024-spp render falls (the silhouette's coverage noise is the
+    // camera samples'; measured 0.18 of the uniform split's over 4 seeds, bound 0.5).
+    let o = |spp: u32, seed: u64, split: u32, edges: bool| {
+        let mut o = split_opts(w, h, spp, seed, Strategy::MisNormal, 4, split);
+        o.settings.split_edges = edges;
+        o
+    };
+    let reference = render(&world, &cam, &o(1024, 99, 1, true)).image;
+    let (mut err_edges, mut err_uniform) = (0.0f64, 0.0f64);
+    for seed in 0..4 {
+        let a = render(&world, &cam, &o(4, seed, 4, true));
+        let b = render(&world, &cam, &o(4, seed, 4, false));
+        assert_eq!(a.edge_pixels, n);
+        assert_eq!(b.edge_pixels, 0);
+        for i in 0..w * h {
+            let (pa, pb, pr) = (a.image.pixels[i], b.image.pixels[i], reference.pixels[i]);
+            if mask.is_edge(i % w, i / w) {
+                err_edges += ((pa.x - pr.x) as f64).powi(2);
+                err_uniform += ((pb.x - pr.x) as f64).powi(2);
+            } else {
+                assert_eq!(pa.to_array().map(f32::to_bits), pb.to_array().map(f32::to_bits), "pixel {i}");
+            }
+        }
+    }
+    eprintln!("edge pixels' squared error: {err_edges:.3e} with camera samples, {err_uniform:.3e} split alike");
+    assert!(err_edges < 0.5 * err_uniform, "edge pixels: {err_edges:.3e} against {err_uniform:.3e}");
+}
+
 /// The SSE and AVX box tests give the same image bit for bit (the demo: triangles, textures,
 /// an area light, the probe), so an image does not depend on the CPU it was rendered on
 /// beyond that.
@@ -480,16 +576,7 @@ fn same_image_with_the_sse_and_avx_traversals() {
         eprintln!("note: this CPU has no AVX; nothing to compare");
         return;
     }
-    let path = std::path::Path::new("demo.glb");
-    let scene =
-        relight::scene::gltf_import::import_gltf_bytes(relight::scene::demo::DEMO_GLB, path, &Default::default())
-            .unwrap();
-    let limits = relight::image::Limits::default();
-    let (img, info) = relight::image::io::decode_image(relight::scene::demo::DEMO_PROBE_HDR, path, &limits).unwrap();
-    let probe = relight::probe::load::probe_from_image(path, img, info, relight::probe::InputMapping::Latlong).unwrap();
-    let env = EnvLight::new(&probe.to_cube(Some(64), 0.0), EnvLightOptions::new());
-    let cam = scene.cameras[0].clone();
-    let mut world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let (mut world, cam) = demo_world();
     let o = RenderOptions {
         width: 48,
         height: 27,
@@ -885,7 +972,7 @@ fn time_limit_stops_after_the_pass_that_crosses_it() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(r.0, 0, "{}", r.2);
-    assert!(r.2.contains(", 4 spp,"), "a zero time limit stops after the first pass of 4 spp: {}", r.2);
+    assert!(r.2.contains(", 4 spp × 4 paths"), "a zero time limit stops after the first pass of 4 spp: {}", r.2);
     assert!(out.exists());
 }
 

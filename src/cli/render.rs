@@ -53,9 +53,15 @@ pub struct RenderArgs {
     /// samples and N BSDF samples there, each path continued), so that one camera ray, its
     /// traversal and its surface evaluation serve N paths. The lighting noise is that of N times
     /// the samples, for less time (at 4, 1.2-1.4x less than 4x the samples on the refs scenes;
-    /// BENCHMARKS.md); --spp still counts camera samples, which alone smooth edges and textures.
+    /// BENCHMARKS.md); --spp still counts camera samples (see --uniform-split for edge pixels).
     #[arg(long, default_value_t = 4, value_name = "N")]
     pub split: u32,
+    /// Split every pixel alike. By default a pixel whose corners see different things (a
+    /// silhouette against the background, another material, a crease, a texture edge) takes N camera
+    /// samples of one path per sample instead of one camera sample of N paths: there the camera
+    /// samples carry the noise (BENCHMARKS.md, session 11).
+    #[arg(long)]
+    pub uniform_split: bool,
     /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
     /// dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at a surface
     /// that only reflects, weights the rest by the cosine to the surface normal (on smooth metals,
@@ -197,6 +203,18 @@ pub(crate) fn choose_camera(
 /// Most paths per camera sample (`--split`).
 pub const MAX_SPLIT: u32 = 64;
 
+/// How the samples were split, for the summary line: "× 4 paths (28% edge pixels: 4 camera
+/// samples)", or nothing for one path per sample.
+fn split_summary(split: u32, edge_pixels: usize, pixels: usize) -> String {
+    match (split, edge_pixels) {
+        (1, _) => String::new(),
+        (n, 0) => format!(" × {n} paths"),
+        (n, e) => {
+            format!(" × {n} paths ({:.0}% edge pixels: {n} camera samples)", 100.0 * e as f64 / pixels.max(1) as f64)
+        }
+    }
+}
+
 /// Runs `relight render`.
 pub fn run(a: RenderArgs) -> Result<()> {
     let (w, h) = parse_size(&a.size)?;
@@ -241,7 +259,13 @@ pub fn run(a: RenderArgs) -> Result<()> {
         spp_per_pass: a.pass_spp,
         time_limit: a.time_limit.map(std::time::Duration::from_secs_f64),
         seed: a.seed,
-        settings: Settings { strategy: a.strategy, max_depth: a.max_depth, split: a.split, ..Settings::default() },
+        settings: Settings {
+            strategy: a.strategy,
+            max_depth: a.max_depth,
+            split: a.split,
+            split_edges: !a.uniform_split,
+            ..Settings::default()
+        },
         sampler: a.sampler,
         progress: !a.quiet,
     };
@@ -257,6 +281,11 @@ pub fn run(a: RenderArgs) -> Result<()> {
     if a.split != 1 {
         // Only when set, so that checkpoints from before the flag still resume.
         key["split"] = a.split.into();
+        // Edge pixels take camera samples instead of paths since session 11: a checkpoint of
+        // a split render from before resumes only with --uniform-split.
+        if !a.uniform_split {
+            key["split_edges"] = true.into();
+        }
     }
     let key = key.to_string();
     let film = match &a.resume {
@@ -292,11 +321,12 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     let secs = res.time.as_secs_f64().max(1e-9);
     eprintln!(
-        "wrote {} ({}×{}, {} spp, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.2} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
+        "wrote {} ({}×{}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.2} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
         a.output.display(),
         w,
         h,
         res.spp,
+        split_summary(a.split, res.edge_pixels, w * h),
         a.strategy.name(),
         ntris,
         world.area.tris.len(),

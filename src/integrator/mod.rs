@@ -114,6 +114,19 @@ pub struct World {
     pub opaque: bool,
 }
 
+/// What a camera ray sees first (from [`World::appearance`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Appearance {
+    /// Material index of the hit triangle; `u32::MAX` for a miss.
+    pub material: u32,
+    /// Distance to the hit; infinite for a miss.
+    pub t: f32,
+    /// Shading normal, turned towards the ray's origin; zero for a miss.
+    pub n: Vec3,
+    /// Base colour plus emission at the hit; zero for a miss.
+    pub color: Vec3,
+}
+
 /// Integrator settings.
 #[derive(Clone, Copy, Debug)]
 pub struct Settings {
@@ -130,11 +143,16 @@ pub struct Settings {
     /// Paths per camera sample: each camera ray's first hit is shaded by this many paths (see
     /// [`World::li`]); at least 1. 1 here; `relight render` defaults to 4 (`--split`).
     pub split: u32,
+    /// With `split > 1`: pixels whose footprint holds an edge ([`crate::render::edges`]) take
+    /// `split` camera samples of one path each per sample instead of one camera sample of
+    /// `split` paths, so that the same paths also cut their coverage noise. On by default;
+    /// `relight render --uniform-split` turns it off.
+    pub split_edges: bool,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { strategy: Strategy::Mis, max_depth: 16, rr_depth: 6, split: 1 }
+        Settings { strategy: Strategy::Mis, max_depth: 16, rr_depth: 6, split: 1, split_edges: true }
     }
 }
 
@@ -448,6 +466,38 @@ impl World {
     #[inline]
     pub fn camera_hit(&self, o: Vec3, d: Vec3) -> Option<Hit> {
         self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v))
+    }
+
+    /// What a ray from `o` along `d` sees first, cheaply: the hit's material, distance,
+    /// interpolated normal (without normal maps) and colour (base colour and emission with
+    /// their textures), or a miss. [`crate::render::edges`] compares it between a pixel's
+    /// corners to find the footprints that hold an edge.
+    pub fn appearance(&self, o: Vec3, d: Vec3) -> Appearance {
+        let Some(hit) = self.camera_hit(o, d) else {
+            return Appearance { material: u32::MAX, t: f32::INFINITY, n: Vec3::ZERO, color: Vec3::ZERO };
+        };
+        let mesh = &self.scene.mesh;
+        let vi = mesh.tri(hit.tri).v;
+        let w = Vec3::new(1.0 - hit.uv.x - hit.uv.y, hit.uv.x, hit.uv.y);
+        let pos = vi.map(|k| mesh.position(k));
+        let ng = (pos[1] - pos[0]).cross(pos[2] - pos[0]).normalize_or_zero();
+        let n = bary(vi.map(|k| mesh.normal(k)), w).normalize_or(ng);
+        let n = if n.dot(d) > 0.0 { -n } else { n };
+        let m = self.material(hit.tri);
+        let tex = |t: &crate::scene::TexRef| {
+            let uv = bary(vi.map(|k| mesh.uv_set(t.texcoord, k)), w);
+            self.scene.textures[t.texture as usize].sample(t.uv(uv)).truncate()
+        };
+        let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
+        let mut color = m.base_color.truncate() * col.truncate();
+        if let Some(t) = &m.base_color_tex {
+            color *= tex(t);
+        }
+        let mut emission = m.emissive;
+        if let Some(t) = &m.emissive_tex {
+            emission *= tex(t);
+        }
+        Appearance { material: mesh.material(hit.tri), t: hit.t, n, color: color + emission }
     }
 
     /// Light from punctual lights (delta: only explicit sampling reaches them, in every

@@ -11,10 +11,13 @@ use crate::light::area::AreaLights;
 use crate::light::{env_probability, EnvLight, LightSelect};
 use crate::sampling::sobol::{PixelSampler, SamplerKind};
 use crate::scene::{Camera, Scene};
-use glam::{DVec3, Vec2};
+use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
+
+pub mod edges;
+pub use edges::EdgeMask;
 
 /// Builds the world: BVH, area lights, light-selection probability.
 pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, background: Background) -> World {
@@ -73,6 +76,8 @@ pub struct RenderResult {
     pub stopped_early: bool,
     /// The accumulated film (for checkpoints).
     pub film: Film,
+    /// Pixels that took camera samples instead of paths ([`edges`]); 0 when none did.
+    pub edge_pixels: usize,
 }
 
 /// Accumulated sums per pixel.
@@ -112,13 +117,27 @@ impl Film {
     }
 }
 
-/// Adds samples `[film.spp, film.spp + n)` of every pixel to the film. Returns (rays, dropped).
+/// The edge pixels of an image of `opts`' size, where a split render takes camera samples
+/// instead of paths ([`edges`]); `None` when every pixel is split alike (one path per camera
+/// sample, or `split_edges` off).
+pub fn edge_mask(world: &World, cam: &Camera, opts: &RenderOptions) -> Option<EdgeMask> {
+    let (w, h) = (opts.width, opts.height);
+    (opts.settings.split > 1 && opts.settings.split_edges)
+        .then(|| EdgeMask::find(world, &cam.rays(w as f32 / h as f32), w, h))
+}
+
+/// Adds samples `[film.spp, film.spp + n)` of every pixel to the film, splitting each camera
+/// ray into `opts.settings.split` paths except in the pixels of `edges`, which take that many
+/// camera samples of one path instead (from [`edge_mask`]; `None`: no such pixel). Returns
+/// (rays, dropped).
+#[allow(clippy::too_many_arguments)]
 pub fn render_pass(
     world: &World,
     cam: &Camera,
     film: &mut Film,
     n: u32,
     opts: &RenderOptions,
+    edges: Option<&EdgeMask>,
     bar: Option<&indicatif::ProgressBar>,
 ) -> (u64, u64) {
     let (w, h) = (film.width, film.height);
@@ -126,26 +145,40 @@ pub fn render_pass(
     let first = film.first_sample + film.spp;
     let rays = AtomicU64::new(0);
     let dropped = AtomicU64::new(0);
-    let split = opts.settings.split;
+    let split = opts.settings.split.max(1);
+    let st = &opts.settings;
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let (mut r, mut dr) = (0u64, 0u64);
+        let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
         for (x, acc) in row.iter_mut().enumerate() {
             let pixel = PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64);
+            let edge = edges.is_some_and(|e| e.is_edge(x, y));
             for s in first..first + n {
-                let mut rng = pixel.sample(s);
-                let j = rng.next_2d();
-                let p = Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
-                let (o, d) = camera.ray(p);
-                let hit = world.camera_hit(o, d);
-                // One path: the sample's own stream goes on (it is `pixel.split(s, 0, 1)`).
-                let l = world.li(
-                    d,
-                    hit,
-                    split,
-                    |k| if split == 1 { rng.clone() } else { pixel.split(s, k, split) },
-                    &opts.settings,
-                    &mut r,
-                );
+                let l = if edge {
+                    // `split` camera samples of one path: samples `s · split + k` whole, as
+                    // stratified as the paths of the other pixels.
+                    let mut sum = Vec3::ZERO;
+                    for k in 0..split {
+                        let mut rng = pixel.sample(s.wrapping_mul(split).wrapping_add(k));
+                        let (o, d) = camera.ray(film_point(x, rng.next_2d()));
+                        let hit = world.camera_hit(o, d);
+                        sum += world.li(d, hit, 1, |_| rng.clone(), st, &mut r);
+                    }
+                    sum / split as f32
+                } else {
+                    let mut rng = pixel.sample(s);
+                    let (o, d) = camera.ray(film_point(x, rng.next_2d()));
+                    let hit = world.camera_hit(o, d);
+                    // One path: the sample's own stream goes on (it is `pixel.split(s, 0, 1)`).
+                    world.li(
+                        d,
+                        hit,
+                        split,
+                        |k| if split == 1 { rng.clone() } else { pixel.split(s, k, split) },
+                        st,
+                        &mut r,
+                    )
+                };
                 if l.is_finite() {
                     *acc += l.as_dvec3();
                 } else {
@@ -188,9 +221,10 @@ pub fn render_from(
     });
     let start = Instant::now();
     let (mut rays, mut dropped) = (0u64, 0u64);
+    let edges = if film.spp < opts.spp { edge_mask(world, cam, opts) } else { None };
     while film.spp < opts.spp {
         let n = opts.spp_per_pass.max(1).min(opts.spp - film.spp);
-        let (r, d) = render_pass(world, cam, &mut film, n, opts, bar.as_ref());
+        let (r, d) = render_pass(world, cam, &mut film, n, opts, edges.as_ref(), bar.as_ref());
         rays += r;
         dropped += d;
         if let Some(b) = &bar {
@@ -208,7 +242,17 @@ pub fn render_from(
         b.finish_and_clear();
     }
     let stopped_early = film.spp < opts.spp;
-    RenderResult { image: film.image(), spp: film.spp, rays, dropped, time: start.elapsed(), stopped_early, film }
+    let edge_pixels = edges.map_or(0, |e| e.count());
+    RenderResult {
+        image: film.image(),
+        spp: film.spp,
+        rays,
+        dropped,
+        time: start.elapsed(),
+        stopped_early,
+        film,
+        edge_pixels,
+    }
 }
 
 /// Checkpoints: the film's sums and sample count with a key of the render settings, so that a
