@@ -60,7 +60,7 @@ pub(crate) const WIDTH: usize = 4 * GROUPS;
 /// A node: the boxes of eight children, plane by plane (`b[k]` holds plane `k` = min x, max x,
 /// min y, max y, min z, max z of all eight children, lanes 0–3 then 4–7, so that one 8-wide
 /// AVX load or two 4-wide SSE loads read it), and their references (a node index, or a
-/// [`LEAF`] reference). Empty slots have inverted boxes (min = +∞, max = −∞), which no ray
+/// `LEAF` reference). Empty slots have inverted boxes (min = +∞, max = −∞), which no ray
 /// enters. 224 bytes, aligned to 32.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]

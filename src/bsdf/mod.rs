@@ -211,7 +211,7 @@ impl Bsdf {
     }
 
     /// Probability of sampling the GGX lobe rather than the diffuse one, for an outgoing
-    /// direction at `cos θo = cos_o` (see [`LobeSelect`]).
+    /// direction at `cos θo = cos_o` (see `LobeSelect`).
     #[inline]
     pub fn p_spec(&self, cos_o: f32) -> f32 {
         match self.select {

@@ -41,7 +41,7 @@ impl Camera {
         Camera::look_at("auto", center + dir * dist, center, yfov)
     }
 
-    /// The ray (origin, unit direction) through film point `p` in [0,1]² (x right, y down) for
+    /// The ray (origin, unit direction) through film point `p` in `[0,1]²` (x right, y down) for
     /// aspect w/h. Orthographic cameras keep glTF's `ymag` and widen `xmag` to the image's aspect.
     #[inline]
     pub fn ray(&self, p: Vec2, aspect: f32) -> (Vec3, Vec3) {
@@ -69,8 +69,8 @@ pub struct CameraRays<'a> {
 }
 
 impl CameraRays<'_> {
-    /// The ray (origin, unit direction) through film point `p` in [0,1]² (x right, y down):
-    /// screen point `s = ((2p.x − 1)·k·aspect, (1 − 2p.y)·k)` with `k` = [`Self::scale`]; a
+    /// The ray (origin, unit direction) through film point `p` in `[0,1]²` (x right, y down):
+    /// screen point `s = ((2p.x − 1)·k·aspect, (1 − 2p.y)·k)` with `k` = `scale`; a
     /// perspective ray leaves the eye along `forward + s.x·right + s.y·up`, an orthographic
     /// one leaves `eye + s.x·right + s.y·up` along `forward`.
     #[inline]

@@ -88,7 +88,7 @@ pub struct SceneLimits {
 /// BVH build (36 B, freed after it), rounded up.
 pub const BYTES_PER_TRIANGLE: u64 = 110;
 
-/// Memory per vertex at most: every attribute stream of [`Mesh`](super::Mesh) present
+/// Memory per vertex at most: every attribute stream of [`Mesh`] present
 /// (position, normal, two UV sets, colour, tangent).
 pub const BYTES_PER_VERTEX: u64 = 72;
 
