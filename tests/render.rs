@@ -220,6 +220,14 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
     assert!(img.pixels.iter().all(|p| (p.x - 2.0).abs() < 1e-5), "emitter seen directly: {:?}", img.pixels[0]);
 }
 
+/// The Lambertian sphere (albedo 0.8) under a sky over the upper hemisphere (radiance 1),
+/// against a black background, for strategy `s`, and a camera 3 m away that frames it.
+fn sky_sphere(s: Strategy) -> (World, Camera) {
+    let env = EnvLight::new(&upper_sky(1.0), env_opts(s));
+    let world = build_world(lambert_sphere(0.8), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    (world, Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8))
+}
+
 #[test]
 fn split_paths_cut_the_error_like_more_samples() {
     // A Lambertian sphere (albedo 0.8) under a sky over the upper hemisphere, BSDF sampling
@@ -229,10 +237,7 @@ fn split_paths_cut_the_error_like_more_samples() {
     // leaves the coverage noise of the camera samples) and well below that of
     // 8 spp with one path (ideal ratio 0.25; the bound 0.45 fails if the paths shared numbers,
     // which would leave the error of one path).
-    let scene = lambert_sphere(0.8);
-    let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8);
-    let env = EnvLight::new(&upper_sky(1.0), env_opts(Strategy::Bsdf));
-    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let (world, cam) = sky_sphere(Strategy::Bsdf);
     let img = |spp: u32, split: u32, seed: u64| {
         render(&world, &cam, &split_opts(16, 16, spp, seed, Strategy::Bsdf, 4, split)).image
     };
@@ -512,10 +517,7 @@ fn edge_pixels_are_where_the_corners_differ_and_take_camera_samples() {
     // different things; on the demo (textures, creases, thin gaps between spheres) it may miss
     // features that touch no corner of a 2×2 block, at most 2% of the edge pixels, and marks
     // nothing the full rule does not.
-    let scene = lambert_sphere(0.8);
-    let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8);
-    let env = EnvLight::new(&upper_sky(1.0), env_opts(Strategy::MisNormal));
-    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let (world, cam) = sky_sphere(Strategy::MisNormal);
     let (w, h) = (24, 24);
     let at = |m: &EdgeMask| (0..w * h).map(|i| m.is_edge(i % w, i / w)).collect::<Vec<_>>();
     let mask = EdgeMask::find(&world, &cam.rays(1.0), w, h);
