@@ -156,6 +156,26 @@ impl Default for Settings {
     }
 }
 
+/// Material `m`'s base colour at a point: its factor × the vertex colour `col` × its texture,
+/// read through `tex` (glTF 2.0 §3.9.2).
+#[inline]
+fn base_colour(m: &Material, col: Vec4, tex: &impl Fn(&crate::scene::TexRef) -> Vec4) -> Vec3 {
+    let base = m.base_color.truncate() * col.truncate();
+    match &m.base_color_tex {
+        Some(t) => base * tex(t).truncate(),
+        None => base,
+    }
+}
+
+/// Material `m`'s emission at a point: its emissive factor × its texture, read through `tex`.
+#[inline]
+fn emission(m: &Material, tex: &impl Fn(&crate::scene::TexRef) -> Vec4) -> Vec3 {
+    match &m.emissive_tex {
+        Some(t) => m.emissive * tex(t).truncate(),
+        None => m.emissive,
+    }
+}
+
 /// A surface point with its material evaluated.
 struct Surface {
     p: Vec3,
@@ -324,10 +344,7 @@ impl World {
             n = ng;
         }
         let (t, b) = orthonormal_basis(n);
-        let mut base = m.base_color.truncate() * col.truncate();
-        if let Some(t) = &m.base_color_tex {
-            base *= tex(t).truncate();
-        }
+        let base = base_colour(m, col, &tex);
         let visible_side = front || m.double_sided;
         if m.unlit {
             let emission = if visible_side { base } else { Vec3::ZERO };
@@ -340,10 +357,7 @@ impl World {
             rough *= c.y;
             metallic *= c.z;
         }
-        let mut emission = if visible_side { m.emissive } else { Vec3::ZERO };
-        if let Some(t) = &m.emissive_tex {
-            emission *= tex(t).truncate();
-        }
+        let emission = if visible_side { emission(m, &tex) } else { Vec3::ZERO };
         let (mut specular, mut specular_color) = (m.specular, m.specular_color);
         if let Some(t) = &m.specular_tex {
             specular *= tex(t).w;
@@ -486,18 +500,11 @@ impl World {
         let m = self.material(hit.tri);
         let tex = |t: &crate::scene::TexRef| {
             let uv = bary(vi.map(|k| mesh.uv_set(t.texcoord, k)), w);
-            self.scene.textures[t.texture as usize].sample(t.uv(uv)).truncate()
+            self.scene.textures[t.texture as usize].sample(t.uv(uv))
         };
         let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
-        let mut color = m.base_color.truncate() * col.truncate();
-        if let Some(t) = &m.base_color_tex {
-            color *= tex(t);
-        }
-        let mut emission = m.emissive;
-        if let Some(t) = &m.emissive_tex {
-            emission *= tex(t);
-        }
-        Appearance { material: mesh.material(hit.tri), t: hit.t, n, color: color + emission }
+        let color = base_colour(m, col, &tex) + emission(m, &tex);
+        Appearance { material: mesh.material(hit.tri), t: hit.t, n, color }
     }
 
     /// Light from punctual lights (delta: only explicit sampling reaches them, in every
