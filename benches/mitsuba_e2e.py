@@ -4,7 +4,7 @@
     python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
                                    [--scenes a,b] [--spp 4,16,64] [--relight-spp 1,2,4] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
-                                   [--mitsuba-geometry analytic|mesh] [--seeds 4]
+                                   [--mitsuba-geometry analytic|mesh] [--seeds 4] [--demo-seeds 48]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
 `../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
@@ -23,11 +23,12 @@ with the same conventions):
 2. Convergence: each renderer at each of `--spp`, timed (Mitsuba: `mi.render()` only, after a
    warm-up run so the LLVM kernels are cached; relight: its own "render N s", which excludes
    loading; the fastest of `--repeat` alternating runs of seed 0), relative MSE over the whole
-   image against its own reference, averaged over `--seeds` seeds (the later seeds rendered
-   with all threads, for their error only). One image's relMSE is a noisy number where a few
-   fireflies carry much of it: on the plane-and-sphere and demo scenes, 0.1% of the pixels hold
-   20-40% of relight's error, and the demo's single-seed values at 16 spp range over 8x (sun
-   caustics off its polished spheres). The summary also gives the ratio from medians over
+   image against its own reference, averaged over `--seeds` seeds (`--demo-seeds` for the
+   demo; the later seeds rendered with all threads, for their error only). One image's relMSE
+   is a noisy number where a few fireflies carry much of it: on the plane-and-sphere and demo
+   scenes, 0.1% of the pixels hold 20-40% of relight's error, and the demo's single-seed values
+   range over 50x at relight's 1 spp and 22x at Mitsuba's 4 (sun caustics off its polished
+   copper sphere), hence its 48 seeds. The summary also gives the ratio from medians over
    seeds, which those rare paths do not move.
 3. Time to equal relative MSE: the target is Mitsuba's error at the middle of `--spp`; relight's
    spp for that error is interpolated (log-log) between the two of its points, `--relight-spp`,
@@ -96,6 +97,9 @@ def main():
                     help="refs scenes in Mitsuba: analytic spheres (mitsuba_render.py) or the GLB's own "
                     "sphere meshes (mitsuba_mesh.py)")
     ap.add_argument("--seeds", type=int, default=4, help="seeds whose relMSE is averaged per point")
+    ap.add_argument("--demo-seeds", type=int, default=48,
+                    help="the same for the demo, whose relMSE at a few spp is carried by rare caustic fireflies "
+                         "(over 48 seeds it ranges 50x for relight at 1 spp, 22x for Mitsuba at 4)")
     ap.add_argument("--variant", default="llvm_ad_rgb",
                     help="Mitsuba variant timed (llvm_ad_rgb or scalar_rgb); the reference is always llvm_ad_rgb")
     a = ap.parse_args()
@@ -193,7 +197,7 @@ def main():
             kind, n = p
             ref = M if kind == "mi" else R
             errs = [relmse(exrio.read_rgb(path[p]), ref)]
-            for seed in range(1, a.seeds):
+            for seed in range(1, a.demo_seeds if scene == "demo" else a.seeds):
                 q = os.path.join(out, "%s.%s%s%d.s%d.exr" % (scene, kind, geo if kind == "mi" else "", n, seed))
                 if kind == "mi":
                     mitsuba(scene, n, q, threads=str(os.cpu_count()), pinned=[], seed=seed)
