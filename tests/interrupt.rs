@@ -92,9 +92,25 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
     assert_eq!(r.0, 0, "{}", r.2);
     assert!(r.2.contains("time limit reached") && r.2.contains("--resume"), "{}", r.2);
     let ckpt = format!("{o}.ckpt");
-    // Other settings (seed): refused.
+    // Other settings (seed; edge pixels split alike): refused.
     assert_clean_error(
         &relight(&["render", "--size", "16x16", "--spp", "64", "--seed", "5", "--quiet", "-o", o, "--resume", &ckpt]),
+        "other settings",
+    );
+    assert_clean_error(
+        &relight(&[
+            "render",
+            "--size",
+            "16x16",
+            "--spp",
+            "64",
+            "--uniform-split",
+            "--quiet",
+            "-o",
+            o,
+            "--resume",
+            &ckpt,
+        ]),
         "other settings",
     );
     // Not a checkpoint, and a truncated one.

@@ -646,6 +646,7 @@ fn render_bad_input_gives_clear_errors() {
         vec!["--background", "pink"],
         vec!["--split", "0"],
         vec!["--split", "65"],
+        vec!["--uniform-split=yes"],
     ] {
         let mut a = vec!["render", "--quiet", "-o", &out];
         a.extend(args.iter().copied());
