@@ -497,14 +497,15 @@ impl World {
         let ng = (pos[1] - pos[0]).cross(pos[2] - pos[0]).normalize_or_zero();
         let n = bary(vi.map(|k| mesh.normal(k)), w).normalize_or(ng);
         let n = if n.dot(d) > 0.0 { -n } else { n };
-        let m = self.material(hit.tri);
+        let material = mesh.material(hit.tri);
+        let m = &self.scene.materials[material as usize];
         let tex = |t: &crate::scene::TexRef| {
             let uv = bary(vi.map(|k| mesh.uv_set(t.texcoord, k)), w);
             self.scene.textures[t.texture as usize].sample(t.uv(uv))
         };
         let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
         let color = base_colour(m, col, &tex) + emission(m, &tex);
-        Appearance { material: mesh.material(hit.tri), t: hit.t, n, color }
+        Appearance { material, t: hit.t, n, color }
     }
 
     /// Light from punctual lights (delta: only explicit sampling reaches them, in every

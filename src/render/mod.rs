@@ -152,33 +152,22 @@ pub fn render_pass(
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
         for (x, acc) in row.iter_mut().enumerate() {
             let pixel = PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64);
-            let edge = edges.is_some_and(|e| e.is_edge(x, y));
+            // One camera sample of `split` paths per sample, or in an edge pixel `split` camera
+            // samples (samples `s · split + k` whole, as stratified as the other pixels' paths)
+            // of one path each.
+            let (cams, paths) = if edges.is_some_and(|e| e.is_edge(x, y)) { (split, 1) } else { (1, split) };
             for s in first..first + n {
-                let l = if edge {
-                    // `split` camera samples of one path: samples `s · split + k` whole, as
-                    // stratified as the paths of the other pixels.
-                    let mut sum = Vec3::ZERO;
-                    for k in 0..split {
-                        let mut rng = pixel.sample(s.wrapping_mul(split).wrapping_add(k));
-                        let (o, d) = camera.ray(film_point(x, rng.next_2d()));
-                        let hit = world.camera_hit(o, d);
-                        sum += world.li(d, hit, 1, |_| rng.clone(), st, &mut r);
-                    }
-                    sum / split as f32
-                } else {
-                    let mut rng = pixel.sample(s);
+                let mut l = Vec3::ZERO;
+                for k in 0..cams {
+                    let ci = s.wrapping_mul(cams).wrapping_add(k);
+                    let mut rng = pixel.sample(ci);
                     let (o, d) = camera.ray(film_point(x, rng.next_2d()));
                     let hit = world.camera_hit(o, d);
-                    // One path: the sample's own stream goes on (it is `pixel.split(s, 0, 1)`).
-                    world.li(
-                        d,
-                        hit,
-                        split,
-                        |k| if split == 1 { rng.clone() } else { pixel.split(s, k, split) },
-                        st,
-                        &mut r,
-                    )
-                };
+                    // One path: the sample's own stream goes on (it is `pixel.split(ci, 0, 1)`).
+                    let sampler = |j| if paths == 1 { rng.clone() } else { pixel.split(ci, j, paths) };
+                    l += world.li(d, hit, paths, sampler, st, &mut r);
+                }
+                let l = l / cams as f32;
                 if l.is_finite() {
                     *acc += l.as_dvec3();
                 } else {
