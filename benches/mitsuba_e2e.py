@@ -4,7 +4,7 @@
     python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
                                    [--scenes a,b] [--spp 4,16,64] [--relight-spp 1,2,4] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
-                                   [--mitsuba-geometry analytic|mesh] [--seeds 4] [--demo-seeds 48]
+                                   [--mitsuba-geometry analytic|mesh] [--seeds 4] [--demo-seeds 48] [--reuse-mitsuba]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
 `../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
@@ -28,8 +28,12 @@ with the same conventions):
    is a noisy number where a few fireflies carry much of it: on the plane-and-sphere and demo
    scenes, 0.1% of the pixels hold 20-40% of relight's error, and the demo's single-seed values
    range over 50x at relight's 1 spp and 22x at Mitsuba's 4 (sun caustics off its polished
-   copper sphere), hence its 48 seeds. The summary also gives the ratio from medians over
-   seeds, which those rare paths do not move.
+   copper sphere), hence its 48 seeds. Since session 12 a point of n spp averages
+   ceil(seeds * target spp / n) seeds (at most 8x): at relight's 1 spp the plane and sphere's
+   mean over 4 seeds was 0.033 and over 200 seeds 0.036 +- 0.002 (one seed in 48 holds a
+   single pixel worth 0.29), so means over equal numbers of paths, not of images, are compared.
+   The table gives each mean's standard error. The summary also gives the ratio from medians
+   over seeds, which those rare paths do not move.
 3. Time to equal relative MSE: the target is Mitsuba's error at the middle of `--spp`; relight's
    spp for that error is interpolated (log-log) between the two of its points, `--relight-spp`,
    that bracket it, and its time between theirs. Since session 10 relight reaches Mitsuba's
@@ -96,7 +100,12 @@ def main():
     ap.add_argument("--mitsuba-geometry", choices=("analytic", "mesh"), default="analytic",
                     help="refs scenes in Mitsuba: analytic spheres (mitsuba_render.py) or the GLB's own "
                     "sphere meshes (mitsuba_mesh.py)")
-    ap.add_argument("--seeds", type=int, default=4, help="seeds whose relMSE is averaged per point")
+    ap.add_argument("--seeds", type=int, default=4,
+                    help="seeds whose relMSE is averaged at the target's spp (Mitsuba's middle --spp); a point of n "
+                         "spp averages ceil(seeds * target / n) of them, at least seeds and at most 8 * seeds, so that "
+                         "the means at few spp, where rare fireflies carry the error, are over as many paths")
+    ap.add_argument("--reuse-mitsuba", action="store_true",
+                    help="reuse the Mitsuba images of later seeds already in the work folder (--keep)")
     ap.add_argument("--demo-seeds", type=int, default=48,
                     help="the same for the demo, whose relMSE at a few spp is carried by rare caustic fireflies "
                          "(over 48 seeds it ranges 50x for relight at 1 spp, 22x for Mitsuba at 4)")
@@ -152,7 +161,7 @@ def main():
                           "--max-depth", "8", "-o", path, "--quiet"] + list(threads) + list(extra))
         return float(re.search(r"render ([0-9.]+) s", o).group(1))
 
-    print("| scene | refs agree (relMSE, object) | renderer | spp | s | relMSE (mean over seeds) | median | per-seed range |")
+    print("| scene | refs agree (relMSE, object) | renderer | spp | s | relMSE (mean over seeds ± its standard error) | median | per-seed range (seeds) |")
     print("|---|---|---|---|---|---|---|---|")
     summary = []
     for scene in a.scenes.split(","):
@@ -197,17 +206,22 @@ def main():
             kind, n = p
             ref = M if kind == "mi" else R
             errs = [relmse(exrio.read_rgb(path[p]), ref)]
-            for seed in range(1, a.demo_seeds if scene == "demo" else a.seeds):
+            base_seeds = a.demo_seeds if scene == "demo" else a.seeds
+            target = spps[len(spps) // 2]
+            nseeds = min(8 * base_seeds, max(base_seeds, math.ceil(base_seeds * target / n)))
+            for seed in range(1, nseeds):
                 q = os.path.join(out, "%s.%s%s%d.s%d.exr" % (scene, kind, geo if kind == "mi" else "", n, seed))
-                if kind == "mi":
+                if kind == "mi" and a.reuse_mitsuba and os.path.exists(q):
+                    pass
+                elif kind == "mi":
                     mitsuba(scene, n, q, threads=str(os.cpu_count()), pinned=[], seed=seed)
                 else:
                     relight(glb, res(scene), n, q, extra=["--seed", str(seed)], pinned=[], threads=[])
                 errs.append(relmse(exrio.read_rgb(q), ref))
             rows[kind].append((n, best[p], float(np.mean(errs)), float(np.median(errs))))
-            print("| %s | %.2e (lum %.4f) | %s | %d | %.3f | %.3e | %.3e | %.2g-%.2g |"
+            print("| %s | %.2e (lum %.4f) | %s | %d | %.3f | %.3e ± %.1e | %.3e | %.2g-%.2g (%d) |"
                   % (scene, agree, lum_ratio, "Mitsuba" if kind == "mi" else "relight", n, best[p], np.mean(errs),
-                     np.median(errs), min(errs), max(errs)), flush=True)
+                     np.std(errs) / math.sqrt(len(errs)), np.median(errs), min(errs), max(errs), len(errs)), flush=True)
         mid = rows["mi"][len(spps) // 2]
         rl = rows["rl"]
 

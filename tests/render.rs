@@ -376,6 +376,11 @@ fn chi2_bsdf_sampling_and_pdf_agreement() {
 /// drawn from the half-and-half mixture of the two lobes, so the noise of each ratio mostly
 /// cancels (the defensive mixture keeps `(f cos)²/(pdf_p q)` bounded); `M` is flat near its
 /// minimum (a 0.05 step in `p` changes it by < 2.5%), so the margin is not eaten by the grid.
+/// Since session 12 the probability has a floor, `MIN_P_SPEC` = 0.3, for the sake of MIS (the
+/// light samples cover the diffuse lobe's direct light; see `LobeSelect`): at θo ≤ 60°, where
+/// this plastic's weights give 0.14, the floor decides, and this test bounds what it may cost
+/// the albedo estimate (measured: 1.088× the best at roughness 0.2, 1.027× at 0.45; a floor of
+/// 0.35 fails).
 #[test]
 fn glossy_lobe_choice_is_near_the_best_at_grazing_angles() {
     use relight::bsdf::{microfacet, sample_vndf};
@@ -418,6 +423,7 @@ fn glossy_lobe_choice_is_near_the_best_at_grazing_angles() {
             let best = m_grid.iter().cloned().fold(f64::INFINITY, f64::min);
             let ratio = m_own / best;
             assert!(ratio < 1.10, "roughness {rough} θo {theta}: p_spec {own} has second moment {ratio:.3}× the best");
+            assert!(own >= relight::bsdf::MIN_P_SPEC, "θo {theta}: p_spec {own} below the floor");
         }
     }
 }

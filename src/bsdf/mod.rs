@@ -64,8 +64,15 @@ pub struct Bsdf {
     layers: Option<LayerData>,
 }
 
+/// The least probability of sampling the GGX lobe of a BSDF that has both lobes
+/// ([`Bsdf::p_spec`]). Measured over 200 seeds at 1 spp (relMSE, mean): the plane and sphere
+/// 0.0363 / 0.0344 / 0.0330 / 0.0330 / 0.0329 with floors 0.1 / 0.2 / 0.3 / 0.4 / 0.5, the
+/// demo 0.124 → 0.098 from 0.1 to 0.3 (its caustic fireflies), for the same time
+/// (BENCHMARKS.md, session 12).
+pub const MIN_P_SPEC: f32 = 0.3;
+
 /// The lobe-selection weights of the core BSDF: the GGX lobe is sampled with probability
-/// `w_spec / (w_spec + w_diff)`, clamped to [0.1, 0.9] so that neither lobe is starved, with
+/// `w_spec / (w_spec + w_diff)`, clamped to [[`MIN_P_SPEC`], 0.9], with
 ///
 /// `w_spec = m + (1 − m)·s·max(lum F(cos θo), 0.04·s)`, `w_diff = (1 − m)·lum(base)·(1 − s·max₃ F0)`,
 ///
@@ -77,6 +84,12 @@ pub struct Bsdf {
 /// plastic), specular samples at grazing angles were weighted up to 6× and made fireflies
 /// (Mitsuba 3's principled and rough-plastic BSDFs also pick lobes by Fresnel at `wo`). The
 /// probability depends on `wo` only, so the pdf over `wi` still integrates to 1.
+///
+/// The floor, [`MIN_P_SPEC`], is for the integrator: the weights above are those that best
+/// estimate the albedo by BSDF sampling alone, but under MIS the light samples already cover
+/// the diffuse lobe's direct light, and what BSDF sampling adds is mostly the glossy lobe's
+/// narrow reflection of bright light, which light sampling finds poorly. At 0.1 a glossy red
+/// plastic took 14% GGX samples at normal incidence.
 #[derive(Clone, Copy, Debug)]
 enum LobeSelect {
     /// A fixed probability (one lobe only, metals, or no lobe at all).
@@ -219,7 +232,7 @@ impl Bsdf {
             LobeSelect::Fresnel { metal, spec, floor, f0_lum, diff } => {
                 let c5 = (1.0 - cos_o.clamp(0.0, 1.0)).powi(5);
                 let w_spec = metal + spec * (f0_lum + (1.0 - f0_lum) * c5).max(floor);
-                (w_spec / (w_spec + diff)).clamp(0.1, 0.9)
+                (w_spec / (w_spec + diff)).clamp(MIN_P_SPEC, 0.9)
             }
         }
     }
