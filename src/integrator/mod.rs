@@ -438,7 +438,6 @@ impl World {
     /// as Arnold's per-hit sample counts: one camera ray, its traversal and its surface
     /// evaluation serve `paths` estimates of the light leaving the hit). `rays` counts rays
     /// traced.
-    #[allow(clippy::too_many_arguments)]
     pub fn li(
         &self,
         d: Vec3,

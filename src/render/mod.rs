@@ -130,7 +130,6 @@ pub fn edge_mask(world: &World, cam: &Camera, opts: &RenderOptions) -> Option<Ed
 /// ray into `opts.settings.split` paths except in the pixels of `edges`, which take that many
 /// camera samples of one path instead (from [`edge_mask`]; `None`: no such pixel). Returns
 /// (rays, dropped).
-#[allow(clippy::too_many_arguments)]
 pub fn render_pass(
     world: &World,
     cam: &Camera,
