@@ -93,26 +93,11 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
     assert!(r.2.contains("time limit reached") && r.2.contains("--resume"), "{}", r.2);
     let ckpt = format!("{o}.ckpt");
     // Other settings (seed; edge pixels split alike): refused.
-    assert_clean_error(
-        &relight(&["render", "--size", "16x16", "--spp", "64", "--seed", "5", "--quiet", "-o", o, "--resume", &ckpt]),
-        "other settings",
-    );
-    assert_clean_error(
-        &relight(&[
-            "render",
-            "--size",
-            "16x16",
-            "--spp",
-            "64",
-            "--uniform-split",
-            "--quiet",
-            "-o",
-            o,
-            "--resume",
-            &ckpt,
-        ]),
-        "other settings",
-    );
+    for other in [&["--seed", "5"][..], &["--uniform-split"]] {
+        let mut args = vec!["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", &ckpt];
+        args.extend_from_slice(other);
+        assert_clean_error(&relight(&args), "other settings");
+    }
     // Not a checkpoint, and a truncated one.
     let junk = dir.path().join("junk.ckpt");
     std::fs::write(&junk, b"RLCKPT01\x05\0\0\0ab").unwrap();
