@@ -651,3 +651,44 @@ fn shipped_probes_keep_their_power_through_every_conversion() {
         }
     }
 }
+
+/// Runs relight with stdout (`on_stdout`) or stderr a pipe whose reader is already closed, as
+/// in `relight info p.exr | head -1` once `head` has gone: returns (exit code, the other stream).
+fn relight_into_closed_pipe(args: &[&str], on_stdout: bool) -> (i32, String) {
+    use std::process::{Command, Stdio};
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let mut c = Command::new(env!("CARGO_BIN_EXE_relight"));
+    c.args(args);
+    let out = if on_stdout { c.stdout(writer).stderr(Stdio::piped()) } else { c.stderr(writer).stdout(Stdio::piped()) }
+        .output()
+        .unwrap();
+    let other = if on_stdout { out.stderr } else { out.stdout };
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&other).into_owned())
+}
+
+#[test]
+fn a_closed_pipe_ends_the_output_without_a_panic() {
+    // Every write to such a pipe fails (EPIPE). `println!` and `eprintln!` panic on that (exit
+    // 101); relight stops printing and exits 0, and its files are written whole.
+    let dir = tempfile::tempdir().unwrap();
+    let probe = dir.path().join("p.exr");
+    write_image(&probe, &Image::from_fn(32, 16, |x, y| Vec3::new(x as f32, y as f32, 1.0)), &WriteOptions::default())
+        .unwrap();
+    let p = probe.to_str().unwrap();
+    for args in [vec!["info", p], vec!["info", p, "--json"]] {
+        let (code, err) = relight_into_closed_pipe(&args, true);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    // Messages on stderr: convert's and render's "wrote …" lines.
+    let cube = dir.path().join("cube.pfm");
+    let (code, out) = relight_into_closed_pipe(&["convert", p, "--to", "strip", "-o", cube.to_str().unwrap()], false);
+    assert_eq!(code, 0, "{out}");
+    assert_eq!(read_image(&cube, &Limits::default()).unwrap().0.width, 8);
+    let png = dir.path().join("r.png");
+    let args = ["render", "--probe", p, "--size", "16x9", "--spp", "1", "-o", png.to_str().unwrap()];
+    let (code, out) = relight_into_closed_pipe(&args, false);
+    assert_eq!(code, 0, "{out}");
+    assert!(png.exists());
+}

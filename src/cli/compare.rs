@@ -238,17 +238,29 @@ pub fn run(a: CompareArgs) -> Result<()> {
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
     markdown(&a.output.join("report.md"), &report)?;
-    println!(
+    outln!(
         "{:<10} {:>6} {:>8} {:>11} {:>11} {:>12} {:>7}",
-        "strategy", "spp", "time s", "relMSE", "RMSE", "efficiency", "slope"
-    );
+        "strategy",
+        "spp",
+        "time s",
+        "relMSE",
+        "RMSE",
+        "efficiency",
+        "slope"
+    )?;
     for r in &report.strategies {
-        println!(
+        outln!(
             "{:<10} {:>6} {:>8.2} {:>11.3e} {:>11.3e} {:>12.3e} {:>7.2}",
-            r.strategy, r.spp, r.time_s, r.errors.rel_mse, r.errors.rmse, r.efficiency, r.slope
-        );
+            r.strategy,
+            r.spp,
+            r.time_s,
+            r.errors.rel_mse,
+            r.errors.rmse,
+            r.efficiency,
+            r.slope
+        )?;
     }
-    eprintln!(
+    note!(
         "wrote {} (report.md, report.json, grid.png, convergence.png/.svg, one EXR per strategy)",
         a.output.display()
     );

@@ -110,7 +110,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     }
     let written = write_probe(&cube, a.to, &a.output, a.tonemap)?;
     for p in written {
-        eprintln!("wrote {} ({} → {}, face size {n})", p.display(), src.mapping.name(), a.to.name());
+        note!("wrote {} ({} → {}, face size {n})", p.display(), src.mapping.name(), a.to.name());
     }
     Ok(())
 }

@@ -37,25 +37,29 @@ pub fn run(a: InfoArgs) -> Result<()> {
     let src = read_probe_source(&a.probe, a.from, &a.limits.limits())?;
     let i = probe_info(&src);
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&i)?);
+        outln!("{}", serde_json::to_string_pretty(&i)?)?;
         return Ok(());
     }
     warn_sanitized(&src.path, src.raw.bad);
-    println!("file            {}", i.file);
-    println!("format          {:?}, {}×{}, {}, compression {}", i.format, i.width, i.height, i.channels, i.compression);
-    println!("mapping         {}", i.mapping.name());
-    println!("min (r g b)     {}", rgb(i.min));
-    println!("max (r g b)     {}", rgb(i.max));
-    println!("mean (r g b)    {}", rgb(i.mean));
-    println!("bad values      {} NaN, {} Inf, {} negative", i.nan_count, i.inf_count, i.negative_count);
-    println!("dynamic range   {:.1} stops", i.dynamic_range_stops);
-    println!("power ∫L dω     {}", rgb(i.power));
-    println!("irradiance up   {}", rgb(i.irradiance_up));
+    outln!("file            {}", i.file)?;
+    outln!("format          {:?}, {}×{}, {}, compression {}", i.format, i.width, i.height, i.channels, i.compression)?;
+    outln!("mapping         {}", i.mapping.name())?;
+    outln!("min (r g b)     {}", rgb(i.min))?;
+    outln!("max (r g b)     {}", rgb(i.max))?;
+    outln!("mean (r g b)    {}", rgb(i.mean))?;
+    outln!("bad values      {} NaN, {} Inf, {} negative", i.nan_count, i.inf_count, i.negative_count)?;
+    outln!("dynamic range   {:.1} stops", i.dynamic_range_stops)?;
+    outln!("power ∫L dω     {}", rgb(i.power))?;
+    outln!("irradiance up   {}", rgb(i.irradiance_up))?;
     let d = i.brightest_direction;
-    println!(
+    outln!(
         "brightest       ({:.4}, {:.4}, {:.4}), azimuth {:.1}°, elevation {:.1}°",
-        d[0], d[1], d[2], i.brightest_azimuth_deg, i.brightest_elevation_deg
-    );
-    println!("sun fraction    {:.3} of the power in the brightest 1% of the sphere", i.sun_fraction);
+        d[0],
+        d[1],
+        d[2],
+        i.brightest_azimuth_deg,
+        i.brightest_elevation_deg
+    )?;
+    outln!("sun fraction    {:.3} of the power in the brightest 1% of the sphere", i.sun_fraction)?;
     Ok(())
 }

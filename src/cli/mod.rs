@@ -1,6 +1,24 @@
 //! The command line: clap definitions and reporting. Every subcommand calls the library and
 //! turns its typed errors into a message on stderr and a non-zero exit code.
 
+/// `println!` that returns the write's error instead of panicking: stdout may be a pipe whose
+/// reader has gone (`relight info probe.exr | head -1`), which [`run`] then treats as the end.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($t)*)
+    }};
+}
+
+/// `eprintln!` that never panics: a message stderr cannot take (a closed pipe) is dropped. The
+/// work it reports is done either way, and the exit code still says how it went.
+macro_rules! note {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($t)*);
+    }};
+}
+
 mod compare;
 mod convert;
 mod info;
@@ -137,7 +155,7 @@ impl LimitArgs {
 /// Prints a warning about sanitised values, if any.
 pub(crate) fn warn_sanitized(path: &std::path::Path, c: crate::image::SanitizeCounts) {
     if c.total() > 0 {
-        eprintln!(
+        note!(
             "warning: {}: replaced {} NaN, {} infinite and {} negative channel values by 0",
             path.display(),
             c.nan,
@@ -159,6 +177,11 @@ impl std::fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
+/// True if `e` is, or was caused by, a write to a pipe that has no reader.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+}
+
 /// Exit code of an interrupted render (128 + SIGINT, as shells report it).
 pub const EXIT_INTERRUPTED: i32 = 130;
 
@@ -173,12 +196,14 @@ pub fn run() -> i32 {
     };
     match result {
         Ok(()) => 0,
+        // The reader of stdout has gone (`| head`): nothing more can be shown, nothing failed.
+        Err(e) if is_broken_pipe(&e) => 0,
         Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
-            eprintln!("{e}");
+            note!("{e}");
             EXIT_INTERRUPTED
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            note!("error: {e:#}");
             1
         }
     }

@@ -136,7 +136,7 @@ pub(crate) fn load_scene_and_probe(
         None => import_gltf_bytes(DEMO_GLB, Path::new("<built-in demo scene>"), &opts)?,
     };
     for wmsg in &scene.warnings {
-        eprintln!("warning: {wmsg}");
+        note!("warning: {wmsg}");
     }
     let src = match probe {
         Some(p) => read_probe_source(p, mapping, limits)?,
@@ -294,7 +294,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
             if k != key {
                 bail!("{}: the checkpoint was made with other settings; resume with the same scene, probe and flags as the interrupted render (it has {k})", p.display());
             }
-            eprintln!("resuming {} at {} spp", p.display(), film.spp);
+            note!("resuming {} at {} spp", p.display(), film.spp);
             film
         }
         None => crate::render::Film::new(w, h),
@@ -303,7 +303,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     {
         let stop = stop.clone();
         if let Err(e) = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst)) {
-            eprintln!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
+            note!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
         }
     }
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
@@ -320,7 +320,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         let _ = std::fs::remove_file(&ckpt);
     }
     let secs = res.time.as_secs_f64().max(1e-9);
-    eprintln!(
+    note!(
         "wrote {} ({}×{}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.2} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
         a.output.display(),
         w,
@@ -337,7 +337,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         (w * h) as f64 * res.spp as f64 / secs / 1e6
     );
     if res.dropped > 0 {
-        eprintln!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
+        note!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
     }
     if res.stopped_early {
         let msg = format!(
@@ -351,7 +351,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         if stop.load(std::sync::atomic::Ordering::SeqCst) {
             return Err(super::Interrupted(msg).into());
         }
-        eprintln!("time limit reached: {msg}");
+        note!("time limit reached: {msg}");
     }
     Ok(())
 }
