@@ -51,7 +51,7 @@ fn sigint_saves_a_checkpoint_and_resume_is_bit_identical() {
     assert!(err.contains("interrupted: saved") && err.contains("--resume"), "{err}");
     let k: u64 =
         err.split("saved ").nth(1).and_then(|t| t.split(' ').next()).and_then(|n| n.parse().ok()).expect("saved K spp");
-    assert!(k >= 2 && k % 2 == 0, "{err}");
+    assert!(k >= 2 && k.is_multiple_of(2), "{err}");
     let ckpt = format!("{a}.ckpt");
     assert!(std::path::Path::new(&a).is_file() && std::path::Path::new(&ckpt).is_file());
     let mut r = args(&a, k + 64, "2");

@@ -221,7 +221,7 @@ mod tests {
             let tmax = if i % 3 == 0 { 2.0 + rng.next_f32() * 4.0 } else { f32::INFINITY };
             let sr = ShearedRay::new(Vec3A::from(o), Vec3A::from(d));
             for reject in [false, true] {
-                let accept = |t: u32, _: f32, _: f32| !(reject && t % 3 == 0);
+                let accept = |t: u32, _: f32, _: f32| !(reject && t.is_multiple_of(3));
                 let brute = geoms
                     .iter()
                     .enumerate()
@@ -273,7 +273,7 @@ mod tests {
                 _ => dir(&mut rng),
             };
             let tmax = if i % 5 == 0 { 1.0 + rng.next_f32() * 4.0 } else { f32::INFINITY };
-            let accept = |t: u32, _: f32, _: f32| t % 7 != 0;
+            let accept = |t: u32, _: f32, _: f32| !t.is_multiple_of(7);
             let mut got = Vec::new();
             for simd in [Simd::Sse, Simd::Avx] {
                 assert!(accel.set_simd(simd));

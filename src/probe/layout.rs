@@ -25,8 +25,8 @@ pub fn cube_to_cross(cube: &CubeMap, layout: &CrossLayout) -> Image {
 
 /// Cuts a cross image into a cube map. The image must be exactly `cols·n × rows·n`.
 pub fn cross_to_cube(img: &Image, layout: &CrossLayout, path: &Path) -> Result<CubeMap> {
-    if img.width % layout.cols != 0
-        || img.height % layout.rows != 0
+    if !img.width.is_multiple_of(layout.cols)
+        || !img.height.is_multiple_of(layout.rows)
         || img.width / layout.cols != img.height / layout.rows
     {
         return Err(Error::format(

@@ -173,7 +173,7 @@ fn build_glb(
     let mut views = vec![];
     let mut accessors = vec![];
     let mut push_view = |bin: &mut Vec<u8>, bytes: &[u8], target: Option<u32>| -> usize {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let off = bin.len();
@@ -209,7 +209,7 @@ fn build_glb(
     }
     let png = checker_png();
     let vimg = push_view(&mut bin, &png, None);
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let eye = Vec3::new(0.0, 1.6, 4.2);
@@ -237,7 +237,7 @@ fn build_glb(
         "buffers": [{"byteLength": bin.len()}],
     });
     let mut js = serde_json::to_vec(&doc).unwrap_or_default();
-    while js.len() % 4 != 0 {
+    while !js.len().is_multiple_of(4) {
         js.push(b' ');
     }
     let total = 12 + 8 + js.len() + 8 + bin.len();
