@@ -20,7 +20,7 @@
 use crate::accel::{Accel, Hit};
 use crate::bsdf::{Bsdf, Layers};
 use crate::light::area::AreaLights;
-use crate::light::{EnvLight, Facing};
+use crate::light::{EnvLight, EnvSample, Facing};
 use crate::sampling::power_heuristic;
 use crate::sampling::sobol::Sampler;
 use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF};
@@ -251,6 +251,18 @@ fn hash01(tri: u32, u: f32, v: f32) -> f32 {
     (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
+/// Most split paths whose first light samples [`World::li`] draws ahead of the paths.
+const MAX_STAGED: usize = 8;
+
+/// A path's first light sample, drawn ahead by [`World::li`]: its numbers and, when they chose
+/// the environment, the sample.
+#[derive(Clone, Copy, Default)]
+struct FirstNee {
+    u_sel: f32,
+    u: Vec2,
+    env: Option<EnvSample>,
+}
+
 impl World {
     /// Alpha of the material at a hit (base colour alpha × texture alpha × vertex alpha).
     #[inline]
@@ -468,11 +480,57 @@ impl World {
         // The camera is outside every volume.
         l += self.punctual(&sf, wo_l, Vec3::ZERO, rays);
         let paths = paths.max(1);
-        let mut sum = Vec3::ZERO;
-        for k in 0..paths {
-            sum += self.path_from(&sf, wo, wo_l, &mut sampler(k), st, rays);
-        }
+        let sum = self.split_paths(&sf, wo, wo_l, paths, sampler, st, paths as usize <= MAX_STAGED, rays);
         l + sum / paths as f32
+    }
+
+    /// The sum of `paths` paths from the camera ray's hit `sf` (seen along `-wo`, local `wo_l`),
+    /// path `k` with the numbers of `sampler(k)`; with `staged` (at most [`MAX_STAGED`] paths)
+    /// their first light samples are drawn ahead, which gives the same sum to the bit.
+    #[allow(clippy::too_many_arguments)]
+    fn split_paths(
+        &self,
+        sf: &Surface,
+        wo: Vec3,
+        wo_l: Vec3,
+        paths: u32,
+        sampler: impl Fn(u32) -> Sampler,
+        st: &Settings,
+        staged: bool,
+        rays: &mut u64,
+    ) -> Vec3 {
+        let staged = staged && paths as usize <= MAX_STAGED;
+        let mut sum = Vec3::ZERO;
+        if staged && st.strategy.nee() {
+            // Every path's first light sample is drawn before any path goes on: each waits on
+            // memory (its cell's CDF rows, then its texel), and drawn together the samples'
+            // loads overlap instead of one sample's chain following another's. Each path draws
+            // its numbers in the same order as when it draws them itself, so the image is the
+            // same to the bit. One core, min (median) of 8 rounds: plane and sphere 1.54 (1.57) →
+            // 1.45 (1.54) s, rough metal 1.26 (1.28) → 1.20 (1.24) s, demo 1.55 (1.64) → 1.51
+            // (1.61) s (BENCHMARKS.md, session 13).
+            let facing = self.facing_at(sf, wo, st.strategy);
+            let mut rngs: [Option<Sampler>; MAX_STAGED] = std::array::from_fn(|_| None);
+            let mut first = [FirstNee::default(); MAX_STAGED];
+            for (k, (rng, first)) in rngs.iter_mut().zip(&mut first).take(paths as usize).enumerate() {
+                let mut r = sampler(k as u32);
+                let u_sel = r.next_1d();
+                let u = r.next_2d();
+                let env = if u_sel < self.p_env { self.env.sample_facing(facing, u_sel / self.p_env, u) } else { None };
+                *first = FirstNee { u_sel, u, env };
+                *rng = Some(r);
+            }
+            for (rng, first) in rngs.iter_mut().zip(&first).take(paths as usize) {
+                if let Some(rng) = rng {
+                    sum += self.path_from(sf, wo, wo_l, rng, st, Some(first), rays);
+                }
+            }
+        } else {
+            for k in 0..paths {
+                sum += self.path_from(sf, wo, wo_l, &mut sampler(k), st, None, rays);
+            }
+        }
+        sum
     }
 
     /// The closest hit of a camera ray, as [`Self::li`] takes it.
@@ -507,6 +565,24 @@ impl World {
         Appearance { material, t: hit.t, n, color }
     }
 
+    /// The environment distribution light sampling draws from at `sf` (seen along `-wo`).
+    #[inline]
+    fn facing_at(&self, sf: &Surface, wo: Vec3, strategy: Strategy) -> Facing {
+        if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
+            // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
+            // the mirror direction mixed with the cosine set of the normal, by roughness
+            // (`metal_lobe_share`); everything else from the cosine set. On the rough-metal
+            // sphere: 0.73× the relMSE of the cosine set with the lobe set alone (session 8),
+            // 0.53× with the mixture (session 9). Mixing the two by the lobe probability on
+            // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
+            // sessions 8 and 9).
+            let w = if sf.bsdf.only_glossy() { metal_lobe_share(sf.bsdf.alpha) } else { 0.0 };
+            self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
+        } else {
+            Facing::ANY
+        }
+    }
+
     /// Light from punctual lights (delta: only explicit sampling reaches them, in every
     /// strategy) reflected at `sf` towards local `wo_l`, `sigma` the medium on the `wo` side.
     fn punctual(&self, sf: &Surface, wo_l: Vec3, sigma: Vec3, rays: &mut u64) -> Vec3 {
@@ -534,8 +610,19 @@ impl World {
 
     /// The rest of a path from the camera ray's hit `sf0` (seen along `-wo`, local `wo_l`):
     /// light sampling and BSDF sampling there, then segment after segment as far as
-    /// `st.max_depth`, with throughput 1 at `sf0`.
-    fn path_from(&self, sf0: &Surface, wo: Vec3, wo_l: Vec3, rng: &mut Sampler, st: &Settings, rays: &mut u64) -> Vec3 {
+    /// `st.max_depth`, with throughput 1 at `sf0`. `first`: the path's first light sample, if
+    /// [`Self::li`] drew it ahead.
+    #[allow(clippy::too_many_arguments)]
+    fn path_from(
+        &self,
+        sf0: &Surface,
+        wo: Vec3,
+        wo_l: Vec3,
+        rng: &mut Sampler,
+        st: &Settings,
+        first: Option<&FirstNee>,
+        rays: &mut u64,
+    ) -> Vec3 {
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
         let mut prev_pdf; // BSDF/direction pdf of the last bounce (for MIS)
@@ -570,23 +657,20 @@ impl World {
         loop {
             // At the surface of segment `depth`, its emission and punctual lights counted.
             // Next-event estimation.
-            let facing = if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
-                // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
-                // the mirror direction mixed with the cosine set of the normal, by roughness
-                // (`metal_lobe_share`); everything else from the cosine set. On the rough-metal
-                // sphere: 0.73× the relMSE of the cosine set with the lobe set alone (session 8),
-                // 0.53× with the mixture (session 9). Mixing the two by the lobe probability on
-                // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
-                // sessions 8 and 9).
-                let w = if sf.bsdf.only_glossy() { metal_lobe_share(sf.bsdf.alpha) } else { 0.0 };
-                self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
-            } else {
-                Facing::ANY
+            let facing = self.facing_at(sf, wo, strategy);
+            let staged = first.filter(|_| depth == 1);
+            let nee = match staged {
+                Some(f) => Some((f.u_sel, f.u)),
+                None => draw_nee(rng),
             };
-            if let Some((u_sel, u)) = draw_nee(rng) {
+            if let Some((u_sel, u)) = nee {
                 let mis = strategy != Strategy::Env;
                 if u_sel < self.p_env {
-                    if let Some(s) = self.env.sample_facing(facing, u_sel / self.p_env, u) {
+                    let s = match staged {
+                        Some(f) => f.env,
+                        None => self.env.sample_facing(facing, u_sel / self.p_env, u),
+                    };
+                    if let Some(s) = s {
                         let wi_l = sf.to_local(s.dir);
                         if sf.side_ok(s.dir, wi_l) {
                             let f = sf.bsdf.eval(wo_l, wi_l);
@@ -738,5 +822,75 @@ impl World {
             l += beta * self.punctual(sf, wo_l, sigma, rays);
         }
         l
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::light::{EnvLightOptions, LightSelect};
+    use crate::probe::mapping::cube_face_to_dir;
+    use crate::probe::CubeMap;
+    use crate::sampling::sobol::{PixelSampler, SamplerKind};
+    use crate::scene::demo::DEMO_GLB;
+    use crate::scene::gltf_import::{import_gltf_bytes, ImportOptions};
+
+    #[test]
+    fn light_samples_drawn_ahead_give_the_same_paths_to_the_bit() {
+        // The demo scene (area lights, metals, dielectrics, a textured floor) under a sky with a
+        // sun, as `relight render` lights it (compensated distribution with normal bins): every
+        // camera hit's split paths must sum to the same bits whether their first light samples
+        // are drawn ahead or by each path, for every strategy that samples lights and for 1 to 8
+        // paths.
+        let n = 32;
+        let sun = Vec3::new(0.5, 0.6, 0.3).normalize();
+        let texels = (0..6 * n * n)
+            .map(|i| {
+                let (f, y, x) = (i / (n * n), (i / n) % n, i % n);
+                let c = |k: usize| 2.0 * (k as f32 + 0.5) / n as f32 - 1.0;
+                let d = cube_face_to_dir(f, c(x), c(y)).normalize();
+                Vec3::new(0.4, 0.5, 0.8) * (0.5 + 0.5 * d.y.max(0.0))
+                    + Vec3::splat(2000.0 * d.dot(sun).max(0.0).powi(400))
+            })
+            .collect();
+        let cube = CubeMap::new(n, texels);
+        let scene = import_gltf_bytes(DEMO_GLB, std::path::Path::new("demo"), &ImportOptions::default()).unwrap();
+        assert!(!scene.mesh.is_empty());
+        let mut rays = 0;
+        for strategy in [Strategy::MisNormal, Strategy::Mis, Strategy::Env] {
+            let opts = EnvLightOptions {
+                compensated: strategy == Strategy::MisNormal,
+                normal_bins: strategy == Strategy::MisNormal,
+                ..EnvLightOptions::new()
+            };
+            let env = EnvLight::new(&cube, opts);
+            let world = crate::render::build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
+            let st = Settings { strategy, max_depth: 8, ..Settings::default() };
+            let mut hits = 0;
+            for i in 0..400u32 {
+                let a = i as f32 * 0.618_034;
+                let d = Vec3::new((a.fract() - 0.5) * 1.2, (i as f32 / 400.0 - 0.7) * 0.8, -1.0).normalize();
+                let o = Vec3::new(0.0, 1.0, 5.0);
+                let Some(hit) = world.camera_hit(o, d) else { continue };
+                let sf = world.surface(hit.tri, hit.uv, -d);
+                let wo_l = sf.to_local(-d);
+                if sf.unlit || wo_l.z <= 0.0 {
+                    continue;
+                }
+                hits += 1;
+                let pixel = PixelSampler::new(SamplerKind::Sobol, 7, i as u64);
+                let paths = 1 + i % MAX_STAGED as u32;
+                let sum = |staged: bool, rays: &mut u64| {
+                    world.split_paths(&sf, -d, wo_l, paths, |k| pixel.split(3, k, paths), &st, staged, rays)
+                };
+                let (mut r1, mut r2) = (0, 0);
+                let (a, b) = (sum(true, &mut r1), sum(false, &mut r2));
+                assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits), "{strategy:?} ray {i}");
+                assert_eq!(r1, r2);
+                rays += r1;
+            }
+            assert!(hits > 100, "{strategy:?}: {hits} hits");
+        }
+        assert!(rays > 1000, "{rays} rays");
     }
 }
