@@ -321,7 +321,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     let secs = res.time.as_secs_f64().max(1e-9);
     note!(
-        "wrote {} ({}×{}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.2} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
+        "wrote {} ({}×{}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.3} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
         a.output.display(),
         w,
         h,

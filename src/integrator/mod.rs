@@ -480,7 +480,7 @@ impl World {
         // The camera is outside every volume.
         l += self.punctual(&sf, wo_l, Vec3::ZERO, rays);
         let paths = paths.max(1);
-        let sum = self.split_paths(&sf, wo, wo_l, paths, sampler, st, paths as usize <= MAX_STAGED, rays);
+        let sum = self.split_paths(&sf, wo, wo_l, paths, sampler, st, true, rays);
         l + sum / paths as f32
     }
 
