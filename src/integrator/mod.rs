@@ -509,7 +509,7 @@ impl World {
             // same to the bit. One core, min (median) of 8 rounds: plane and sphere 1.54 (1.57) →
             // 1.45 (1.54) s, rough metal 1.26 (1.28) → 1.20 (1.24) s, demo 1.55 (1.64) → 1.51
             // (1.61) s (BENCHMARKS.md, session 13).
-            let facing = self.facing_at(sf, wo, st.strategy);
+            let facing = self.facing_at(sf, wo, st.strategy, None);
             let mut rngs: [Option<Sampler>; MAX_STAGED] = std::array::from_fn(|_| None);
             let mut first = [FirstNee::default(); MAX_STAGED];
             for (k, (rng, first)) in rngs.iter_mut().zip(&mut first).take(paths as usize).enumerate() {
@@ -565,22 +565,34 @@ impl World {
         Appearance { material, t: hit.t, n, color }
     }
 
-    /// The environment distribution light sampling draws from at `sf` (seen along `-wo`).
+    /// The environment distribution light sampling draws from at `sf` (seen along `-wo`);
+    /// `secondary`: `cos θo` at a vertex the path reached by a BSDF sample, `None` at the camera
+    /// ray's hit.
     #[inline]
-    fn facing_at(&self, sf: &Surface, wo: Vec3, strategy: Strategy) -> Facing {
-        if strategy == Strategy::MisNormal && !sf.bsdf.transmits() {
-            // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around
-            // the mirror direction mixed with the cosine set of the normal, by roughness
-            // (`metal_lobe_share`); everything else from the cosine set. On the rough-metal
-            // sphere: 0.73× the relMSE of the cosine set with the lobe set alone (session 8),
-            // 0.53× with the mixture (session 9). Mixing the two by the lobe probability on
-            // dielectrics made the plane and sphere and the demo worse (BENCHMARKS.md,
-            // sessions 8 and 9).
-            let w = if sf.bsdf.only_glossy() { metal_lobe_share(sf.bsdf.alpha) } else { 0.0 };
-            self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
-        } else {
-            Facing::ANY
+    fn facing_at(&self, sf: &Surface, wo: Vec3, strategy: Strategy, secondary: Option<f32>) -> Facing {
+        if strategy != Strategy::MisNormal || sf.bsdf.transmits() {
+            return Facing::ANY;
         }
+        // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around the
+        // mirror direction mixed with the cosine set of the normal, by roughness
+        // (`metal_lobe_share`). On the rough-metal sphere: 0.73× the relMSE of the cosine set
+        // with the lobe set alone (session 8), 0.53× with the mixture (session 9).
+        //
+        // Dielectrics with a glossy and a diffuse lobe use the cosine set where the camera sees
+        // them: mixing in the lobe set there made the plane and sphere and the demo worse
+        // (sessions 8, 9, 12). At secondary vertices they mix it in with weight
+        // `p_spec(cos θo) · metal_lobe_share(α)`. Those are the glints seen from a diffuse
+        // surface (ground → glossy sphere → sun), where the cosine set gives a sun near the
+        // sphere's horizon little probability while its Fresnel reflection is strongest.
+        // Plane and sphere, 1 spp, 200 seeds, paired: relMSE 0.0330 → 0.0312 (difference
+        // −0.0018 ± 0.0008), the part in pixels over 100 0.0067 → 0.0049, median unchanged; the
+        // demo 0.0975 → 0.0945 (± 0.0028); time +0–3% (BENCHMARKS.md, session 13).
+        let w = match secondary {
+            _ if sf.bsdf.only_glossy() => metal_lobe_share(sf.bsdf.alpha),
+            Some(cos_o) => sf.bsdf.p_spec(cos_o) * metal_lobe_share(sf.bsdf.alpha),
+            None => 0.0,
+        };
+        self.env.facing_lobe(sf.n, sf.n * (2.0 * wo.dot(sf.n)) - wo, w)
     }
 
     /// Light from punctual lights (delta: only explicit sampling reaches them, in every
@@ -657,7 +669,7 @@ impl World {
         loop {
             // At the surface of segment `depth`, its emission and punctual lights counted.
             // Next-event estimation.
-            let facing = self.facing_at(sf, wo, strategy);
+            let facing = self.facing_at(sf, wo, strategy, (depth >= 2).then_some(wo_l.z));
             let staged = first.filter(|_| depth == 1);
             let nee = match staged {
                 Some(f) => Some((f.u_sel, f.u)),
