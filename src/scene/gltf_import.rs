@@ -220,7 +220,11 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
     // and a panic that still happens becomes an error instead of a crash.
     let doc = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| gltf::Document::from_json(root)))
         .map_err(|_| fmt_err(path, "invalid glTF: the gltf crate's validation failed on this file"))?
-        .map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
+        .map_err(|e| {
+            // The gltf crate's validation messages already begin "invalid glTF".
+            let m = e.to_string();
+            fmt_err(path, if m.starts_with("invalid glTF") { m } else { format!("invalid glTF: {m}") })
+        })?;
 
     Ok((doc, blob, warnings))
 }

@@ -50,6 +50,12 @@ pub fn assert_clean_error(r: &(i32, String, String), needle: &str) {
     assert!(!r.2.contains("panicked"), "panic: {}", r.2);
     assert!(r.2.contains("error:"), "no error line: {}", r.2);
     assert!(r.2.contains(needle), "error does not mention {needle:?}: {}", r.2);
+    // Each cause once: `path: No such file or directory (os error 2)`, not that with the I/O
+    // error repeated after it (an error that shows its source and also returns it as `source()`).
+    for line in r.2.lines().filter(|l| l.starts_with("error:")) {
+        let parts: Vec<&str> = line.split(": ").collect();
+        assert!(parts.windows(2).all(|w| w[0] != w[1]), "a cause printed twice: {line}");
+    }
 }
 
 /// Relative RMSE of two images of the same size: sqrt(Σ|a-b|² / Σ|b|²).
