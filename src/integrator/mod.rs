@@ -254,13 +254,15 @@ fn hash01(tri: u32, u: f32, v: f32) -> f32 {
 /// Most split paths whose first light samples [`World::li`] draws ahead of the paths.
 const MAX_STAGED: usize = 8;
 
-/// A path's first light sample, drawn ahead by [`World::li`]: its numbers and, when they chose
-/// the environment, the sample.
-#[derive(Clone, Copy, Default)]
+/// A path's first light sample, drawn ahead by [`World::li`]: its numbers, the distribution it
+/// was drawn from (the same for every path of the camera hit) and, when the numbers chose the
+/// environment, the sample.
+#[derive(Clone, Copy)]
 struct FirstNee {
     u_sel: f32,
     u: Vec2,
     env: Option<EnvSample>,
+    facing: Facing,
 }
 
 impl World {
@@ -511,19 +513,16 @@ impl World {
             // (1.61) s (BENCHMARKS.md, session 13).
             let facing = self.facing_at(sf, wo, st.strategy, None);
             let mut rngs: [Option<Sampler>; MAX_STAGED] = std::array::from_fn(|_| None);
-            let mut first = [FirstNee::default(); MAX_STAGED];
+            let mut first = [FirstNee { u_sel: 0.0, u: Vec2::ZERO, env: None, facing }; MAX_STAGED];
             for (k, (rng, first)) in rngs.iter_mut().zip(&mut first).take(paths as usize).enumerate() {
                 let mut r = sampler(k as u32);
-                let u_sel = r.next_1d();
-                let u = r.next_2d();
+                let (u_sel, u) = self.light_numbers(&mut r);
                 let env = if u_sel < self.p_env { self.env.sample_facing(facing, u_sel / self.p_env, u) } else { None };
-                *first = FirstNee { u_sel, u, env };
+                *first = FirstNee { u_sel, u, env, facing };
                 *rng = Some(r);
             }
-            for (rng, first) in rngs.iter_mut().zip(&first).take(paths as usize) {
-                if let Some(rng) = rng {
-                    sum += self.path_from(sf, wo, wo_l, rng, st, Some(first), rays);
-                }
+            for (rng, first) in rngs.iter_mut().flatten().zip(&first) {
+                sum += self.path_from(sf, wo, wo_l, rng, st, Some(first), rays);
             }
         } else {
             for k in 0..paths {
@@ -563,6 +562,19 @@ impl World {
         let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
         let color = base_colour(m, col, &tex) + emission(m, &tex);
         Appearance { material, t: hit.t, n, color }
+    }
+
+    /// A light sample's numbers, in the order every path draws them: the choice between the
+    /// environment and the area lights, then the point. Starts loading an alias-table light's
+    /// first bin (nothing for the inverse CDFs `relight render` builds).
+    #[inline]
+    fn light_numbers(&self, rng: &mut Sampler) -> (f32, Vec2) {
+        let u_sel = rng.next_1d();
+        let u = rng.next_2d();
+        if u_sel < self.p_env {
+            self.env.prefetch_sample(u);
+        }
+        (u_sel, u)
     }
 
     /// The environment distribution light sampling draws from at `sf` (seen along `-wo`);
@@ -651,16 +663,7 @@ impl World {
         // its way from memory meanwhile; `relight render` builds inverse CDFs, for which
         // `prefetch_sample` is a no-op, and the first hit's surface is now evaluated once for
         // all the paths that share it.)
-        let draw_nee = |rng: &mut Sampler| {
-            strategy.nee().then(|| {
-                let u_sel = rng.next_1d();
-                let u = rng.next_2d();
-                if u_sel < self.p_env {
-                    self.env.prefetch_sample(u);
-                }
-                (u_sel, u)
-            })
-        };
+        let draw_nee = |rng: &mut Sampler| strategy.nee().then(|| self.light_numbers(rng));
         let (mut o, mut d);
         let (mut wo, mut wo_l) = (wo, wo_l);
         let mut owned;
@@ -669,8 +672,11 @@ impl World {
         loop {
             // At the surface of segment `depth`, its emission and punctual lights counted.
             // Next-event estimation.
-            let facing = self.facing_at(sf, wo, strategy, (depth >= 2).then_some(wo_l.z));
             let staged = first.filter(|_| depth == 1);
+            let facing = match staged {
+                Some(f) => f.facing,
+                None => self.facing_at(sf, wo, strategy, (depth >= 2).then_some(wo_l.z)),
+            };
             let nee = match staged {
                 Some(f) => Some((f.u_sel, f.u)),
                 None => draw_nee(rng),

@@ -220,11 +220,8 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
     // and a panic that still happens becomes an error instead of a crash.
     let doc = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| gltf::Document::from_json(root)))
         .map_err(|_| fmt_err(path, "invalid glTF: the gltf crate's validation failed on this file"))?
-        .map_err(|e| {
-            // The gltf crate's validation messages already begin "invalid glTF".
-            let m = e.to_string();
-            fmt_err(path, if m.starts_with("invalid glTF") { m } else { format!("invalid glTF: {m}") })
-        })?;
+        // `from_json` fails only by validation, whose message begins "invalid glTF:" itself.
+        .map_err(|e| fmt_err(path, e.to_string()))?;
 
     Ok((doc, blob, warnings))
 }
