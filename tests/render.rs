@@ -7,7 +7,7 @@ use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::Bsdf;
 use relight::image::Image;
-use relight::integrator::World;
+use relight::integrator::{Appearance, World};
 use relight::integrator::{Background, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
@@ -610,6 +610,74 @@ fn edge_pixels_are_where_the_corners_differ_and_take_camera_samples() {
     }
     eprintln!("edge pixels' squared error: {err_edges:.3e} with camera samples, {err_uniform:.3e} split alike");
     assert!(err_edges < 0.5 * err_uniform, "edge pixels: {err_edges:.3e} against {err_uniform:.3e}");
+}
+
+#[test]
+fn polished_metal_takes_camera_samples_where_its_reflection_changes_across_the_pixel() {
+    // The mirror rule (`LOBE_FOOTPRINT`): on the demo it marks the polished copper sphere
+    // (α = 0.0025), whose paths all leave in one direction, and nothing that has a diffuse
+    // lobe or a lobe as wide as the rough gold's (α = 0.25). On those pixels 4 camera samples
+    // of one path have variance (V_c + V_p) / 4 against V_c + V_p / 4 for one camera sample of
+    // 4 paths, V_c being what the pixel reflects changing across it: measured at 1 spp, per
+    // pixel over 24 seeds, 0.75 and 0.76 of the uniform split's (two sets of seeds), bound 0.9.
+    let (world, cam) = demo_world();
+    let (w, h) = (97, 55);
+    let rays = cam.rays(w as f32 / h as f32);
+    let corner = |x: usize, y: usize| {
+        let (o, d) = rays.ray(Vec2::new(x as f32 / w as f32, y as f32 / h as f32));
+        world.appearance(o, d)
+    };
+    let c: Vec<Vec<Appearance>> = (0..=h).map(|y| (0..=w).map(|x| corner(x, y)).collect()).collect();
+    let material = |name: &str| world.scene.materials.iter().position(|m| m.name == name).unwrap() as u32;
+    let (copper, gold) = (material("polished_copper"), material("rough_gold"));
+    let no_mirror = |a: Appearance| Appearance { lobe_alpha: f32::INFINITY, ..a };
+    let (mut by_mirror, mut copper_inside, mut copper_marked, mut gold_marked) = (vec![false; w * h], 0, 0, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let q = [c[y][x], c[y][x + 1], c[y + 1][x], c[y + 1][x + 1]];
+            let mirror_only = pixel_is_edge(&q) && !pixel_is_edge(&q.map(no_mirror));
+            by_mirror[y * w + x] = mirror_only;
+            if mirror_only {
+                assert!(q.iter().all(|a| a.lobe_alpha.is_finite()), "({x}, {y}): marked off a glossy-only surface");
+            }
+            if q.iter().all(|a| a.material == copper) {
+                copper_inside += 1;
+                copper_marked += usize::from(pixel_is_edge(&q));
+            }
+            gold_marked += usize::from(mirror_only && q[0].material == gold);
+        }
+    }
+    eprintln!("copper: {copper_marked} of {copper_inside} inside pixels are edge pixels; gold: {gold_marked} by the mirror rule");
+    assert!(copper_inside >= 20 && copper_marked == copper_inside, "copper: {copper_marked} of {copper_inside}");
+    assert_eq!(gold_marked, 0);
+    let mask = EdgeMask::find(&world, &rays, w, h);
+    assert!(
+        by_mirror.iter().enumerate().all(|(i, &m)| !m || mask.is_edge(i % w, i / w)),
+        "the mask misses a mirror-rule pixel"
+    );
+
+    let o = |spp: u32, seed: u64, split: u32, edges: bool| {
+        let mut o = split_opts(w, h, spp, seed, Strategy::MisNormal, 8, split);
+        o.settings.split_edges = edges;
+        o
+    };
+    // Each pixel's variance over seeds, relative to its mean (no reference, whose own noise
+    // would be common to both).
+    let seeds = 24;
+    let variance = |edges: bool| -> f64 {
+        let imgs: Vec<Image> = (0..seeds).map(|s| render(&world, &cam, &o(1, 1000 + s, 4, edges)).image).collect();
+        (0..w * h)
+            .filter(|&i| by_mirror[i])
+            .map(|i| {
+                let v: Vec<f64> = imgs.iter().map(|m| m.pixels[i].element_sum() as f64).collect();
+                let mean = v.iter().sum::<f64>() / seeds as f64;
+                v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (seeds - 1) as f64 / (mean * mean + 0.01)
+            })
+            .sum()
+    };
+    let (v_edges, v_uniform) = (variance(true), variance(false));
+    eprintln!("mirror-rule pixels' relative variance: {v_edges:.3e} with camera samples, {v_uniform:.3e} split alike");
+    assert!(v_edges < 0.9 * v_uniform, "mirror-rule pixels: {v_edges:.3e} against {v_uniform:.3e}");
 }
 
 /// The SSE and AVX box tests give the same image bit for bit (the demo: triangles, textures,

@@ -57,9 +57,10 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = 4, value_name = "N")]
     pub split: u32,
     /// Split every pixel alike. By default a pixel whose corners see different things (a
-    /// silhouette against the background, another material, a crease, a texture edge) takes N camera
-    /// samples of one path per sample instead of one camera sample of N paths: there the camera
-    /// samples carry the noise (BENCHMARKS.md, session 11).
+    /// silhouette against the background, another material, a crease, a texture edge, or on a
+    /// polished metal or clear glass mirror directions further apart than its glossy lobe) takes N
+    /// camera samples of one path per sample instead of one camera sample of N paths: there the
+    /// camera samples carry the noise (BENCHMARKS.md, sessions 11 and 14).
     #[arg(long)]
     pub uniform_split: bool,
     /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
@@ -281,10 +282,12 @@ pub fn run(a: RenderArgs) -> Result<()> {
     if a.split != 1 {
         // Only when set, so that checkpoints from before the flag still resume.
         key["split"] = a.split.into();
-        // Edge pixels take camera samples instead of paths since session 11: a checkpoint of
-        // a split render from before resumes only with --uniform-split.
+        // Edge pixels take camera samples instead of paths since session 11, and polished
+        // metals and clear glass are edge pixels by the mirror rule since session 14 (the
+        // rule's version, 2): a checkpoint of a split render from before resumes only with
+        // --uniform-split, or not at all.
         if !a.uniform_split {
-            key["split_edges"] = true.into();
+            key["split_edges"] = 2.into();
         }
     }
     let key = key.to_string();

@@ -125,6 +125,24 @@ pub struct Appearance {
     pub n: Vec3,
     /// Base colour plus emission at the hit; zero for a miss.
     pub color: Vec3,
+    /// The ray's mirror direction about `n`; zero for a miss.
+    pub mirror: Vec3,
+    /// GGX α at the hit when all of its BSDF is glossy lobes (a metal, or a mostly transmitting
+    /// dielectric), so that every path from the hit leaves within about `2α` of one direction;
+    /// infinite where a diffuse lobe takes part, and for a miss.
+    pub lobe_alpha: f32,
+}
+
+impl Appearance {
+    /// What a ray that hits nothing sees.
+    pub const MISS: Appearance = Appearance {
+        material: u32::MAX,
+        t: f32::INFINITY,
+        n: Vec3::ZERO,
+        color: Vec3::ZERO,
+        mirror: Vec3::ZERO,
+        lobe_alpha: f32::INFINITY,
+    };
 }
 
 /// Integrator settings.
@@ -544,7 +562,7 @@ impl World {
     /// corners to find the footprints that hold an edge.
     pub fn appearance(&self, o: Vec3, d: Vec3) -> Appearance {
         let Some(hit) = self.camera_hit(o, d) else {
-            return Appearance { material: u32::MAX, t: f32::INFINITY, n: Vec3::ZERO, color: Vec3::ZERO };
+            return Appearance::MISS;
         };
         let mesh = &self.scene.mesh;
         let vi = mesh.tri(hit.tri).v;
@@ -561,7 +579,21 @@ impl World {
         };
         let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
         let color = base_colour(m, col, &tex) + emission(m, &tex);
-        Appearance { material, t: hit.t, n, color }
+        // The glossy-only test follows `surface`'s textured factors.
+        let (mut metallic, mut rough, mut transmission) = (m.metallic, m.roughness, m.transmission);
+        if let Some(t) = &m.metallic_roughness_tex {
+            let c = tex(t);
+            rough *= c.y;
+            metallic *= c.z;
+        }
+        if let Some(t) = &m.transmission_tex {
+            transmission *= tex(t).x;
+        }
+        let glossy_only = !m.unlit && (metallic > 0.5 || transmission > 0.5);
+        let lobe_alpha = if glossy_only { rough * rough } else { f32::INFINITY };
+        let d = d.normalize_or_zero();
+        let mirror = d - n * (2.0 * d.dot(n));
+        Appearance { material, t: hit.t, n, color, mirror, lobe_alpha }
     }
 
     /// A light sample's numbers, in the order every path draws them: the choice between the

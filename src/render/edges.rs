@@ -13,7 +13,13 @@
 //! The mask is found before any sample is taken, from one deterministic ray through each pixel
 //! corner: a pixel is an edge pixel when the first hits at its four corners differ (one misses,
 //! another material, a normal turned by more than [`NORMAL_COS`], a depth jump over
-//! [`DEPTH_JUMP`], a colour change over [`COLOR_CHANGE`]). A pixel that sees only the
+//! [`DEPTH_JUMP`], a colour change over [`COLOR_CHANGE`], or, on a surface with only glossy
+//! lobes, mirror directions further apart than [`LOBE_FOOTPRINT`] times its GGX α). The last
+//! rule is for polished metals and clear glass: all the paths from such a hit leave within
+//! about `2α` of one direction, so they see the same thing and `V_p` is small, while what the
+//! pixel reflects changes across it as fast as the mirror direction does (a curved mirror
+//! shrinks the whole environment into a few pixels), which is camera noise `V_c` that only
+//! camera samples cut. A pixel that sees only the
 //! background is not one: its camera rays have no paths to split, and the probe varies little
 //! across a pixel (on the refs scenes the background holds under 1/20 of the error at one
 //! sample per pixel). The mask depends on the scene, the camera
@@ -26,6 +32,7 @@ use crate::integrator::{Appearance, World};
 use crate::scene::CameraRays;
 use glam::Vec2;
 use rayon::prelude::*;
+use std::f32::consts::PI;
 
 /// Corners whose shading normals have a smaller cosine than this are on two sides of a crease
 /// (about 26°). A smooth sphere filling a 256-pixel image turns its normal by ~1.5° per pixel
@@ -40,9 +47,24 @@ pub const DEPTH_JUMP: f32 = 0.1;
 /// fraction of the larger one are across a texture or material edge.
 pub const COLOR_CHANGE: f32 = 0.1;
 
+/// Corners on a surface with only glossy lobes (GGX α, at least [`ALPHA_FLOOR`]) whose mirror
+/// directions are more than `LOBE_FOOTPRINT · α` radians apart reflect different things: the
+/// lobe, about `2α` wide, covers less than half of what the pixel's corners reflect. On the
+/// demo at 1 spp (polished copper, α = 0.0025, and brushed steel, α = 0.0625): its pixels'
+/// relMSE, each clipped at 100, 0.0653 → 0.0577 over 32 seeds, the copper sphere's upper half
+/// 2.8× less, for 3% more edge pixels; 2, 4 and 8 gave the same within 1% (BENCHMARKS.md,
+/// session 14).
+pub const LOBE_FOOTPRINT: f32 = 4.0;
+
+/// The smallest α the mirror rule uses: a flat mirror's corners reflect directions about one
+/// pixel apart (0.16° at 256 pixels over 40°), which, like the background seen directly, is not
+/// an edge; `LOBE_FOOTPRINT · ALPHA_FLOOR` is 0.23°.
+pub const ALPHA_FLOOR: f32 = 1e-3;
+
 /// True when corners `a` and `b` of one pixel see different things (see the module's rules):
 /// one misses and the other hits, or they hit different materials, or the same material
-/// across a crease, a depth jump or a colour change.
+/// across a crease, a depth jump or a colour change, or a glossy-only surface whose mirror
+/// directions are further apart than its lobe.
 pub fn differ(a: &Appearance, b: &Appearance) -> bool {
     if a.material != b.material {
         return true;
@@ -51,7 +73,11 @@ pub fn differ(a: &Appearance, b: &Appearance) -> bool {
         return false;
     }
     let dc = (a.color - b.color).abs().max_element();
-    a.n.dot(b.n) < NORMAL_COS
+    let alpha = a.lobe_alpha.max(b.lobe_alpha);
+    let mirrors_apart =
+        alpha.is_finite() && a.mirror.dot(b.mirror) < (LOBE_FOOTPRINT * alpha.max(ALPHA_FLOOR)).min(PI).cos();
+    mirrors_apart
+        || a.n.dot(b.n) < NORMAL_COS
         || (a.t - b.t).abs() > DEPTH_JUMP * a.t.min(b.t)
         || dc > COLOR_CHANGE * a.color.max(b.color).max_element() + 1e-4
 }
@@ -150,8 +176,15 @@ mod tests {
 
     #[test]
     fn each_rule_tells_corners_apart_and_nothing_else_does() {
-        let a = Appearance { material: 2, t: 3.0, n: Vec3::Y, color: Vec3::new(0.5, 0.4, 0.3) };
-        let miss = Appearance { material: u32::MAX, t: f32::INFINITY, n: Vec3::ZERO, color: Vec3::ZERO };
+        let a = Appearance {
+            material: 2,
+            t: 3.0,
+            n: Vec3::Y,
+            color: Vec3::new(0.5, 0.4, 0.3),
+            mirror: Vec3::Y,
+            lobe_alpha: f32::INFINITY,
+        };
+        let miss = Appearance::MISS;
         assert!(!differ(&a, &a) && !differ(&miss, &miss));
         // Just inside each threshold: the same surface.
         let tilt = |c: f32| Vec3::new((1.0 - c * c).sqrt(), c, 0.0);
@@ -175,6 +208,19 @@ mod tests {
         for b in far {
             assert!(differ(&a, &b) && differ(&b, &a), "{b:?}");
         }
+        // The mirror rule: on a glossy-only surface, mirror directions just inside and just
+        // across `LOBE_FOOTPRINT · α` (α floored at ALPHA_FLOOR); with a diffuse lobe
+        // (infinite α) any mirror directions are the same surface.
+        let turned = |g: &Appearance, angle: f32| Appearance { mirror: Vec3::new(angle.sin(), angle.cos(), 0.0), ..*g };
+        for alpha in [0.0, ALPHA_FLOOR, 0.01, 0.2] {
+            let g = Appearance { lobe_alpha: alpha, ..a };
+            let limit = LOBE_FOOTPRINT * alpha.max(ALPHA_FLOOR);
+            for (angle, apart) in [(0.9 * limit, false), (1.1 * limit, true)] {
+                let b = turned(&g, angle);
+                assert_eq!((differ(&g, &b), differ(&b, &g)), (apart, apart), "α {alpha}, {angle} rad");
+            }
+        }
+        assert!(!differ(&a, &turned(&a, 1.0)));
         // A pixel is an edge pixel when any two corners differ; the background alone is not.
         assert!(!pixel_is_edge(&[a, near[0], near[1], a]));
         assert!(pixel_is_edge(&[a, a, a, far[2]]));
