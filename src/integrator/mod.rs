@@ -127,9 +127,10 @@ pub struct Appearance {
     pub color: Vec3,
     /// The ray's mirror direction about `n`; zero for a miss.
     pub mirror: Vec3,
-    /// GGX α at the hit when all of its BSDF is glossy lobes (a metal, or a mostly transmitting
-    /// dielectric), so that every path from the hit leaves within about `2α` of one direction;
-    /// infinite where a diffuse lobe takes part, and for a miss.
+    /// GGX α at the hit when its BSDF is mostly glossy lobes (metallic or transmission above ½:
+    /// a metal, or a mostly transmitting dielectric), so that most paths from the hit leave
+    /// within about `2α` of one direction; infinite where the diffuse lobe carries most of the
+    /// light, and for a miss.
     pub lobe_alpha: f32,
 }
 

@@ -13,9 +13,9 @@
 //! The mask is found before any sample is taken, from one deterministic ray through each pixel
 //! corner: a pixel is an edge pixel when the first hits at its four corners differ (one misses,
 //! another material, a normal turned by more than [`NORMAL_COS`], a depth jump over
-//! [`DEPTH_JUMP`], a colour change over [`COLOR_CHANGE`], or, on a surface with only glossy
+//! [`DEPTH_JUMP`], a colour change over [`COLOR_CHANGE`], or, on a surface of mostly glossy
 //! lobes, mirror directions further apart than [`LOBE_FOOTPRINT`] times its GGX α). The last
-//! rule is for polished metals and clear glass: all the paths from such a hit leave within
+//! rule is for polished metals and clear glass: the paths from such a hit leave within
 //! about `2α` of one direction, so they see the same thing and `V_p` is small, while what the
 //! pixel reflects changes across it as fast as the mirror direction does (a curved mirror
 //! shrinks the whole environment into a few pixels), which is camera noise `V_c` that only
@@ -47,7 +47,8 @@ pub const DEPTH_JUMP: f32 = 0.1;
 /// fraction of the larger one are across a texture or material edge.
 pub const COLOR_CHANGE: f32 = 0.1;
 
-/// Corners on a surface with only glossy lobes (GGX α, at least [`ALPHA_FLOOR`]) whose mirror
+/// Corners on a surface of mostly glossy lobes (metallic or transmission above ½; GGX α, at
+/// least [`ALPHA_FLOOR`]) whose mirror
 /// directions are more than `LOBE_FOOTPRINT · α` radians apart reflect different things: the
 /// lobe, about `2α` wide, covers less than half of what the pixel's corners reflect. On the
 /// demo at 1 spp (polished copper, α = 0.0025, and brushed steel, α = 0.0625): its pixels'
