@@ -98,6 +98,27 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
         args.extend_from_slice(other);
         assert_clean_error(&relight(&args), "other settings");
     }
+    // A checkpoint of the same settings made by an older relight, whose key has no estimator
+    // version (or another one): refused, since it would not continue to the same image.
+    let bytes = std::fs::read(&ckpt).unwrap();
+    let n = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
+    let mut key: serde_json::Value = serde_json::from_slice(&bytes[12..12 + n]).unwrap();
+    assert_eq!(key["estimator"], relight::integrator::ESTIMATOR_VERSION);
+    for old in [None, Some(relight::integrator::ESTIMATOR_VERSION - 1)] {
+        match old {
+            None => key.as_object_mut().unwrap().remove("estimator"),
+            Some(v) => key.as_object_mut().unwrap().insert("estimator".into(), v.into()),
+        };
+        let k = key.to_string();
+        let mut b = bytes[..8].to_vec();
+        b.extend_from_slice(&(k.len() as u32).to_le_bytes());
+        b.extend_from_slice(k.as_bytes());
+        b.extend_from_slice(&bytes[12 + n..]);
+        let older = dir.path().join("older.ckpt");
+        std::fs::write(&older, &b).unwrap();
+        let r = relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", older.to_str().unwrap()]);
+        assert_clean_error(&r, "by a relight that renders them differently");
+    }
     // Not a checkpoint, and a truncated one.
     let junk = dir.path().join("junk.ckpt");
     std::fs::write(&junk, b"RLCKPT01\x05\0\0\0ab").unwrap();

@@ -282,20 +282,22 @@ pub fn run(a: RenderArgs) -> Result<()> {
     if a.split != 1 {
         // Only when set, so that checkpoints from before the flag still resume.
         key["split"] = a.split.into();
-        // Edge pixels take camera samples instead of paths since session 11, and polished
-        // metals and clear glass are edge pixels by the mirror rule since session 14 (the
-        // rule's version, 2): a checkpoint of a split render from before resumes only with
-        // --uniform-split, or not at all.
+        // Edge pixels take camera samples instead of paths since session 11: a checkpoint of
+        // a split render from before resumes only with --uniform-split.
         if !a.uniform_split {
-            key["split_edges"] = 2.into();
+            key["split_edges"] = true.into();
         }
     }
+    // What the same settings render changes between versions of relight (session 14: edge
+    // pixels on mirrors, the light choice's π); a checkpoint resumes only in the relight that
+    // made it, or one that renders the same.
+    key["estimator"] = crate::integrator::ESTIMATOR_VERSION.into();
     let key = key.to_string();
     let film = match &a.resume {
         Some(p) => {
             let (film, k) = crate::render::checkpoint::load(p)?;
             if k != key {
-                bail!("{}: the checkpoint was made with other settings; resume with the same scene, probe and flags as the interrupted render (it has {k})", p.display());
+                bail!("{}: the checkpoint was made with other settings, or by a relight that renders them differently; resume with the same scene, probe and flags as the interrupted render, and the same relight (it has {k})", p.display());
             }
             note!("resuming {} at {} spp", p.display(), film.spp);
             film

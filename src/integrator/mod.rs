@@ -114,6 +114,12 @@ pub struct World {
     pub opaque: bool,
 }
 
+/// The version of what relight's estimators compute: raised whenever the same scene, settings
+/// and seed give another image, so that a render's checkpoint resumes only in a relight that
+/// continues it to the same image (`relight render --resume`). 14: the mirror rule for edge
+/// pixels and the light choice's factor π (session 14); checkpoints from before have none.
+pub const ESTIMATOR_VERSION: u32 = 14;
+
 /// What a camera ray sees first (from [`World::appearance`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Appearance {
