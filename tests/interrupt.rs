@@ -116,7 +116,18 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
         b.extend_from_slice(&bytes[12 + n..]);
         let older = dir.path().join("older.ckpt");
         std::fs::write(&older, &b).unwrap();
-        let r = relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", older.to_str().unwrap()]);
+        let r = relight(&[
+            "render",
+            "--size",
+            "16x16",
+            "--spp",
+            "64",
+            "--quiet",
+            "-o",
+            o,
+            "--resume",
+            older.to_str().unwrap(),
+        ]);
         assert_clean_error(&r, "by a relight that renders them differently");
     }
     // Not a checkpoint, and a truncated one.
