@@ -92,11 +92,15 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
     assert_eq!(r.0, 0, "{}", r.2);
     assert!(r.2.contains("time limit reached") && r.2.contains("--resume"), "{}", r.2);
     let ckpt = format!("{o}.ckpt");
+    // The interrupted render's command resumed from checkpoint `from`, with `other` flags.
+    let resume = |from: &str, other: &[&str]| {
+        let mut args = vec!["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", from];
+        args.extend_from_slice(other);
+        relight(&args)
+    };
     // Other settings (seed; edge pixels split alike): refused.
     for other in [&["--seed", "5"][..], &["--uniform-split"]] {
-        let mut args = vec!["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", &ckpt];
-        args.extend_from_slice(other);
-        assert_clean_error(&relight(&args), "other settings");
+        assert_clean_error(&resume(&ckpt, other), "other settings");
     }
     // A checkpoint of the same settings made by an older relight, whose key has no estimator
     // version (or another one): refused, since it would not continue to the same image.
@@ -116,36 +120,18 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
         b.extend_from_slice(&bytes[12 + n..]);
         let older = dir.path().join("older.ckpt");
         std::fs::write(&older, &b).unwrap();
-        let r = relight(&[
-            "render",
-            "--size",
-            "16x16",
-            "--spp",
-            "64",
-            "--quiet",
-            "-o",
-            o,
-            "--resume",
-            older.to_str().unwrap(),
-        ]);
-        assert_clean_error(&r, "by a relight that renders them differently");
+        assert_clean_error(&resume(older.to_str().unwrap(), &[]), "by a relight that renders them differently");
     }
     // Not a checkpoint, and a truncated one.
     let junk = dir.path().join("junk.ckpt");
     std::fs::write(&junk, b"RLCKPT01\x05\0\0\0ab").unwrap();
-    assert_clean_error(
-        &relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", junk.to_str().unwrap()]),
-        "junk.ckpt",
-    );
+    assert_clean_error(&resume(junk.to_str().unwrap(), &[]), "junk.ckpt");
     let mut bytes = std::fs::read(&ckpt).unwrap();
     bytes.truncate(bytes.len() - 10);
     std::fs::write(&junk, &bytes).unwrap();
-    assert_clean_error(
-        &relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", junk.to_str().unwrap()]),
-        "bytes of sums",
-    );
+    assert_clean_error(&resume(junk.to_str().unwrap(), &[]), "bytes of sums");
     // The right settings: resumes and completes.
-    let r = relight(&["render", "--size", "16x16", "--spp", "64", "--quiet", "-o", o, "--resume", &ckpt]);
+    let r = resume(&ckpt, &[]);
     assert_eq!(r.0, 0, "{}", r.2);
 }
 

@@ -536,16 +536,22 @@ fn demo_world() -> (World, Camera) {
     (build_world(scene, env, LightSelect::Power, Background::Probe), cam)
 }
 
-/// Whether each pixel of a `w × h` image is an edge pixel by the rule of `EdgeMask::find`,
-/// with a ray through every pixel corner (the mask traces a quarter of them where the image is
-/// smooth).
-fn edge_pixels_traced_at_every_corner(world: &World, cam: &Camera, w: usize, h: usize) -> Vec<bool> {
+/// What a ray through every pixel corner of a `w × h` image sees, `(w + 1) × (h + 1)`, rows
+/// first.
+fn every_corner(world: &World, cam: &Camera, w: usize, h: usize) -> Vec<Vec<Appearance>> {
     let rays = cam.rays(w as f32 / h as f32);
     let corner = |x: usize, y: usize| {
         let (o, d) = rays.ray(Vec2::new(x as f32 / w as f32, y as f32 / h as f32));
         world.appearance(o, d)
     };
-    let c: Vec<Vec<_>> = (0..=h).map(|y| (0..=w).map(|x| corner(x, y)).collect()).collect();
+    (0..=h).map(|y| (0..=w).map(|x| corner(x, y)).collect()).collect()
+}
+
+/// Whether each pixel of a `w × h` image is an edge pixel by the rule of `EdgeMask::find`,
+/// with a ray through every pixel corner (the mask traces a quarter of them where the image is
+/// smooth).
+fn edge_pixels_traced_at_every_corner(world: &World, cam: &Camera, w: usize, h: usize) -> Vec<bool> {
+    let c = every_corner(world, cam, w, h);
     let mut edge = Vec::new();
     for y in 0..h {
         for x in 0..w {
@@ -622,12 +628,7 @@ fn polished_metal_takes_camera_samples_where_its_reflection_changes_across_the_p
     // pixel over 24 seeds, 0.75 and 0.76 of the uniform split's (two sets of seeds), bound 0.9.
     let (world, cam) = demo_world();
     let (w, h) = (97, 55);
-    let rays = cam.rays(w as f32 / h as f32);
-    let corner = |x: usize, y: usize| {
-        let (o, d) = rays.ray(Vec2::new(x as f32 / w as f32, y as f32 / h as f32));
-        world.appearance(o, d)
-    };
-    let c: Vec<Vec<Appearance>> = (0..=h).map(|y| (0..=w).map(|x| corner(x, y)).collect()).collect();
+    let c = every_corner(&world, &cam, w, h);
     let material = |name: &str| world.scene.materials.iter().position(|m| m.name == name).unwrap() as u32;
     let (copper, gold) = (material("polished_copper"), material("rough_gold"));
     let no_mirror = |a: Appearance| Appearance { lobe_alpha: f32::INFINITY, ..a };
@@ -650,7 +651,7 @@ fn polished_metal_takes_camera_samples_where_its_reflection_changes_across_the_p
     eprintln!("copper: {copper_marked} of {copper_inside} inside pixels are edge pixels; gold: {gold_marked} by the mirror rule");
     assert!(copper_inside >= 20 && copper_marked == copper_inside, "copper: {copper_marked} of {copper_inside}");
     assert_eq!(gold_marked, 0);
-    let mask = EdgeMask::find(&world, &rays, w, h);
+    let mask = EdgeMask::find(&world, &cam.rays(w as f32 / h as f32), w, h);
     assert!(
         by_mirror.iter().enumerate().all(|(i, &m)| !m || mask.is_edge(i % w, i / w)),
         "the mask misses a mirror-rule pixel"

@@ -201,6 +201,29 @@ fn emission(m: &Material, tex: &impl Fn(&crate::scene::TexRef) -> Vec4) -> Vec3 
     }
 }
 
+/// Material `m`'s metallic and roughness factors at a point, each × its channel of the
+/// metallic-roughness texture (B and G), read through `tex` (glTF 2.0 §3.9.2).
+#[inline]
+fn metallic_roughness(m: &Material, tex: &impl Fn(&crate::scene::TexRef) -> Vec4) -> (f32, f32) {
+    match &m.metallic_roughness_tex {
+        Some(t) => {
+            let c = tex(t);
+            (m.metallic * c.z, m.roughness * c.y)
+        }
+        None => (m.metallic, m.roughness),
+    }
+}
+
+/// Material `m`'s transmission factor at a point, × the R channel of its texture
+/// (KHR_materials_transmission), read through `tex`.
+#[inline]
+fn transmission(m: &Material, tex: &impl Fn(&crate::scene::TexRef) -> Vec4) -> f32 {
+    match &m.transmission_tex {
+        Some(t) if m.transmission > 0.0 => m.transmission * tex(t).x,
+        _ => m.transmission,
+    }
+}
+
 /// A surface point with its material evaluated.
 struct Surface {
     p: Vec3,
@@ -390,12 +413,7 @@ impl World {
             let bsdf = Bsdf::lambert(Vec3::ZERO);
             return Surface { p, ng, t, b, n, emission, bsdf, front, unlit: true, volume: None };
         }
-        let (mut metallic, mut rough) = (m.metallic, m.roughness);
-        if let Some(t) = &m.metallic_roughness_tex {
-            let c = tex(t);
-            rough *= c.y;
-            metallic *= c.z;
-        }
+        let (metallic, rough) = metallic_roughness(m, &tex);
         let emission = if visible_side { emission(m, &tex) } else { Vec3::ZERO };
         let (mut specular, mut specular_color) = (m.specular, m.specular_color);
         if let Some(t) = &m.specular_tex {
@@ -407,10 +425,7 @@ impl World {
         let mut bsdf = Bsdf::new(base, metallic, rough, specular, specular_color, m.ior);
         let mut volume = None;
         if m.transmission > 0.0 || m.clearcoat > 0.0 || m.sheen_color.max_element() > 0.0 {
-            let mut l = Layers { transmission: m.transmission, ..Layers::default() };
-            if let Some(t) = &m.transmission_tex {
-                l.transmission *= tex(t).x;
-            }
+            let mut l = Layers { transmission: transmission(m, &tex), ..Layers::default() };
             l.thin = !m.has_volume();
             l.eta = if l.thin || front { m.ior } else { 1.0 / m.ior };
             if !l.thin {
@@ -586,17 +601,9 @@ impl World {
         };
         let col: Vec4 = bary(vi.map(|k| mesh.color(k)), w);
         let color = base_colour(m, col, &tex) + emission(m, &tex);
-        // The glossy-only test follows `surface`'s textured factors.
-        let (mut metallic, mut rough, mut transmission) = (m.metallic, m.roughness, m.transmission);
-        if let Some(t) = &m.metallic_roughness_tex {
-            let c = tex(t);
-            rough *= c.y;
-            metallic *= c.z;
-        }
-        if let Some(t) = &m.transmission_tex {
-            transmission *= tex(t).x;
-        }
-        let glossy_only = !m.unlit && (metallic > 0.5 || transmission > 0.5);
+        // The same textured factors as `surface`'s.
+        let (metallic, rough) = metallic_roughness(m, &tex);
+        let glossy_only = !m.unlit && (metallic > 0.5 || transmission(m, &tex) > 0.5);
         let lobe_alpha = if glossy_only { rough * rough } else { f32::INFINITY };
         let d = d.normalize_or_zero();
         let mirror = d - n * (2.0 * d.dot(n));
