@@ -761,6 +761,10 @@ fn render_bad_input_gives_clear_errors() {
         vec!["--split", "0"],
         vec!["--split", "65"],
         vec!["--uniform-split=yes"],
+        vec!["--photons", "-1"],
+        vec!["--photons", "NaN"],
+        vec!["--photons", "65"],
+        vec!["--photons", "many"],
     ] {
         let mut a = vec!["render", "--quiet", "-o", &out];
         a.extend(args.iter().copied());

@@ -42,6 +42,13 @@ use std::f32::consts::FRAC_1_PI;
 /// Smallest α: keeps the near-mirror lobe finite in f32.
 pub const MIN_ALPHA: f32 = 2e-3;
 
+/// GGX α below which a core BSDF's glossy lobe is a caustic caster ([`Bsdf::caster_alpha`]):
+/// roughness ≈ 0.32.
+pub const CAUSTIC_ALPHA: f32 = 0.1;
+
+/// How many times wider than a caster's lobe a receiver's must be ([`Bsdf::receives_from`]).
+pub const CAUSTIC_RATIO: f32 = 4.0;
+
 /// Coat Fresnel at normal incidence: ior 1.5 (KHR_materials_clearcoat).
 const COAT_F0: f32 = 0.04;
 
@@ -341,6 +348,55 @@ impl Bsdf {
         }
         let (diel, metal) = self.core_parts(wo, wi);
         (1.0 - self.metallic) * diel + self.metallic * metal
+    }
+
+    /// The GGX α of this BSDF's glossy lobe when it is a **caustic caster**: a core BSDF (no
+    /// layer) with a specular or metal lobe sharper than [`CAUSTIC_ALPHA`]. Light such a lobe
+    /// reflects from the environment onto a rough surface seen by the camera is traced from
+    /// the light ([`crate::integrator::caustics`]); `None` otherwise.
+    #[inline]
+    pub fn caster_alpha(&self) -> Option<f32> {
+        let weight = self.metallic + (1.0 - self.metallic) * self.specular;
+        (self.layers.is_none() && self.alpha < CAUSTIC_ALPHA && weight > 0.0).then_some(self.alpha)
+    }
+
+    /// The GGX α of the glossy lobe, infinite for a BSDF without one (no specular or metal
+    /// weight): how sharp a lobe a receiver of caustics has.
+    #[inline]
+    pub fn lobe_alpha(&self) -> f32 {
+        let weight = self.metallic + (1.0 - self.metallic) * self.specular;
+        if weight > 0.0 {
+            self.alpha
+        } else {
+            f32::INFINITY
+        }
+    }
+
+    /// True for a core BSDF that is no caster itself and whose lobes are at least
+    /// [`CAUSTIC_RATIO`] times wider than a caster's of α `caster_alpha`: a surface on which
+    /// the caustics' light paths from that caster end and connect to the camera
+    /// ([`crate::integrator::caustics`]). A sharper surface sees the caster's reflections
+    /// better by its own BSDF samples: with brushed steel (α = 0.0625) receiving from polished
+    /// copper (α = 0.0025) the demo's relMSE at 1 spp rose 0.0508 → 0.0623 (64 seeds; photons
+    /// that the steel's lobe sends to the camera became the fireflies).
+    #[inline]
+    pub fn receives_from(&self, caster_alpha: f32) -> bool {
+        self.layers.is_none() && self.lobe_alpha() >= CAUSTIC_ALPHA.max(CAUSTIC_RATIO * caster_alpha)
+    }
+
+    /// The GGX part of the core BRDF (both directions above): `(1 − m)·s·F_d·D·V + m·F_m·D·V`,
+    /// the part [`Self::caster_alpha`] names; [`Self::eval`] minus it is the diffuse lobe.
+    #[inline]
+    pub fn eval_glossy(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        if wo.z <= 0.0 || wi.z <= 0.0 || self.layers.is_some() {
+            return Vec3::ZERO;
+        }
+        let h = (wo + wi).normalize();
+        let schlick = (1.0 - wo.dot(h).clamp(0.0, 1.0)).powi(5);
+        let dv = self.d(h.z) * self.vis(wi.z, wo.z);
+        let fd = self.f0 + (Vec3::ONE - self.f0) * schlick;
+        let fm = self.base + (Vec3::ONE - self.base) * schlick;
+        ((1.0 - self.metallic) * self.specular * fd + self.metallic * fm) * dv
     }
 
     /// Exact pdf of [`Self::sample`] in solid angle.

@@ -63,6 +63,13 @@ pub struct RenderArgs {
     /// camera samples carry the noise (BENCHMARKS.md, sessions 11 and 14).
     #[arg(long)]
     pub uniform_split: bool,
+    /// Photons per pixel and sample for caustics traced from the light; 0 leaves them to the
+    /// path tracer. Environment light that a sharp glossy lobe (GGX alpha below 0.1: polished
+    /// metal, glossy plastic) reflects onto a rougher surface the camera sees is traced from
+    /// the light, and the path tracer leaves those paths out: the sun's reflection of a glossy
+    /// object on the ground arrives as a smooth caustic instead of rare fireflies.
+    #[arg(long, default_value_t = crate::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N")]
+    pub photons: f32,
     /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
     /// dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at a surface
     /// that only reflects, weights the rest by the cosine to the surface normal (on smooth metals,
@@ -216,6 +223,9 @@ fn split_summary(split: u32, edge_pixels: usize, pixels: usize) -> String {
     }
 }
 
+/// Most photons per pixel and sample (`--photons`): 64 costs about 30 paths' time.
+const MAX_PHOTONS: f32 = 64.0;
+
 /// Runs `relight render`.
 pub fn run(a: RenderArgs) -> Result<()> {
     let (w, h) = parse_size(&a.size)?;
@@ -227,6 +237,9 @@ pub fn run(a: RenderArgs) -> Result<()> {
     }
     if !(1..=MAX_SPLIT).contains(&a.split) {
         bail!("--split must be 1 to {MAX_SPLIT}, not {}", a.split);
+    }
+    if !(0.0..=MAX_PHOTONS).contains(&a.photons) {
+        bail!("--photons must be 0 to {MAX_PHOTONS} per pixel and sample, not {}", a.photons);
     }
     let limits = a.limits.limits();
     let background = match a.background.as_str() {
@@ -251,7 +264,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     let ntris = scene.mesh.len();
     let t0 = std::time::Instant::now();
-    let world = build_world(scene, env, a.light_select, background);
+    let mut world = build_world(scene, env, a.light_select, background);
+    if a.photons > 0.0 {
+        world.aim_caustics(&cam, w, h, a.seed);
+    }
     let build = t0.elapsed();
     let ropts = RenderOptions {
         width: w,
@@ -265,6 +281,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
             max_depth: a.max_depth,
             split: a.split,
             split_edges: !a.uniform_split,
+            photons: a.photons,
             ..Settings::default()
         },
         sampler: a.sampler,
@@ -289,9 +306,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
         }
     }
     // What the same settings render changes between versions of relight (session 14: edge
-    // pixels on mirrors, the light choice's π); a checkpoint resumes only in the relight that
+    // pixels on mirrors, the light choice's π; session 15: caustics from the light); a checkpoint resumes only in the relight that
     // made it, or one that renders the same.
     key["estimator"] = crate::integrator::ESTIMATOR_VERSION.into();
+    key["photons"] = a.photons.into();
     let key = key.to_string();
     let film = match &a.resume {
         Some(p) => {

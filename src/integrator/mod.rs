@@ -17,6 +17,8 @@
 //! - `bsdf`: BSDF sampling only; emitters are found by chance;
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
 
+pub mod caustics;
+
 use crate::accel::{Accel, Hit};
 use crate::bsdf::{Bsdf, Layers};
 use crate::light::area::AreaLights;
@@ -112,13 +114,17 @@ pub struct World {
     /// skip the per-triangle material lookup. Derived from `scene` when the world is built, as
     /// `accel` and `area` are.
     pub opaque: bool,
+    /// Where the caustics' photons are aimed ([`caustics`], [`World::aim_caustics`]); `None`
+    /// (no photons) until aimed, and when no caster is in sight of a receiver.
+    pub casters: Option<caustics::Casters>,
 }
 
 /// The version of what relight's estimators compute: raised whenever the same scene, settings
 /// and seed give another image, so that a render's checkpoint resumes only in a relight that
 /// continues it to the same image (`relight render --resume`). 14: the mirror rule for edge
 /// pixels and the light choice's factor π (session 14); checkpoints from before have none.
-pub const ESTIMATOR_VERSION: u32 = 14;
+/// 15: caustics traced from the light ([`caustics`], session 15).
+pub const ESTIMATOR_VERSION: u32 = 15;
 
 /// What a camera ray sees first (from [`World::appearance`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -173,11 +179,27 @@ pub struct Settings {
     /// `split` paths, so that the same paths also cut their coverage noise. On by default;
     /// `relight render --uniform-split` turns it off.
     pub split_edges: bool,
+    /// Photons per pixel and sample for the caustics traced from the light ([`caustics`]); 0:
+    /// none, the path tracer counts every path. 0 here; `relight render` defaults to
+    /// [`caustics::PHOTONS_PER_PIXEL`] (`--photons`). Photons need [`World::aim_caustics`].
+    pub photons: f32,
+    /// The path tracer leaves the caustics' paths (`camera → receiver → caster's glossy lobe →
+    /// environment`) to the photons. The renderer sets it when it traces them
+    /// ([`World::traces_caustics`]); set by hand, without photons, the image lacks those paths.
+    pub caustics: bool,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { strategy: Strategy::Mis, max_depth: 16, rr_depth: 6, split: 1, split_edges: true }
+        Settings {
+            strategy: Strategy::Mis,
+            max_depth: 16,
+            rr_depth: 6,
+            split: 1,
+            split_edges: true,
+            photons: 0.0,
+            caustics: false,
+        }
     }
 }
 
@@ -715,7 +737,17 @@ impl World {
         let mut owned;
         let mut sf = sf0;
         let mut depth = 1;
+        // Caustics traced from the light: where the second vertex is a caster and the first a
+        // receiver of its caustics, the caster's glossy lobe lights nothing directly here
+        // ([`caustics`]). `escape` is the
+        // share of the BSDF sample's throughput its other lobes carry, for the ray that leaves
+        // the caster.
+        let mut escape;
         loop {
+            let cut = st.caustics
+                && depth == 2
+                && sf.bsdf.caster_alpha().is_some_and(|a| sf0.bsdf.receives_from(a))
+                && self.casters.as_ref().is_some_and(|c| c.contains(sf.p));
             // At the surface of segment `depth`, its emission and punctual lights counted.
             // Next-event estimation.
             let staged = first.filter(|_| depth == 1);
@@ -737,7 +769,10 @@ impl World {
                     if let Some(s) = s {
                         let wi_l = sf.to_local(s.dir);
                         if sf.side_ok(s.dir, wi_l) {
-                            let f = sf.bsdf.eval(wo_l, wi_l);
+                            let mut f = sf.bsdf.eval(wo_l, wi_l);
+                            if cut {
+                                f = (f - sf.bsdf.eval_glossy(wo_l, wi_l)).max(Vec3::ZERO);
+                            }
                             if f != Vec3::ZERO {
                                 *rays += 1;
                                 let org = self.offset(sf.p, sf.ng, s.dir);
@@ -815,6 +850,11 @@ impl World {
             if !sf.side_ok(wi, wi_l) {
                 break;
             }
+            escape = cut.then(|| {
+                let g = sf.bsdf.eval_glossy(wo_l, wi_l);
+                let share = |f: f32, g: f32| if f > 0.0 { ((f - g) / f).max(0.0) } else { 0.0 };
+                Vec3::new(share(f.x, g.x), share(f.y, g.y), share(f.z, g.z))
+            });
             beta *= f * (wi_l.z.abs() / pdf);
             if beta == Vec3::ZERO || !beta.is_finite() {
                 break;
@@ -852,7 +892,7 @@ impl World {
                     _ => 1.0,
                 };
                 if w > 0.0 {
-                    l += beta * le * w;
+                    l += beta * le * w * escape.unwrap_or(Vec3::ONE);
                 }
                 break;
             };

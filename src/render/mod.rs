@@ -19,7 +19,8 @@ use std::time::{Duration, Instant};
 pub mod edges;
 pub use edges::EdgeMask;
 
-/// Builds the world: BVH, area lights, light-selection probability.
+/// Builds the world: BVH, area lights, light-selection probability. No caustics are traced
+/// until [`World::aim_caustics`] aims them at a camera.
 pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, background: Background) -> World {
     let (accel, order) = Accel::build(&scene.mesh.triangles().collect::<Vec<_>>());
     // The BVH's triangle order becomes the scene's, so that hit indices need no mapping.
@@ -31,7 +32,9 @@ pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, backgro
     };
     let p_env = env_probability(select, crate::image::luminance(env.power()) as f64, area.power, radius);
     let opaque = scene.materials.iter().all(|m| m.alpha == crate::scene::AlphaMode::Opaque);
-    World { scene, accel, env, area, p_env, background, eps: 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6, opaque }
+    let casters = None;
+    let eps = 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6;
+    World { scene, accel, env, area, p_env, background, eps, opaque, casters }
 }
 
 /// Render settings.
@@ -145,7 +148,8 @@ pub fn render_pass(
     let rays = AtomicU64::new(0);
     let dropped = AtomicU64::new(0);
     let split = opts.settings.split.max(1);
-    let st = &opts.settings;
+    let caustics = world.traces_caustics(&opts.settings, &camera);
+    let st = &Settings { caustics, ..opts.settings };
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let (mut r, mut dr) = (0u64, 0u64);
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
@@ -180,8 +184,69 @@ pub fn render_pass(
             b.inc(n as u64);
         }
     });
+    let mut rays = rays.into_inner();
+    if caustics {
+        rays += caustic_pass(world, &camera, film, first, n, opts);
+    }
     film.spp += n;
-    (rays.into_inner(), dropped.into_inner())
+    (rays, dropped.into_inner())
+}
+
+/// Photons per sample of a `w × h` render at `per_pixel` photons per pixel and sample
+/// ([`crate::integrator::caustics`]).
+pub fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
+    ((per_pixel.max(0.0) as f64 * (w * h) as f64).ceil().min(u32::MAX as f64) as u32).max(1)
+}
+
+/// Photons traced per rayon task: a fixed grouping, so that splats are added in the same
+/// order whatever the thread count.
+const PHOTON_CHUNK: u32 = 1024;
+
+/// Adds the caustics of samples `[first, first + n)` to the film: `M` photons per sample
+/// (`photons_per_sample`), photon `j` of sample `s` with the numbers of sample `s` of "pixel" `j`
+/// in a stream of its own, each splat divided by `M`. Splats are collected per chunk of photons
+/// and added in chunk order, so the sums are the same whatever the thread count. Returns rays.
+fn caustic_pass(
+    world: &World,
+    camera: &crate::scene::CameraRays,
+    film: &mut Film,
+    first: u32,
+    n: u32,
+    opts: &RenderOptions,
+) -> u64 {
+    let (w, h) = (film.width, film.height);
+    let m = photons_per_sample(w, h, opts.settings.photons);
+    let pixels = (w * h) as f32;
+    let total = m as u64 * n as u64;
+    let chunks = total.div_ceil(PHOTON_CHUNK as u64);
+    let seed = opts.seed ^ 0x6361_7573_7469_6373; // "caustics"
+    let out: Vec<(u64, Vec<(usize, Vec3)>)> = (0..chunks)
+        .into_par_iter()
+        .map(|c| {
+            let mut rays = 0;
+            let mut splats = Vec::new();
+            for i in c * PHOTON_CHUNK as u64..((c + 1) * PHOTON_CHUNK as u64).min(total) {
+                let (s, j) = (first + (i / m as u64) as u32, i % m as u64);
+                let index = (s as u64).wrapping_mul(m as u64).wrapping_add(j) as u32;
+                let mut rng = crate::sampling::sobol::Sampler::new(opts.sampler, seed, 0, index);
+                rays += world.caustic_photon(camera, pixels, &mut rng, |p, v| {
+                    let x = ((p.x * w as f32) as usize).min(w - 1);
+                    let y = ((p.y * h as f32) as usize).min(h - 1);
+                    splats.push((y * w + x, v));
+                });
+            }
+            (rays, splats)
+        })
+        .collect();
+    let inv = 1.0 / m as f64;
+    let mut rays = 0;
+    for (r, splats) in out {
+        rays += r;
+        for (i, v) in splats {
+            film.sum[i] += v.as_dvec3() * inv;
+        }
+    }
+    rays
 }
 
 /// Renders the image: progressive passes until `spp` or the time limit.

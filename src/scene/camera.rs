@@ -83,4 +83,37 @@ impl CameraRays<'_> {
             Some(_) => (c.eye + sx * c.right + sy * c.up, c.forward),
         }
     }
+
+    /// The eye (the origin of a perspective camera's rays).
+    #[inline]
+    pub fn eye(&self) -> Vec3 {
+        self.cam.eye
+    }
+
+    /// True for a perspective camera.
+    #[inline]
+    pub fn is_perspective(&self) -> bool {
+        self.cam.ortho.is_none()
+    }
+
+    /// The inverse of [`Self::ray`] for a perspective camera: the film point whose ray leaves
+    /// the eye along `d` (any length), with the film's importance factor `1 / (A cos³θ)`, where
+    /// `A = 4k²·aspect` is the film's area on the image plane at distance 1 and `θ` the angle
+    /// between `d` and the view direction (a film area `dp` at `p` sees `dω = cos³θ dp`).
+    /// `None` outside the film, behind the eye, and for orthographic cameras.
+    #[inline]
+    pub fn film_point_of(&self, d: Vec3) -> Option<(Vec2, f32)> {
+        let c = self.cam;
+        let z = d.dot(c.forward);
+        if c.ortho.is_some() || z <= 0.0 {
+            return None;
+        }
+        let (sx, sy) = (d.dot(c.right) / z, d.dot(c.up) / z);
+        let p = Vec2::new(0.5 * (sx / (self.scale * self.aspect) + 1.0), 0.5 * (1.0 - sy / self.scale));
+        if !(0.0..1.0).contains(&p.x) || !(0.0..1.0).contains(&p.y) {
+            return None;
+        }
+        let cos = z / d.length();
+        Some((p, 1.0 / (4.0 * self.scale * self.scale * self.aspect * cos * cos * cos)))
+    }
 }
