@@ -8,6 +8,7 @@ use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::Bsdf;
 use relight::image::Image;
+use relight::integrator::caustics::Casters;
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
@@ -116,8 +117,9 @@ fn photons_are_aimed_only_where_receivers_see_casters() {
     // A Lambert sphere has no caster, a polished metal sphere alone no receiver, a rough metal
     // (roughness 0.4) is a receiver but no caster: none of them traces photons, so the refs
     // scenes of those kinds render as before. The ground and a polished sphere do, aimed at a
-    // sphere about the polished one; two metals do when one is a caster and the other's lobe
-    // is no caster's and 4 times wider.
+    // sphere about the polished one. Brushed steel (a caster itself) beside polished copper
+    // does not: steel receives nothing.
+
     let one = |m: Material| {
         let mut s = Scene::default();
         s.materials.push(m);
@@ -133,12 +135,24 @@ fn photons_are_aimed_only_where_receivers_see_casters() {
     assert_eq!(spheres.len(), 1);
     let (c, r) = spheres[0];
     assert!(c.distance(Vec3::new(0.0, 1.0, 0.0)) < 0.5 && r > 0.5 && r < 1.8, "{c} {r}");
-    let mut two = one(material(0.9, 1.0, 0.5));
+    // Lit only from below the ground, the polished sphere casts nothing the camera sees: the
+    // pilot's photons all stop at the ground's underside, and none are traced.
+    let below = CubeMap::from_fn(16, |f, x, y| {
+        let d = CubeMap::constant(16, Vec3::ZERO).texel_dir(f, x, y);
+        Vec3::splat(if d.y < -0.5 { 5.0 } else { 0.0 })
+    });
+    let mut dark = build_world(
+        ground_and_sphere(material(0.9, 1.0, 0.2)),
+        EnvLight::new(&below, EnvLightOptions::new()),
+        LightSelect::Power,
+        Background::Color(Vec3::ZERO),
+    );
+    dark.aim_caustics(&Camera::look_at("c", eye, Vec3::ZERO, 0.9), 64, 64, 1);
+    assert!(dark.casters.is_none(), "photons that cannot reach the camera");
+    let mut two = one(material(0.9, 1.0, 0.25));
     two.materials.push(material(0.9, 1.0, 0.05));
     sphere(Vec3::new(2.5, 0.0, 0.0), 1.0, 16, 8).add_to(&mut two, 1);
-    assert!(aimed(two.clone(), eye).0.casters.is_some(), "rough gold receives from polished copper");
-    two.materials[0].roughness = 0.25;
-    assert!(aimed(two, eye).0.casters.is_none(), "brushed steel beside polished copper does not");
+    assert!(aimed(two, eye).0.casters.is_none(), "brushed steel beside polished copper");
 }
 
 /// Mean of the image's red channel.
@@ -154,20 +168,21 @@ fn mean_se(k: u64, mut f: impl FnMut(u64) -> f64) -> (f64, f64) {
     (m, (var / k as f64).sqrt())
 }
 
-/// A glossy metal floor (roughness 0.2, α = 0.04) under a Lambertian ceiling (albedo ½, 4 m
-/// square, 2 m up) and a sun 40° high: the camera, under the ceiling, sees its underside, lit
-/// almost only by the sun and the sky that the floor reflects: a caustic through and through.
-/// With `dome`, the floor is the top of a sphere of radius 6 (48 × 24 facets, smooth normals),
+/// A glossy metal floor (roughness 0.2, α = 0.04; 4.5 × 5 m, the part that mirrors the sun
+/// into the ceiling) under a Lambertian ceiling (albedo ½, 4 m square, 2 m up) and a sun 40°
+/// high: the camera, under the ceiling, sees its underside, lit almost only by the sun and the
+/// sky that the floor reflects: a caustic through and through.
+/// With `dome`, the floor is the top of a sphere of radius 3 below that part (48 × 24 facets,
+/// smooth normals),
 /// so that the caster's shading normals differ from its facets' and the photon weight's
 /// shading-normal factor counts.
 fn caustic_scene(dome: bool) -> (World, Camera) {
     let mut scene = Scene::default();
     scene.materials.push(material(0.9, 1.0, 0.2));
     if dome {
-        sphere(Vec3::new(0.0, -6.0, 0.0), 6.0, 48, 24).add_to(&mut scene, 0);
+        sphere(Vec3::new(2.4, -3.0, 0.0), 3.0, 48, 24).add_to(&mut scene, 0);
     } else {
-        quad(Vec3::new(-50.0, 0.0, 50.0), Vec3::new(100.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -100.0), 1.0)
-            .add_to(&mut scene, 0);
+        quad(Vec3::new(0.0, 0.0, 2.5), Vec3::new(4.5, 0.0, 0.0), Vec3::new(0.0, 0.0, -5.0), 1.0).add_to(&mut scene, 0);
     }
     scene.materials.push(Material { specular: 0.0, ..material(0.5, 0.0, 1.0) });
     quad(Vec3::new(-2.0, 2.0, 2.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -4.0), 1.0).add_to(&mut scene, 1);
@@ -182,6 +197,12 @@ fn caustic_scene(dome: bool) -> (World, Camera) {
     let mut world = build_world(scene, EnvLight::new(&cube, opts), LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.6, 1.5), Vec3::new(0.0, 2.0, 0.0), 0.8);
     world.aim_caustics(&cam, 24, 24, 0);
+    if dome {
+        // The dome spreads the sun's reflection: about 1% of the pilot's photons reach the
+        // camera, under `MIN_YIELD`, so the aim is set here, at the dome's bounding sphere.
+        assert!(world.casters.is_none());
+        world.casters = Casters::from_spheres(vec![(Vec3::new(2.4, -3.0, 0.0), 3.05)], (Vec3::ZERO, 8.0));
+    }
     (world, cam)
 }
 

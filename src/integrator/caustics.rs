@@ -28,7 +28,8 @@
 //! **Aiming** ([`World::aim_caustics`]). Before a render a pilot of 64² camera rays, 4 BSDF
 //! samples from each hit, finds the caster points that receivers the camera sees look at.
 //! Per caster material photons are aimed at the material's bounding sphere, or, when that is
-//! more than twice the size of the points' own, at 1.5 times the points' sphere. A caster's points
+//! more than twice the size of the points' own, at 1.5 times the points' sphere. A pilot of
+//! 2048 photons then checks that at least 3% of them reach the camera ([`MIN_YIELD`]). A caster's points
 //! outside every sphere stay with the path tracer, so aiming only where receivers look
 //! (rather than at the whole caster: a glossy floor) costs no bias. The pilot's numbers are
 //! its own, so the spheres depend on the scene, camera and seed only, as the edge mask does.
@@ -94,6 +95,15 @@ pub const PILOT_RAYS: usize = 64;
 /// BSDF samples per pilot camera ray.
 pub const PILOT_PATHS: u32 = 4;
 
+/// Photons of the pilot ([`World::aim_caustics`]).
+pub const PILOT_PHOTONS: u32 = 2048;
+
+/// The least share of the pilot's photons that must reach the camera for a render to trace
+/// photons. Measured (8192 pilot photons under the forest probe): the refs plane and sphere
+/// 18.7%, the demo 16.5%, DamagedHelmet 0.8% (where photons cost 17% more time for the same
+/// error, BENCHMARKS.md, session 15).
+pub const MIN_YIELD: f32 = 0.03;
+
 impl Casters {
     /// Casters of the given bounding spheres (centre, radius), in a scene bounded by sphere
     /// `scene`; `None` without a sphere of positive radius.
@@ -158,9 +168,10 @@ impl World {
     /// the caster points that receivers see. Per caster material photons are aimed at the
     /// material's bounding sphere, or at 1.5 times the sphere of the points seen when the
     /// material's is more than twice that (a caster larger than what receivers see of it: a
-    /// glossy floor). The pilot's numbers are its own (from `seed`), so the spheres, like the
-    /// edge mask, depend on the scene, camera and seed only: each render's estimate is unbiased
-    /// for them, and a resumed render aims the same.
+    /// glossy floor). Then [`PILOT_PHOTONS`] photons are traced at them; if fewer than
+    /// [`MIN_YIELD`] of them reach the camera, none will be. The pilot's numbers are its own
+    /// (from `seed`), so the spheres, like the edge mask, depend on the scene, camera and seed
+    /// only: each render's estimate is unbiased for them, and a resumed render aims the same.
     pub fn aim_caustics(&mut self, cam: &crate::scene::Camera, w: usize, h: usize, seed: u64) {
         self.casters = self.caustic_targets(&cam.rays(w as f32 / h.max(1) as f32), seed);
     }
@@ -226,7 +237,18 @@ impl World {
             })
             .collect();
         let (lo, hi) = self.scene.bounds()?;
-        Casters::from_spheres(spheres, (0.5 * (lo + hi), 0.5 * (hi - lo).length() + 1e-3))
+        let casters = Casters::from_spheres(spheres, (0.5 * (lo + hi), 0.5 * (hi - lo).length() + 1e-3))?;
+        // A pilot of photons: where too few reach the camera (a caster reflecting light where
+        // the receivers it faces are out of view), photons would cost more than they save.
+        let mut hits = 0u32;
+        for j in 0..PILOT_PHOTONS {
+            let mut rng = Sampler::new(crate::sampling::sobol::SamplerKind::Random, seed ^ 0x7068_6f74, j as u64, 0);
+            self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _| hits += 1);
+        }
+        if (hits as f32) < MIN_YIELD * PILOT_PHOTONS as f32 {
+            return None;
+        }
+        Some(casters)
     }
 
     /// Whether a render with settings `st` through `cam` traces caustics from the light: asked
@@ -245,9 +267,23 @@ impl World {
         cam: &CameraRays,
         pixels: f32,
         rng: &mut Sampler,
+        splat: impl FnMut(Vec2, Vec3),
+    ) -> u64 {
+        match &self.casters {
+            Some(c) => self.trace_photon(c, cam, pixels, rng, splat),
+            None => 0,
+        }
+    }
+
+    /// [`Self::caustic_photon`] aimed at `casters`.
+    fn trace_photon(
+        &self,
+        casters: &Casters,
+        cam: &CameraRays,
+        pixels: f32,
+        rng: &mut Sampler,
         mut splat: impl FnMut(Vec2, Vec3),
     ) -> u64 {
-        let Some(casters) = &self.casters else { return 0 };
         let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
         // 1. The direction towards the light.
         let u_mix = rng.next_1d();
