@@ -67,7 +67,9 @@ pub struct RenderArgs {
     /// path tracer. Environment light that a sharp glossy lobe (GGX alpha below 0.1: polished
     /// metal, glossy plastic) reflects onto a rougher surface the camera sees is traced from
     /// the light, and the path tracer leaves those paths out: the sun's reflection of a glossy
-    /// object on the ground arrives as a smooth caustic instead of rare fireflies.
+    /// object on the ground arrives as a smooth caustic instead of rare fireflies. At most 64.
+    /// A pilot aims the photons at the glossy objects the camera's rougher surfaces see, and
+    /// traces none where under 3% of its photons reach the camera (BENCHMARKS.md, session 15).
     #[arg(long, default_value_t = crate::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N")]
     pub photons: f32,
     /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
