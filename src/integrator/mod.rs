@@ -123,8 +123,9 @@ pub struct World {
 /// and seed give another image, so that a render's checkpoint resumes only in a relight that
 /// continues it to the same image (`relight render --resume`). 14: the mirror rule for edge
 /// pixels and the light choice's factor π (session 14); checkpoints from before have none.
-/// 15: caustics traced from the light ([`caustics`], session 15).
-pub const ESTIMATOR_VERSION: u32 = 15;
+/// 15: caustics traced from the light ([`caustics`], session 15); 16: light sampling at their
+/// casters for the diffuse lobe alone.
+pub const ESTIMATOR_VERSION: u32 = 16;
 
 /// What a camera ray sees first (from [`World::appearance`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -753,7 +754,9 @@ impl World {
             let staged = first.filter(|_| depth == 1);
             let facing = match staged {
                 Some(f) => f.facing,
-                None => self.facing_at(sf, wo, strategy, (depth >= 2).then_some(wo_l.z)),
+                // Where the photons carry the caster's glossy lobe, light sampling is for its
+                // diffuse lobe alone: the cosine set, as at a camera hit.
+                None => self.facing_at(sf, wo, strategy, (depth >= 2 && !cut).then_some(wo_l.z)),
             };
             let nee = match staged {
                 Some(f) => Some((f.u_sel, f.u)),
