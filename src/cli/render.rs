@@ -267,10 +267,13 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let ntris = scene.mesh.len();
     let t0 = std::time::Instant::now();
     let mut world = build_world(scene, env, a.light_select, background);
+    let build = t0.elapsed();
+    // The caustics' pilot is part of the render, as the edge mask is: its time counts there.
+    let t1 = std::time::Instant::now();
     if a.photons > 0.0 {
         world.aim_caustics(&cam, w, h, a.seed);
     }
-    let build = t0.elapsed();
+    let pilot = t1.elapsed();
     let ropts = RenderOptions {
         width: w,
         height: h,
@@ -344,7 +347,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     } else if a.resume.as_deref() == Some(ckpt.as_path()) {
         let _ = std::fs::remove_file(&ckpt);
     }
-    let secs = res.time.as_secs_f64().max(1e-9);
+    let secs = (res.time + pilot).as_secs_f64().max(1e-9);
     note!(
         "wrote {} ({}×{}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.3} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
         a.output.display(),

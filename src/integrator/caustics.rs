@@ -240,11 +240,16 @@ impl World {
         let casters = Casters::from_spheres(spheres, (0.5 * (lo + hi), 0.5 * (hi - lo).length() + 1e-3))?;
         // A pilot of photons: where too few reach the camera (a caster reflecting light where
         // the receivers it faces are out of view), photons would cost more than they save.
-        let mut hits = 0u32;
-        for j in 0..PILOT_PHOTONS {
-            let mut rng = Sampler::new(crate::sampling::sobol::SamplerKind::Random, seed ^ 0x7068_6f74, j as u64, 0);
-            self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _| hits += 1);
-        }
+        let hits: u32 = (0..PILOT_PHOTONS)
+            .into_par_iter()
+            .map(|j| {
+                let mut rng =
+                    Sampler::new(crate::sampling::sobol::SamplerKind::Random, seed ^ 0x7068_6f74, j as u64, 0);
+                let mut hit = 0;
+                self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _| hit = 1);
+                hit
+            })
+            .sum();
         if (hits as f32) < MIN_YIELD * PILOT_PHOTONS as f32 {
             return None;
         }

@@ -202,10 +202,16 @@ pub fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
 /// order whatever the thread count.
 const PHOTON_CHUNK: u32 = 1024;
 
+/// Photon chunks traced before their splats are added to the film: bounds the splats held at
+/// once (about 4M photons, under 20 MB of splats at the yields measured) whatever the image
+/// size, photon density and pass length.
+const PHOTON_BATCH: u64 = 4096;
+
 /// Adds the caustics of samples `[first, first + n)` to the film: `M` photons per sample
-/// (`photons_per_sample`), photon `j` of sample `s` with the numbers of sample `s` of "pixel" `j`
-/// in a stream of its own, each splat divided by `M`. Splats are collected per chunk of photons
-/// and added in chunk order, so the sums are the same whatever the thread count. Returns rays.
+/// (`photons_per_sample`), photon `j` of sample `s` with the numbers of point `s · M + j` of
+/// one Owen-scrambled Sobol stream (so that a pass's photons are stratified together), each
+/// splat divided by `M`. Splats are collected per chunk of photons and added in chunk order, a
+/// batch of chunks at a time, so the sums are the same whatever the thread count. Returns rays.
 fn caustic_pass(
     world: &World,
     camera: &crate::scene::CameraRays,
@@ -220,30 +226,32 @@ fn caustic_pass(
     let total = m as u64 * n as u64;
     let chunks = total.div_ceil(PHOTON_CHUNK as u64);
     let seed = opts.seed ^ 0x6361_7573_7469_6373; // "caustics"
-    let out: Vec<(u64, Vec<(usize, Vec3)>)> = (0..chunks)
-        .into_par_iter()
-        .map(|c| {
-            let mut rays = 0;
-            let mut splats = Vec::new();
-            for i in c * PHOTON_CHUNK as u64..((c + 1) * PHOTON_CHUNK as u64).min(total) {
-                let (s, j) = (first + (i / m as u64) as u32, i % m as u64);
-                let index = (s as u64).wrapping_mul(m as u64).wrapping_add(j) as u32;
-                let mut rng = crate::sampling::sobol::Sampler::new(opts.sampler, seed, 0, index);
-                rays += world.caustic_photon(camera, pixels, &mut rng, |p, v| {
-                    let x = ((p.x * w as f32) as usize).min(w - 1);
-                    let y = ((p.y * h as f32) as usize).min(h - 1);
-                    splats.push((y * w + x, v));
-                });
-            }
-            (rays, splats)
-        })
-        .collect();
     let inv = 1.0 / m as f64;
     let mut rays = 0;
-    for (r, splats) in out {
-        rays += r;
-        for (i, v) in splats {
-            film.sum[i] += v.as_dvec3() * inv;
+    for batch in (0..chunks).step_by(PHOTON_BATCH as usize) {
+        let out: Vec<(u64, Vec<(usize, Vec3)>)> = (batch..(batch + PHOTON_BATCH).min(chunks))
+            .into_par_iter()
+            .map(|c| {
+                let mut rays = 0;
+                let mut splats = Vec::new();
+                for i in c * PHOTON_CHUNK as u64..((c + 1) * PHOTON_CHUNK as u64).min(total) {
+                    let (s, j) = (first + (i / m as u64) as u32, i % m as u64);
+                    let index = (s as u64).wrapping_mul(m as u64).wrapping_add(j) as u32;
+                    let mut rng = crate::sampling::sobol::Sampler::new(opts.sampler, seed, 0, index);
+                    rays += world.caustic_photon(camera, pixels, &mut rng, |p, v| {
+                        let x = ((p.x * w as f32) as usize).min(w - 1);
+                        let y = ((p.y * h as f32) as usize).min(h - 1);
+                        splats.push((y * w + x, v));
+                    });
+                }
+                (rays, splats)
+            })
+            .collect();
+        for (r, splats) in out {
+            rays += r;
+            for (i, v) in splats {
+                film.sum[i] += v.as_dvec3() * inv;
+            }
         }
     }
     rays
