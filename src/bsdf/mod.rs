@@ -327,14 +327,22 @@ impl Bsdf {
     /// The core BRDF split into its dielectric and metal parts (both directions above).
     #[inline]
     fn core_parts(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+        let (fd, fm, dv) = self.core_terms(wo, wi);
+        let diel = self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
+        (diel, fm * dv)
+    }
+
+    /// The core BRDF's shared terms: the dielectric and metal Fresnel factors at the half
+    /// vector (Schlick) and `D · V`.
+    #[inline]
+    fn core_terms(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3, f32) {
         let h = (wo + wi).normalize();
         let voh = wo.dot(h).clamp(0.0, 1.0);
         let schlick = (1.0 - voh).powi(5);
         let dv = self.d(h.z) * self.vis(wi.z, wo.z);
         let fd = self.f0 + (Vec3::ONE - self.f0) * schlick;
-        let diel = self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
         let fm = self.base + (Vec3::ONE - self.base) * schlick;
-        (diel, fm * dv)
+        (fd, fm, dv)
     }
 
     /// `f(wo, wi)` (no cosine). Zero below the surface unless the BSDF transmits.
@@ -391,11 +399,7 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z <= 0.0 || self.layers.is_some() {
             return Vec3::ZERO;
         }
-        let h = (wo + wi).normalize();
-        let schlick = (1.0 - wo.dot(h).clamp(0.0, 1.0)).powi(5);
-        let dv = self.d(h.z) * self.vis(wi.z, wo.z);
-        let fd = self.f0 + (Vec3::ONE - self.f0) * schlick;
-        let fm = self.base + (Vec3::ONE - self.base) * schlick;
+        let (fd, fm, dv) = self.core_terms(wo, wi);
         ((1.0 - self.metallic) * self.specular * fd + self.metallic * fm) * dv
     }
 

@@ -25,11 +25,11 @@
 //! lobe) on those paths, and every other path in full (`World::path_from`). Area and
 //! punctual lights are the path tracer's alone.
 //!
-//! **Aiming** ([`World::aim_caustics`]). Before a render a pilot of 64² camera rays, 4 BSDF
+//! **Aiming** ([`World::aim_caustics`]). Before a render a pilot of up to 64² camera rays, 4 BSDF
 //! samples from each hit, finds the caster points that receivers the camera sees look at.
 //! Per caster material photons are aimed at the material's bounding sphere, or, when that is
 //! more than twice the size of the points' own, at 1.5 times the points' sphere. A pilot of
-//! 2048 photons then checks that at least 3% of them reach the camera ([`MIN_YIELD`]). A caster's points
+//! 1024 photons then checks that at least 3% of them reach the camera ([`MIN_YIELD`]). A caster's points
 //! outside every sphere stay with the path tracer, so aiming only where receivers look
 //! (rather than at the whole caster: a glossy floor) costs no bias. The pilot's numbers are
 //! its own, so the spheres depend on the scene, camera and seed only, as the edge mask does.
@@ -89,14 +89,15 @@ pub struct Casters {
     scene: (Vec3, f32),
 }
 
-/// Camera rays of the pilot per film edge ([`World::aim_caustics`]).
+/// Most camera rays of the pilot per film edge ([`World::aim_caustics`]): 64, or one per 4 × 4
+/// pixels on smaller images (48 at 256 × 144), at least 16.
 pub const PILOT_RAYS: usize = 64;
 
 /// BSDF samples per pilot camera ray.
 pub const PILOT_PATHS: u32 = 4;
 
 /// Photons of the pilot ([`World::aim_caustics`]).
-pub const PILOT_PHOTONS: u32 = 2048;
+pub const PILOT_PHOTONS: u32 = 1024;
 
 /// The least share of the pilot's photons that must reach the camera for a render to trace
 /// photons. Measured (8192 pilot photons under the forest probe): the refs plane and sphere
@@ -163,7 +164,7 @@ impl Casters {
 
 impl World {
     /// Aims the caustics' photons for renders through `cam` at `w × h` (and turns them on;
-    /// `casters` is `None` after it when no caster is in sight of a receiver): a pilot of
+    /// `casters` is `None` after it when no caster is in sight of a receiver): a pilot of up to
     /// [`PILOT_RAYS`]² camera rays, each with [`PILOT_PATHS`] BSDF samples from its hit, records
     /// the caster points that receivers see. Per caster material photons are aimed at the
     /// material's bounding sphere, or at 1.5 times the sphere of the points seen when the
@@ -173,22 +174,22 @@ impl World {
     /// (from `seed`), so the spheres, like the edge mask, depend on the scene, camera and seed
     /// only: each render's estimate is unbiased for them, and a resumed render aims the same.
     pub fn aim_caustics(&mut self, cam: &crate::scene::Camera, w: usize, h: usize, seed: u64) {
-        self.casters = self.caustic_targets(&cam.rays(w as f32 / h.max(1) as f32), seed);
+        let edge = (((w * h) as f64 / 16.0).sqrt() as usize).clamp(16, PILOT_RAYS);
+        self.casters = self.caustic_targets(&cam.rays(w as f32 / h.max(1) as f32), edge, seed);
     }
 
-    fn caustic_targets(&self, cam: &CameraRays, seed: u64) -> Option<Casters> {
+    fn caustic_targets(&self, cam: &CameraRays, edge: usize, seed: u64) -> Option<Casters> {
         use crate::sampling::rng::{mix64, Rng};
         use rayon::prelude::*;
         if !cam.is_perspective() || self.env.is_black() {
             return None;
         }
         let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
-        let seen: Vec<(u32, Vec3)> = (0..PILOT_RAYS * PILOT_RAYS)
+        let seen: Vec<(u32, Vec3)> = (0..edge * edge)
             .into_par_iter()
             .flat_map_iter(|i| {
                 let mut rng = Rng::new(mix64(seed ^ 0x7069_6c6f_7400_0000 ^ i as u64));
-                let film =
-                    (Vec2::new((i % PILOT_RAYS) as f32, (i / PILOT_RAYS) as f32) + rng.next_vec2()) / PILOT_RAYS as f32;
+                let film = (Vec2::new((i % edge) as f32, (i / edge) as f32) + rng.next_vec2()) / edge as f32;
                 let (o, d) = cam.ray(film);
                 let mut out = Vec::new();
                 let Some(hit) = self.camera_hit(o, d) else { return out };

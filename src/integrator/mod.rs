@@ -740,9 +740,8 @@ impl World {
         let mut depth = 1;
         // Caustics traced from the light: where the second vertex is a caster and the first a
         // receiver of its caustics, the caster's glossy lobe lights nothing directly here
-        // ([`caustics`]). `escape` is the
-        // share of the BSDF sample's throughput its other lobes carry, for the ray that leaves
-        // the caster.
+        // ([`caustics`]). `escape` is the share of the BSDF sample's throughput its other lobes
+        // carry, for the ray that leaves the caster.
         let mut escape;
         loop {
             let cut = st.caustics
