@@ -7,7 +7,6 @@ mod common;
 use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::Bsdf;
-use relight::image::Image;
 use relight::integrator::caustics::Casters;
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
@@ -25,10 +24,7 @@ fn material(base: f32, metallic: f32, roughness: f32) -> Material {
 
 /// A Lambertian ground (albedo ½) and a unit sphere of `sphere_material` standing on it.
 fn ground_and_sphere(sphere_material: Material) -> Scene {
-    let mut scene = Scene::default();
-    scene.materials.push(Material { specular: 0.0, ..material(0.5, 0.0, 1.0) });
-    quad(Vec3::new(-50.0, 0.0, 50.0), Vec3::new(100.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -100.0), 1.0)
-        .add_to(&mut scene, 0);
+    let mut scene = plane_scene(0.5);
     scene.materials.push(sphere_material);
     sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 48, 24).add_to(&mut scene, 1);
     scene
@@ -155,19 +151,6 @@ fn photons_are_aimed_only_where_receivers_see_casters() {
     assert!(aimed(two, eye).0.casters.is_none(), "brushed steel beside polished copper");
 }
 
-/// Mean of the image's red channel.
-fn mean(img: &Image) -> f64 {
-    img.pixels.iter().map(|p| p.x as f64).sum::<f64>() / img.pixels.len() as f64
-}
-
-/// Mean and standard error of `f(seed)` over seeds `0..k`.
-fn mean_se(k: u64, mut f: impl FnMut(u64) -> f64) -> (f64, f64) {
-    let ms: Vec<f64> = (0..k).map(&mut f).collect();
-    let m = ms.iter().sum::<f64>() / k as f64;
-    let var = ms.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1) as f64;
-    (m, (var / k as f64).sqrt())
-}
-
 /// A glossy metal floor (roughness 0.2, α = 0.04; 4.5 × 5 m, the part that mirrors the sun
 /// into the ceiling) under a Lambertian ceiling (albedo ½, 4 m square, 2 m up) and a sun 40°
 /// high: the camera, under the ceiling, sees its underside, lit almost only by the sun and the
@@ -184,7 +167,7 @@ fn caustic_scene(dome: bool) -> (World, Camera) {
     } else {
         quad(Vec3::new(0.0, 0.0, 2.5), Vec3::new(4.5, 0.0, 0.0), Vec3::new(0.0, 0.0, -5.0), 1.0).add_to(&mut scene, 0);
     }
-    scene.materials.push(Material { specular: 0.0, ..material(0.5, 0.0, 1.0) });
+    scene.materials.push(lambert(0.5));
     quad(Vec3::new(-2.0, 2.0, 2.0), Vec3::new(4.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -4.0), 1.0).add_to(&mut scene, 1);
     let sun = Vec3::new(40f32.to_radians().cos(), 40f32.to_radians().sin(), 0.0);
     let c0 = CubeMap::constant(16, Vec3::ZERO);
@@ -223,7 +206,7 @@ fn caustics_agree(dome: bool) {
     assert!(world.casters.is_some());
     let (w, h) = (24, 24);
     let run = |caustics: bool, spp: u32| {
-        mean_se(16, |seed| {
+        seeds_mean_se(16, |seed| {
             let mut o = opts(w, h, spp, seed, Strategy::MisNormal, 8);
             o.settings.split = 4;
             o.settings.photons = if caustics { 16.0 } else { 0.0 };
@@ -238,7 +221,7 @@ fn caustics_agree(dome: bool) {
     // The path tracer's share of those paths: the same camera rays and numbers with and
     // without them left out.
     let rays = cam.rays(w as f32 / h as f32);
-    let share = mean_se(16, |seed| {
+    let share = seeds_mean_se(16, |seed| {
         let mut sum = 0.0;
         for i in 0..w * h {
             let pixel = PixelSampler::new(SamplerKind::Sobol, seed, i as u64);

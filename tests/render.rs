@@ -17,16 +17,6 @@ use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::scene::demo::{quad, sphere};
 use relight::scene::{Camera, Material, Scene};
 
-fn lambert(c: f32) -> Material {
-    Material {
-        base_color: Vec4::new(c, c, c, 1.0),
-        metallic: 0.0,
-        roughness: 1.0,
-        specular: 0.0,
-        ..Material::default()
-    }
-}
-
 /// A unit Lambertian sphere of albedo `albedo` at the origin (32 × 16 segments).
 fn lambert_sphere(albedo: f32) -> Scene {
     let mut scene = Scene::default();
@@ -35,16 +25,9 @@ fn lambert_sphere(albedo: f32) -> Scene {
     scene
 }
 
-fn mean(img: &Image) -> f64 {
-    img.pixels.iter().map(|p| p.x as f64).sum::<f64>() / img.pixels.len() as f64
-}
-
 /// Mean of the image and its standard error over `k` independent renders (seeds 0..k).
 fn mean_se(k: u64, mut f: impl FnMut(u64) -> Image) -> (f64, f64) {
-    let ms: Vec<f64> = (0..k).map(|s| mean(&f(s))).collect();
-    let m = ms.iter().sum::<f64>() / k as f64;
-    let var = ms.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1) as f64;
-    (m, (var / k as f64).sqrt())
+    seeds_mean_se(k, |s| mean(&f(s)))
 }
 
 const ALL: [Strategy; 7] = [
@@ -102,14 +85,6 @@ fn white_furnace_every_strategy() {
 fn upper_sky(ls: f32) -> CubeMap {
     let c0 = CubeMap::constant(16, Vec3::ZERO);
     CubeMap::from_fn(16, |f, x, y| if c0.texel_dir(f, x, y).y > 0.0 { Vec3::splat(ls) } else { Vec3::ZERO })
-}
-
-fn plane_scene(albedo: f32) -> Scene {
-    let mut scene = Scene::default();
-    scene.materials.push(lambert(albedo));
-    quad(Vec3::new(-50.0, 0.0, 50.0), Vec3::new(100.0, 0.0, 0.0), Vec3::new(0.0, 0.0, -100.0), 1.0)
-        .add_to(&mut scene, 0);
-    scene
 }
 
 #[test]

@@ -364,8 +364,7 @@ impl Bsdf {
     /// the light ([`crate::integrator::caustics`]); `None` otherwise.
     #[inline]
     pub fn caster_alpha(&self) -> Option<f32> {
-        let weight = self.metallic + (1.0 - self.metallic) * self.specular;
-        (self.layers.is_none() && self.alpha < CAUSTIC_ALPHA && weight > 0.0).then_some(self.alpha)
+        (self.layers.is_none() && self.lobe_alpha() < CAUSTIC_ALPHA).then_some(self.alpha)
     }
 
     /// The GGX α of the glossy lobe, infinite for a BSDF without one (no specular or metal
@@ -390,6 +389,18 @@ impl Bsdf {
     #[inline]
     pub fn receives_from(&self, caster_alpha: f32) -> bool {
         self.layers.is_none() && self.lobe_alpha() >= CAUSTIC_ALPHA.max(CAUSTIC_RATIO * caster_alpha)
+    }
+
+    /// The core BRDF without its GGX part (both directions above): the diffuse lobe
+    /// `(1 − m)·(base/π)·(1 − s·max F_d)`, [`Self::eval`] minus [`Self::eval_glossy`] in one
+    /// evaluation.
+    #[inline]
+    pub fn eval_diffuse(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        if wo.z <= 0.0 || wi.z <= 0.0 || self.layers.is_some() {
+            return Vec3::ZERO;
+        }
+        let (fd, _, _) = self.core_terms(wo, wi);
+        (1.0 - self.metallic) * self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd))
     }
 
     /// The GGX part of the core BRDF (both directions above): `(1 − m)·s·F_d·D·V + m·F_m·D·V`,

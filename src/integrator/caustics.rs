@@ -63,6 +63,7 @@
 
 use super::{Settings, World};
 use crate::bsdf::microfacet;
+use crate::sampling::distrib::Distribution1D;
 use crate::sampling::sobol::Sampler;
 use crate::sampling::warp::{concentric_disk, orthonormal_basis, uniform_sphere};
 use crate::scene::CameraRays;
@@ -82,9 +83,8 @@ pub const PHOTONS_PER_PIXEL: f32 = 0.25;
 pub struct Casters {
     /// Centre and radius of each sphere (one per caster material the pilot saw).
     spheres: Vec<(Vec3, f32)>,
-    /// Probability of each sphere, `∝ r²`, and its running sum.
-    prob: Vec<f32>,
-    cdf: Vec<f32>,
+    /// Each sphere's probability, `∝ r²`.
+    choice: Distribution1D,
     /// Centre and radius of the whole scene's bounding sphere (photons start outside it).
     scene: (Vec3, f32),
 }
@@ -109,18 +109,12 @@ impl Casters {
     /// Casters of the given bounding spheres (centre, radius), in a scene bounded by sphere
     /// `scene`; `None` without a sphere of positive radius.
     pub fn from_spheres(spheres: Vec<(Vec3, f32)>, scene: (Vec3, f32)) -> Option<Casters> {
-        let total: f32 = spheres.iter().map(|s| s.1 * s.1).sum();
+        let area: Vec<f32> = spheres.iter().map(|s| s.1 * s.1).collect();
+        let total: f32 = area.iter().sum();
         if !(total > 0.0 && total.is_finite()) {
             return None;
         }
-        let prob: Vec<f32> = spheres.iter().map(|s| s.1 * s.1 / total).collect();
-        let mut cdf = Vec::with_capacity(prob.len());
-        let mut acc = 0.0;
-        for p in &prob {
-            acc += p;
-            cdf.push(acc);
-        }
-        Some(Casters { spheres, prob, cdf, scene })
+        Some(Casters { choice: Distribution1D::new(&area), spheres, scene })
     }
 
     /// A line along `dir` (unit) aimed at the casters: sphere `k` chosen by `u_k` with
@@ -128,7 +122,7 @@ impl Casters {
     /// of `u`). Returns `q` and the line's density per unit area of the plane across `dir`,
     /// [`Self::line_density`].
     pub fn sample_line(&self, dir: Vec3, u_k: f32, u: Vec2) -> (Vec3, f32) {
-        let k = self.cdf.iter().position(|&c| u_k < c).unwrap_or(self.spheres.len() - 1);
+        let (k, _, _) = self.choice.sample_discrete(u_k);
         let (c, r) = self.spheres[k];
         let (e1, e2) = orthonormal_basis(dir);
         let disk = concentric_disk(u) * r;
@@ -151,11 +145,11 @@ impl Casters {
     /// `Σ P_i / (π r_i²)` over the disks it crosses.
     pub fn line_density(&self, q: Vec3, dir: Vec3) -> f32 {
         let mut rho = 0.0;
-        for (&(c, r), &p) in self.spheres.iter().zip(&self.prob) {
+        for (i, &(c, r)) in self.spheres.iter().enumerate() {
             let v = c - q;
             let off = v - dir * v.dot(dir);
             if off.length_squared() < r * r {
-                rho += p / (std::f32::consts::PI * r * r);
+                rho += self.choice.pmf(i) / (std::f32::consts::PI * r * r);
             }
         }
         rho

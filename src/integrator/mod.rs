@@ -771,10 +771,7 @@ impl World {
                     if let Some(s) = s {
                         let wi_l = sf.to_local(s.dir);
                         if sf.side_ok(s.dir, wi_l) {
-                            let mut f = sf.bsdf.eval(wo_l, wi_l);
-                            if cut {
-                                f = (f - sf.bsdf.eval_glossy(wo_l, wi_l)).max(Vec3::ZERO);
-                            }
+                            let f = if cut { sf.bsdf.eval_diffuse(wo_l, wi_l) } else { sf.bsdf.eval(wo_l, wi_l) };
                             if f != Vec3::ZERO {
                                 *rays += 1;
                                 let org = self.offset(sf.p, sf.ng, s.dir);
@@ -853,9 +850,9 @@ impl World {
                 break;
             }
             escape = cut.then(|| {
-                let g = sf.bsdf.eval_glossy(wo_l, wi_l);
-                let share = |f: f32, g: f32| if f > 0.0 { ((f - g) / f).max(0.0) } else { 0.0 };
-                Vec3::new(share(f.x, g.x), share(f.y, g.y), share(f.z, g.z))
+                let d = sf.bsdf.eval_diffuse(wo_l, wi_l);
+                let share = |f: f32, d: f32| if f > 0.0 { (d / f).min(1.0) } else { 0.0 };
+                Vec3::new(share(f.x, d.x), share(f.y, d.y), share(f.z, d.z))
             });
             beta *= f * (wi_l.z.abs() / pdf);
             if beta == Vec3::ZERO || !beta.is_finite() {

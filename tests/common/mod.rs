@@ -197,3 +197,41 @@ pub fn exact_irradiance(cube: &relight::probe::CubeMap, nrm: Vec3) -> f64 {
     }
     e
 }
+
+/// A Lambertian material of albedo `c` (metallic 0, specular 0, roughness 1).
+pub fn lambert(c: f32) -> relight::scene::Material {
+    relight::scene::Material {
+        base_color: glam::Vec4::new(c, c, c, 1.0),
+        metallic: 0.0,
+        roughness: 1.0,
+        specular: 0.0,
+        ..Default::default()
+    }
+}
+
+/// A Lambertian ground of albedo `albedo`: a 100 m square at y = 0, material 0.
+pub fn plane_scene(albedo: f32) -> relight::scene::Scene {
+    let mut scene = relight::scene::Scene::default();
+    scene.materials.push(lambert(albedo));
+    relight::scene::demo::quad(
+        Vec3::new(-50.0, 0.0, 50.0),
+        Vec3::new(100.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, -100.0),
+        1.0,
+    )
+    .add_to(&mut scene, 0);
+    scene
+}
+
+/// Mean of an image's red channel.
+pub fn mean(img: &Image) -> f64 {
+    img.pixels.iter().map(|p| p.x as f64).sum::<f64>() / img.pixels.len() as f64
+}
+
+/// Mean of `f(seed)` over seeds `0..k` and its standard error.
+pub fn seeds_mean_se(k: u64, mut f: impl FnMut(u64) -> f64) -> (f64, f64) {
+    let ms: Vec<f64> = (0..k).map(&mut f).collect();
+    let m = ms.iter().sum::<f64>() / k as f64;
+    let var = ms.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1) as f64;
+    (m, (var / k as f64).sqrt())
+}
