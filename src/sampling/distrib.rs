@@ -73,7 +73,9 @@ fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
     // compiler vectorises: its loads are independent, where each step of a binary search waits
     // for the previous one's (the normal-bin light's CDFs have 9 to 65 entries).
     let count = if cdf.len() <= SHORT_CDF {
-        cdf.iter().map(|&c| (c <= u) as usize).sum()
+        // Counted in u32 lanes: a usize count makes the compiler widen every comparison mask
+        // to 64 bits, half as many per instruction.
+        cdf.iter().map(|&c| (c <= u) as u32).sum::<u32>() as usize
     } else {
         cdf.partition_point(|&c| c <= u)
     };
@@ -161,7 +163,6 @@ pub struct Distribution2D {
     /// Normalised joint pmf of every cell.
     pmf: Vec<f32>,
     cond_cdf: Vec<f32>,
-    row_sums: Vec<f32>,
     marginal: Distribution1D,
 }
 
@@ -190,7 +191,7 @@ impl Distribution2D {
                 *p *= m;
             }
         });
-        Distribution2D { nu, nv, pmf, cond_cdf, row_sums, marginal }
+        Distribution2D { nu, nv, pmf, cond_cdf, marginal }
     }
 
     /// Grid width (columns).
@@ -238,7 +239,10 @@ impl Distribution2D {
     pub fn sample_cell(&self, u: Vec2) -> (usize, usize, Vec2) {
         let (row, ry) = sample_cdf(&self.marginal.cdf, u.y);
         let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
-        let (col, rx) = if self.row_sums[row] > 0.0 { sample_cdf(cdf, u.x) } else { (0, u.x) };
+        // A row of zero weight has a zero-width interval in the marginal CDF, which the search
+        // never picks (`sample_cdf`), unless every weight is 0: only then is the conditional
+        // CDF of the chosen row that of no function.
+        let (col, rx) = if self.is_zero() { (0, u.x) } else { sample_cdf(cdf, u.x) };
         (col, row, Vec2::new(rx, ry))
     }
 
@@ -337,6 +341,24 @@ mod tests {
         assert_eq!(d.pmf(0), 0.0);
         let d2 = Distribution2D::new(&[0.0; 6], 3, 2);
         assert!(d2.is_zero());
+    }
+
+    #[test]
+    fn zero_rows_are_never_chosen() {
+        // Rows 0, 2, 3 and 5 of 6 weigh nothing (row 5 trailing): the conditional search must
+        // never run in them, since sampling no longer checks a row's sum (only the all-zero
+        // distribution's), and u at the CDF's own values must not slip into them either.
+        let (nu, nv) = (3, 6);
+        let w: Vec<f32> =
+            (0..nu * nv).map(|i| if [1, 4].contains(&(i / nu)) { 1.0 + (i % nu) as f32 } else { 0.0 }).collect();
+        let d = Distribution2D::new(&w, nu, nv);
+        let mut rng = Rng::new(5);
+        let mut us: Vec<f32> = d.marginal.cdf.iter().copied().filter(|&c| c < 1.0).collect();
+        us.extend((0..20_000).map(|_| rng.next_f32()));
+        for (k, uy) in us.into_iter().enumerate() {
+            let (c, r, _) = d.sample_cell(Vec2::new(rng.next_f32(), uy));
+            assert!(d.pmf(c, r) > 0.0, "sample {k}: u.y = {uy} chose ({c}, {r})");
+        }
     }
 
     #[test]
