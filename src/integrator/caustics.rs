@@ -25,8 +25,8 @@
 //! lobe) on those paths, and every other path in full (`World::path_from`). Area and
 //! punctual lights are the path tracer's alone.
 //!
-//! **Aiming** ([`World::aim_caustics`]). Before a render a pilot of up to 64² camera rays, 4 BSDF
-//! samples from each hit, finds the caster points that receivers the camera sees look at.
+//! **Aiming** ([`World::aim_caustics`]). Before a render a pilot of up to 64² camera rays, one
+//! BSDF sample from each hit, finds the caster points that receivers the camera sees look at.
 //! Per caster material photons are aimed at the material's bounding sphere, or, when that is
 //! more than twice the size of the points' own, at 1.5 times the points' sphere. A pilot of
 //! 1024 photons then checks that at least 3% of them reach the camera ([`MIN_YIELD`]). A caster's points
@@ -93,8 +93,13 @@ pub struct Casters {
 /// pixels on smaller images (48 at 256 × 144), at least 16.
 pub const PILOT_RAYS: usize = 64;
 
-/// BSDF samples per pilot camera ray.
-pub const PILOT_PATHS: u32 = 4;
+/// BSDF samples per pilot camera ray. One aims as 4 did (session 15): the same images to the
+/// bit on the refs plane and sphere (40 seeds), the demo at 256 × 144 (80 seeds), 256² and
+/// 960 × 540, the materials scene, the Cornell box, ClearCoatTest, DamagedHelmet and
+/// FlightHelmet, for a quarter of the pilot's BSDF rays (BENCHMARKS.md, session 16). Fewer
+/// camera rays do not: at one per 8 × 8 pixels a caster can get so few points that their
+/// sphere replaces its material's (demo seed 28: 4 points instead of 26).
+pub const PILOT_PATHS: u32 = 1;
 
 /// Photons of the pilot ([`World::aim_caustics`]).
 pub const PILOT_PHOTONS: u32 = 1024;
