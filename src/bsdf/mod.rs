@@ -354,8 +354,21 @@ impl Bsdf {
         if wo.z <= 0.0 || wi.z <= 0.0 {
             return Vec3::ZERO;
         }
+        if self.only_diffuse() {
+            // What the general form gives with m = s = 0, to the bit (its GGX terms are finite
+            // and multiplied by 0), without computing them: a Lambertian ground's every light
+            // sample and BSDF sample evaluates here.
+            return self.base * FRAC_1_PI;
+        }
         let (diel, metal) = self.core_parts(wo, wi);
         (1.0 - self.metallic) * diel + self.metallic * metal
+    }
+
+    /// True for a core BSDF with neither a metal nor a specular weight (`m = s = 0`, a base
+    /// colour that is not black): the Lambertian `base / π`, sampled by its cosine alone.
+    #[inline]
+    pub fn only_diffuse(&self) -> bool {
+        self.layers.is_none() && matches!(self.select, LobeSelect::Fixed(p) if p <= 0.0)
     }
 
     /// The GGX α of this BSDF's glossy lobe when it is a **caustic caster**: a core BSDF (no
@@ -398,6 +411,9 @@ impl Bsdf {
     pub fn eval_diffuse(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         if wo.z <= 0.0 || wi.z <= 0.0 || self.layers.is_some() {
             return Vec3::ZERO;
+        }
+        if self.only_diffuse() {
+            return self.base * FRAC_1_PI;
         }
         let (fd, _, _) = self.core_terms(wo, wi);
         (1.0 - self.metallic) * self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd))
@@ -623,6 +639,49 @@ impl Bsdf {
             (wi.z > 0.0).then_some(wi)
         } else {
             Some(cosine_hemisphere(u))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::rng::Rng;
+    use crate::sampling::warp::uniform_hemisphere;
+
+    #[test]
+    fn a_lambertian_evaluates_as_the_general_form_to_the_bit() {
+        // The shortcut for m = s = 0 must give what the core BRDF's general form gives, for any
+        // base colour, roughness and IOR, and apply to nothing else.
+        let mut rng = Rng::new(9);
+        let mut n = 0;
+        for k in 0..200 {
+            let base = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let (rough, ior) = (rng.next_f32(), 1.0 + rng.next_f32());
+            let b = Bsdf::new(base, 0.0, rough, 0.0, Vec3::ONE, ior);
+            assert!(b.only_diffuse(), "case {k}");
+            for _ in 0..20 {
+                let (wo, wi) = (uniform_hemisphere(rng.next_vec2()), uniform_hemisphere(rng.next_vec2()));
+                let (diel, metal) = b.core_parts(wo, wi);
+                let general = (1.0 - b.metallic) * diel + b.metallic * metal;
+                if !general.is_finite() {
+                    continue;
+                }
+                assert_eq!(b.eval(wo, wi).to_array().map(f32::to_bits), general.to_array().map(f32::to_bits));
+                let d = (1.0 - b.metallic) * b.base * FRAC_1_PI * (1.0 - b.specular * max3(b.core_terms(wo, wi).0));
+                assert_eq!(b.eval_diffuse(wo, wi).to_array().map(f32::to_bits), d.to_array().map(f32::to_bits));
+                n += 1;
+            }
+        }
+        assert!(n > 3000, "{n} finite cases");
+        for b in [
+            Bsdf::new(Vec3::splat(0.5), 0.0, 0.5, 0.01, Vec3::ONE, 1.5),
+            Bsdf::new(Vec3::splat(0.5), 0.01, 0.5, 0.0, Vec3::ONE, 1.5),
+            Bsdf::new(Vec3::ZERO, 0.0, 0.5, 0.0, Vec3::ONE, 1.5),
+            Bsdf::lambert(Vec3::splat(0.5))
+                .with_layers(&Layers { sheen_color: Vec3::splat(0.5), ..Layers::default() }, Vec3::ONE),
+        ] {
+            assert!(!b.only_diffuse(), "{b:?}");
         }
     }
 }
