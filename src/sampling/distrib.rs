@@ -67,7 +67,6 @@ const SHORT_CDF: usize = 80;
 /// [0, 1) within the interval, so that one random number can be reused.
 #[inline]
 fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
-    let n = cdf.len() - 1;
     // The number of entries `<= u` (the CDF is non-decreasing, so this is the binary search's
     // partition point). Up to SHORT_CDF entries it is counted by a linear scan, which the
     // compiler vectorises: its loads are independent, where each step of a binary search waits
@@ -79,10 +78,60 @@ fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
     } else {
         cdf.partition_point(|&c| c <= u)
     };
+    interval_of(cdf, count, u)
+}
+
+/// The interval and remapped `u` of [`sample_cdf`], from `count`, the number of CDF entries
+/// `<= u`.
+#[inline(always)]
+fn interval_of(cdf: &[f32], count: usize, u: f32) -> (usize, f32) {
+    let n = cdf.len() - 1;
     let i = count.saturating_sub(1).min(n - 1);
     let w = cdf[i + 1] - cdf[i];
     let r = if w > 0.0 { ((u - cdf[i]) / w).clamp(0.0, ONE_MINUS_EPSILON) } else { 0.0 };
     (i, r)
+}
+
+/// The guide table of a CDF longer than [`SHORT_CDF`] with `g` slots (`g` a power of two, at
+/// most 2²⁴): entry `k` of its `g + 1` is the number of CDF entries `<= k/g` (the index table
+/// of Chen and Asau 1974; Devroye 1986, §III.2.4). Empty for a short CDF, which is scanned.
+fn build_guide(cdf: &[f32], g: usize) -> Vec<u32> {
+    if cdf.len() <= SHORT_CDF {
+        return Vec::new();
+    }
+    let mut guide = vec![0; g + 1];
+    fill_guide(cdf, &mut guide);
+    guide
+}
+
+/// Fills `guide` (`g + 1` entries, `g` a power of two) as [`build_guide`] does, in one pass:
+/// the CDF is non-decreasing, so each slot's count starts where the last one's ended.
+fn fill_guide(cdf: &[f32], guide: &mut [u32]) {
+    let g = guide.len() - 1;
+    debug_assert!(g.is_power_of_two() && g <= 1 << 24);
+    let mut count = 0;
+    for (k, out) in guide.iter_mut().enumerate() {
+        let e = k as f32 / g as f32;
+        while count < cdf.len() && cdf[count] <= e {
+            count += 1;
+        }
+        *out = count as u32;
+    }
+}
+
+/// [`sample_cdf`] with the CDF's guide table from [`build_guide`]: exactly the same interval
+/// and remapped `u`, the bisection confined to one slot. With `k = ⌊u g⌋` (exact: `g` is a
+/// power of two), `k/g <= u < (k+1)/g`, so the count of entries `<= u` lies between the
+/// slot's two guide entries.
+#[inline]
+fn sample_cdf_guided(cdf: &[f32], guide: &[u32], u: f32) -> (usize, f32) {
+    if guide.len() < 2 {
+        return sample_cdf(cdf, u);
+    }
+    let g = guide.len() - 1;
+    let k = ((u * g as f32) as usize).min(g - 1);
+    let (lo, hi) = (guide[k] as usize, guide[k + 1] as usize);
+    interval_of(cdf, lo + cdf[lo..hi].partition_point(|&c| c <= u), u)
 }
 
 /// A piecewise-constant 1D distribution over `n` equal intervals of [0, 1).
@@ -91,6 +140,8 @@ pub struct Distribution1D {
     /// Normalised pmf.
     func: Vec<f32>,
     cdf: Vec<f32>,
+    /// The CDF's guide table (empty for a short CDF).
+    guide: Vec<u32>,
     sum: f64,
 }
 
@@ -101,7 +152,9 @@ impl Distribution1D {
         let mut func = weights.to_vec();
         let mut cdf = vec![0.0; func.len() + 1];
         let sum = build_cdf(&mut func, &mut cdf);
-        Distribution1D { func, cdf, sum }
+        // About one CDF entry per slot.
+        let guide = build_guide(&cdf, func.len().next_power_of_two().min(1 << 16));
+        Distribution1D { func, cdf, guide, sum }
     }
 
     /// Number of intervals.
@@ -133,14 +186,14 @@ impl Distribution1D {
     /// Chooses an interval with probability `pmf(i)`: returns `(i, pmf, u_remapped)`.
     #[inline]
     pub fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
-        let (i, r) = sample_cdf(&self.cdf, u);
+        let (i, r) = sample_cdf_guided(&self.cdf, &self.guide, u);
         (i, self.pmf(i), r)
     }
 
     /// Samples `x` in [0, 1) with density `pdf(x) = n · pmf(⌊x n⌋)`: returns `(x, pdf, i)`.
     #[inline]
     pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
-        let (i, r) = sample_cdf(&self.cdf, u);
+        let (i, r) = sample_cdf_guided(&self.cdf, &self.guide, u);
         let n = self.len() as f32;
         (((i as f32 + r) / n).min(ONE_MINUS_EPSILON), self.pmf(i) * n, i)
     }
@@ -163,6 +216,10 @@ pub struct Distribution2D {
     /// Normalised joint pmf of every cell.
     pmf: Vec<f32>,
     cond_cdf: Vec<f32>,
+    /// The guide tables of the conditional CDFs, `row_guide + 1` entries per row (none when
+    /// the rows are short).
+    cond_guide: Vec<u32>,
+    row_guide: usize,
     marginal: Distribution1D,
 }
 
@@ -191,7 +248,17 @@ impl Distribution2D {
                 *p *= m;
             }
         });
-        Distribution2D { nu, nv, pmf, cond_cdf, marginal }
+        // About four CDF entries per slot: a row's guide is a quarter of its CDF's size.
+        let row_guide = (nu.next_power_of_two() / 4).clamp(16, 1 << 12);
+        let mut cond_guide: Vec<u32> = Vec::new();
+        if nu + 1 > SHORT_CDF {
+            cond_guide = vec![0; nv * (row_guide + 1)];
+            cond_guide
+                .par_chunks_mut(row_guide + 1)
+                .zip(cond_cdf.par_chunks(nu + 1))
+                .for_each(|(guide, cdf)| fill_guide(cdf, guide));
+        }
+        Distribution2D { nu, nv, pmf, cond_cdf, cond_guide, row_guide, marginal }
     }
 
     /// Grid width (columns).
@@ -237,12 +304,14 @@ impl Distribution2D {
     /// wasted when the caller does not need it): `(col, row, u_remapped)`.
     #[inline]
     pub fn sample_cell(&self, u: Vec2) -> (usize, usize, Vec2) {
-        let (row, ry) = sample_cdf(&self.marginal.cdf, u.y);
+        let (row, ry) = sample_cdf_guided(&self.marginal.cdf, &self.marginal.guide, u.y);
         let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
+        let g = self.row_guide + 1;
+        let guide = self.cond_guide.get(row * g..(row + 1) * g).unwrap_or(&[]);
         // A row of zero weight has a zero-width interval in the marginal CDF, which the search
         // never picks (`sample_cdf`), unless every weight is 0: only then is the conditional
         // CDF of the chosen row that of no function.
-        let (col, rx) = if self.is_zero() { (0, u.x) } else { sample_cdf(cdf, u.x) };
+        let (col, rx) = if self.is_zero() { (0, u.x) } else { sample_cdf_guided(cdf, guide, u.x) };
         (col, row, Vec2::new(rx, ry))
     }
 
@@ -297,6 +366,50 @@ mod tests {
                 assert_eq!(sample_cdf(&d.cdf, u).0, i, "n = {n}, u = {u}");
                 assert!(d.pmf(i) > 0.0, "n = {n}, u = {u}: chose a zero-weight interval");
             }
+        }
+    }
+
+    #[test]
+    fn guided_searches_find_what_bisection_finds() {
+        // Long CDFs with flat runs (zero weights, a trailing one too) and steep steps: the
+        // guided search must give the plain search's interval and remapped u to the bit, at
+        // random u, at the CDF's own values, at the slots' edges k/g and just below them.
+        let mut rng = Rng::new(13);
+        for n in [SHORT_CDF, SHORT_CDF + 1, 100, 257, 1000, 1537] {
+            let w: Vec<f32> = (0..n)
+                .map(|i| match i % 7 {
+                    0 | 3 => 0.0,
+                    5 => 100.0 * rng.next_f32(),
+                    _ => rng.next_f32(),
+                })
+                .collect();
+            let d = Distribution1D::new(&w);
+            for g in [16, 64, n.next_power_of_two()] {
+                let guide = build_guide(&d.cdf, g);
+                assert!(!guide.is_empty() && guide.len() == g + 1, "n = {n}");
+                let mut us: Vec<f32> = d.cdf.clone();
+                for k in 0..g {
+                    let e = k as f32 / g as f32;
+                    us.extend([e, f32::from_bits(e.to_bits().saturating_sub(1))]);
+                }
+                us.extend((0..2000).map(|_| rng.next_f32()));
+                for u in us.into_iter().filter(|u| (0.0..1.0).contains(u)) {
+                    let (a, b) = (sample_cdf(&d.cdf, u), sample_cdf_guided(&d.cdf, &guide, u));
+                    assert_eq!((a.0, a.1.to_bits()), (b.0, b.1.to_bits()), "n = {n}, g = {g}, u = {u}");
+                }
+            }
+        }
+        // And through the 2D distribution's rows (257 columns: guided) against bisection.
+        let (nu, nv) = (256, 12);
+        let w: Vec<f32> = (0..nu * nv).map(|i| if i % 5 == 0 { 0.0 } else { rng.next_f32() }).collect();
+        let d = Distribution2D::new(&w, nu, nv);
+        assert_eq!(d.cond_guide.len(), nv * (d.row_guide + 1));
+        for _ in 0..5000 {
+            let u = rng.next_vec2();
+            let (row, ry) = sample_cdf(&d.marginal.cdf, u.y);
+            let (col, rx) = sample_cdf(&d.cond_cdf[row * (nu + 1)..(row + 1) * (nu + 1)], u.x);
+            let (c, r, rem) = d.sample_cell(u);
+            assert_eq!((c, r, rem.x.to_bits(), rem.y.to_bits()), (col, row, rx.to_bits(), ry.to_bits()));
         }
     }
 
