@@ -248,8 +248,9 @@ impl Distribution2D {
                 *p *= m;
             }
         });
-        // About four CDF entries per slot: a row's guide is a quarter of its CDF's size.
-        let row_guide = (nu.next_power_of_two() / 4).clamp(16, 1 << 12);
+        // About four CDF entries per slot (a row's guide a quarter of its CDF's size), at most
+        // 256 slots (a 6×4096² cube's rows: 16 entries per slot, guides 6% of the CDFs).
+        let row_guide = (nu.next_power_of_two() / 4).clamp(16, 1 << 8);
         let mut cond_guide: Vec<u32> = Vec::new();
         if nu + 1 > SHORT_CDF {
             cond_guide = vec![0; nv * (row_guide + 1)];
