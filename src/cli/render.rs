@@ -311,8 +311,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
         }
     }
     // What the same settings render changes between versions of relight (session 14: edge
-    // pixels on mirrors, the light choice's π; session 15: caustics from the light); a checkpoint resumes only in the relight that
-    // made it, or one that renders the same.
+    // pixels on mirrors, the light choice's π; session 15: caustics from the light); a
+    // checkpoint resumes only in the relight that made it, or one that renders the same.
     key["estimator"] = crate::integrator::ESTIMATOR_VERSION.into();
     key["photons"] = a.photons.into();
     let key = key.to_string();

@@ -227,6 +227,8 @@ fn caustic_pass(
     let chunks = total.div_ceil(PHOTON_CHUNK as u64);
     let seed = opts.seed ^ 0x6361_7573_7469_6373; // "caustics"
     let inv = 1.0 / m as f64;
+    // The stream's hashes of (seed, pixel 0), computed once rather than once per photon.
+    let stream = PixelSampler::new(opts.sampler, seed, 0);
     let mut rays = 0;
     for batch in (0..chunks).step_by(PHOTON_BATCH as usize) {
         let out: Vec<(u64, Vec<(usize, Vec3)>)> = (batch..(batch + PHOTON_BATCH).min(chunks))
@@ -237,7 +239,7 @@ fn caustic_pass(
                 for i in c * PHOTON_CHUNK as u64..((c + 1) * PHOTON_CHUNK as u64).min(total) {
                     let (s, j) = (first + (i / m as u64) as u32, i % m as u64);
                     let index = (s as u64).wrapping_mul(m as u64).wrapping_add(j) as u32;
-                    let mut rng = crate::sampling::sobol::Sampler::new(opts.sampler, seed, 0, index);
+                    let mut rng = stream.sample(index);
                     rays += world.caustic_photon(camera, pixels, &mut rng, |p, v| {
                         let x = ((p.x * w as f32) as usize).min(w - 1);
                         let y = ((p.y * h as f32) as usize).min(h - 1);
