@@ -75,7 +75,34 @@ pub struct TexRef {
     pub transform: Mat3,
 }
 
+/// Texel index `x` of a row or column of `n` texels under wrap mode `w`. Indices inside
+/// `[0, n)` are their own texel in every mode, and bilinear taps almost always are, so they
+/// skip the modes' integer division.
+#[inline]
 fn wrap(x: i64, n: usize, w: Wrap) -> usize {
+    if (0..n as i64).contains(&x) {
+        return x as usize;
+    }
+    wrap_outside(x, n, w)
+}
+
+/// The texels of indices `x` and `x + 1` (a bilinear footprint's two columns or rows) under
+/// wrap mode `w`. Repeating, the second follows from the first without a division, and a
+/// power-of-two size takes no division at all (`x mod n` is then `x & (n − 1)`, negative `x`
+/// included, in two's complement).
+#[inline]
+fn wrap_pair(x: i64, n: usize, w: Wrap) -> (usize, usize) {
+    match w {
+        Wrap::Repeat => {
+            let a = if n.is_power_of_two() { (x & (n as i64 - 1)) as usize } else { wrap(x, n, w) };
+            (a, if a + 1 == n { 0 } else { a + 1 })
+        }
+        _ => (wrap(x, n, w), wrap(x + 1, n, w)),
+    }
+}
+
+/// [`wrap`] for any `x`: the modes' definitions (glTF 2.0 `sampler.wrapS` / `wrapT`).
+fn wrap_outside(x: i64, n: usize, w: Wrap) -> usize {
     let n = n as i64;
     (match w {
         Wrap::Repeat => x.rem_euclid(n),
@@ -155,11 +182,13 @@ impl Texture {
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
         let (x0, y0) = (x0 as i64, y0 as i64);
-        let t = |xi: i64, yi: i64| {
-            self.texels.get(wrap(yi, self.height, self.wrap_t) * self.width + wrap(xi, self.width, self.wrap_s))
-        };
-        let top = t(x0, y0).lerp(t(x0 + 1, y0), fx);
-        let bot = t(x0, y0 + 1).lerp(t(x0 + 1, y0 + 1), fx);
+        // The footprint's two columns and two rows, each wrapped once rather than once per tap.
+        let (c0, c1) = wrap_pair(x0, self.width, self.wrap_s);
+        let (r0, r1) = wrap_pair(y0, self.height, self.wrap_t);
+        let (r0, r1) = (r0 * self.width, r1 * self.width);
+        let t = |row: usize, col: usize| self.texels.get(row + col);
+        let top = t(r0, c0).lerp(t(r0, c1), fx);
+        let bot = t(r1, c0).lerp(t(r1, c1), fx);
         top.lerp(bot, fy)
     }
 
@@ -181,6 +210,32 @@ impl TexRef {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrap_keeps_each_modes_definition() {
+        // The in-range shortcut must give what the modes' definitions give, on both sides of
+        // the range and far outside it.
+        for n in [1usize, 2, 3, 7, 16, 1 << 20] {
+            for x in -40i64..40 {
+                for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
+                    assert_eq!(wrap(x, n, w), wrap_outside(x, n, w), "x {x} n {n} {w:?}");
+                    assert!(wrap(x, n, w) < n);
+                }
+            }
+            for x in -40i64..40 {
+                for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
+                    assert_eq!(
+                        wrap_pair(x, n, w),
+                        (wrap_outside(x, n, w), wrap_outside(x + 1, n, w)),
+                        "x {x} n {n} {w:?}"
+                    );
+                }
+            }
+            assert_eq!(wrap(-1, n, Wrap::Repeat), n - 1);
+            assert_eq!(wrap(n as i64, n, Wrap::Clamp), n - 1);
+            assert_eq!(wrap(-1, n, Wrap::Mirror), 0);
+        }
+    }
 
     /// Bytes through the tables sample exactly as the same values stored as f32, at any `uv`,
     /// in every wrap mode, and reject sizes that disagree.
