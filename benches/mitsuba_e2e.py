@@ -5,6 +5,7 @@
                                    [--scenes a,b] [--spp 4,16,64] [--relight-spp 1,2,4] [--repeat 3]
                                    [--ref-spp-relight 2048] [--ref-spp-mitsuba 8192]
                                    [--mitsuba-geometry analytic|mesh] [--seeds 4] [--demo-seeds 48] [--reuse-mitsuba]
+                                   [--reuse-relight]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
 `../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
@@ -56,6 +57,8 @@ Single-threaded means one core: `taskset -c 0` for both, relight `--threads 1`, 
 the closest). "all" uses every core for both.
 """
 import argparse
+import hashlib
+import json
 import math
 import os
 import re
@@ -106,6 +109,11 @@ def main():
                          "the means at few spp, where rare fireflies carry the error, are over as many paths")
     ap.add_argument("--reuse-mitsuba", action="store_true",
                     help="reuse the Mitsuba images of later seeds already in the work folder (--keep)")
+    ap.add_argument("--reuse-relight", action="store_true",
+                    help="reuse relight's images of later seeds in the work folder when they were all made by "
+                         "this same relight binary (its SHA-256, recorded in the folder once a pass has rendered "
+                         "them all): relight's images are a function of scene, seed and spp, so a pass that only "
+                         "re-times (e.g. with --threads all after one core) need not render them again")
     ap.add_argument("--demo-seeds", type=int, default=48,
                     help="the same for the demo, whose relMSE at a few spp is carried by rare caustic fireflies "
                          "(over 48 seeds it ranges 50x for relight at 1 spp, 22x for Mitsuba at 4)")
@@ -127,6 +135,22 @@ def main():
     os.makedirs(out, exist_ok=True)
     sys.path.insert(0, refs)
     import exrio  # noqa: E402  (from ../shared/refs)
+
+    # Which relight binary made each point's later-seed images (--reuse-relight): an entry
+    # "SCENE.rlN" -> [sha256, seeds] is dropped before that point's images are rendered and
+    # written once they all are.
+    with open(a.relight, "rb") as f:
+        relight_sha = hashlib.sha256(f.read()).hexdigest()
+    made_path = os.path.join(out, "relight_images.json")
+    made = {}
+    if os.path.exists(made_path):
+        with open(made_path) as f:
+            made = json.load(f)
+
+    def save_made():
+        with open(made_path + ".tmp", "w") as f:
+            json.dump(made, f, indent=1, sort_keys=True)
+        os.replace(made_path + ".tmp", made_path)
 
     env = os.path.join(out, "forest.exr")
     if not os.path.exists(env):
@@ -209,15 +233,27 @@ def main():
             base_seeds = a.demo_seeds if scene == "demo" else a.seeds
             target = spps[len(spps) // 2]
             nseeds = min(8 * base_seeds, max(base_seeds, math.ceil(base_seeds * target / n)))
+            key = "%s.rl%d" % (scene, n)
+            entry = made.get(key)
+            reuse_rl = (kind == "rl" and a.reuse_relight and entry is not None and entry[0] == relight_sha
+                        and entry[1] >= nseeds)
+            if kind == "rl" and not reuse_rl and key in made:
+                del made[key]
+                save_made()
             for seed in range(1, nseeds):
                 q = os.path.join(out, "%s.%s%s%d.s%d.exr" % (scene, kind, geo if kind == "mi" else "", n, seed))
                 if kind == "mi" and a.reuse_mitsuba and os.path.exists(q):
+                    pass
+                elif reuse_rl and os.path.exists(q):
                     pass
                 elif kind == "mi":
                     mitsuba(scene, n, q, threads=str(os.cpu_count()), pinned=[], seed=seed)
                 else:
                     relight(glb, res(scene), n, q, extra=["--seed", str(seed)], pinned=[], threads=[])
                 errs.append(relmse(exrio.read_rgb(q), ref))
+            if kind == "rl" and not reuse_rl:
+                made[key] = [relight_sha, nseeds]
+                save_made()
             rows[kind].append((n, best[p], float(np.mean(errs)), float(np.median(errs))))
             print("| %s | %.2e (lum %.4f) | %s | %d | %.3f | %.3e ± %.1e | %.3e | %.2g-%.2g (%d) |"
                   % (scene, agree, lum_ratio, "Mitsuba" if kind == "mi" else "relight", n, best[p], np.mean(errs),
