@@ -198,14 +198,16 @@ pub fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
     ((per_pixel.max(0.0) as f64 * (w * h) as f64).ceil().min(u32::MAX as f64) as u32).max(1)
 }
 
-/// Photons traced per rayon task: a fixed grouping, so that splats are added in the same
-/// order whatever the thread count.
-const PHOTON_CHUNK: u32 = 1024;
+/// Photons traced per rayon task. Splats are added chunk after chunk, each in photon order,
+/// so the film gets the same additions in the same order whatever the thread count and
+/// whatever this size. 256 rather than 1024 since session 17: a 1-spp demo at 256×144 traces
+/// 9,216 photons, 9 chunks of 1024 for 2 threads to share.
+const PHOTON_CHUNK: u32 = 256;
 
 /// Photon chunks traced before their splats are added to the film: bounds the splats held at
 /// once (about 4M photons, under 20 MB of splats at the yields measured) whatever the image
 /// size, photon density and pass length.
-const PHOTON_BATCH: u64 = 4096;
+const PHOTON_BATCH: u64 = 16384;
 
 /// Adds the caustics of samples `[first, first + n)` to the film: `M` photons per sample
 /// (`photons_per_sample`), photon `j` of sample `s` with the numbers of point `s · M + j` of
