@@ -111,9 +111,10 @@ def main():
                     help="reuse the Mitsuba images of later seeds already in the work folder (--keep)")
     ap.add_argument("--reuse-relight", action="store_true",
                     help="reuse relight's images of later seeds in the work folder when they were all made by "
-                         "this same relight binary (its SHA-256, recorded in the folder once a pass has rendered "
-                         "them all): relight's images are a function of scene, seed and spp, so a pass that only "
-                         "re-times (e.g. with --threads all after one core) need not render them again")
+                         "this same relight binary from the same scene and probe files (their SHA-256s, recorded "
+                         "in the folder once a pass has rendered them all): relight's images are a function of "
+                         "those, the seed and the spp, so a pass that only re-times (e.g. with --threads all after "
+                         "one core) need not render them again")
     ap.add_argument("--demo-seeds", type=int, default=48,
                     help="the same for the demo, whose relMSE at a few spp is carried by rare caustic fireflies "
                          "(over 48 seeds it ranges 50x for relight at 1 spp, 22x for Mitsuba at 4)")
@@ -136,11 +137,15 @@ def main():
     sys.path.insert(0, refs)
     import exrio  # noqa: E402  (from ../shared/refs)
 
-    # Which relight binary made each point's later-seed images (--reuse-relight): an entry
-    # "SCENE.rlN" -> [sha256, seeds] is dropped before that point's images are rendered and
-    # written once they all are.
-    with open(a.relight, "rb") as f:
-        relight_sha = hashlib.sha256(f.read()).hexdigest()
+    # What made each point's later-seed images (--reuse-relight): an entry "SCENE.rlN" ->
+    # ["BINARY_SHA:SCENE_SHA:PROBE_SHA", seeds] (SHA-256 of the relight binary, the scene's GLB
+    # and the probe) is dropped before that point's images are rendered and written once they
+    # all are.
+    def sha(path):
+        with open(path, "rb") as f:
+            return hashlib.sha256(f.read()).hexdigest()
+
+    relight_sha = sha(a.relight)
     made_path = os.path.join(out, "relight_images.json")
     made = {}
     if os.path.exists(made_path):
@@ -235,7 +240,8 @@ def main():
             nseeds = min(8 * base_seeds, max(base_seeds, math.ceil(base_seeds * target / n)))
             key = "%s.rl%d" % (scene, n)
             entry = made.get(key)
-            reuse_rl = (kind == "rl" and a.reuse_relight and entry is not None and entry[0] == relight_sha
+            maker = "%s:%s:%s" % (relight_sha, sha(glb), sha(env)) if kind == "rl" else None
+            reuse_rl = (kind == "rl" and a.reuse_relight and entry is not None and entry[0] == maker
                         and entry[1] >= nseeds)
             if kind == "rl" and not reuse_rl and key in made:
                 del made[key]
@@ -252,7 +258,7 @@ def main():
                     relight(glb, res(scene), n, q, extra=["--seed", str(seed)], pinned=[], threads=[])
                 errs.append(relmse(exrio.read_rgb(q), ref))
             if kind == "rl" and not reuse_rl:
-                made[key] = [relight_sha, nseeds]
+                made[key] = [maker, nseeds]
                 save_made()
             rows[kind].append((n, best[p], float(np.mean(errs)), float(np.median(errs))))
             print("| %s | %.2e (lum %.4f) | %s | %d | %.3f | %.3e ± %.1e | %.3e | %.2g-%.2g (%d) |"

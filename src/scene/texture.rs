@@ -97,7 +97,8 @@ fn wrap_pair(x: i64, n: usize, w: Wrap) -> (usize, usize) {
             let a = if n.is_power_of_two() { (x & (n as i64 - 1)) as usize } else { wrap(x, n, w) };
             (a, if a + 1 == n { 0 } else { a + 1 })
         }
-        _ => (wrap(x, n, w), wrap(x + 1, n, w)),
+        // Saturating: a huge but finite UV makes `x` the largest i64.
+        _ => (wrap(x, n, w), wrap(x.saturating_add(1), n, w)),
     }
 }
 
@@ -213,8 +214,8 @@ mod tests {
 
     #[test]
     fn wrap_keeps_each_modes_definition() {
-        // The in-range shortcut must give what the modes' definitions give, on both sides of
-        // the range and far outside it.
+        // The in-range shortcut and the pair's second index must give what the modes'
+        // definitions give, on both sides of the range and far outside it.
         for n in [1usize, 2, 3, 7, 16, 1 << 20] {
             for x in -40i64..40 {
                 for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
@@ -229,6 +230,17 @@ mod tests {
                         (wrap_outside(x, n, w), wrap_outside(x + 1, n, w)),
                         "x {x} n {n} {w:?}"
                     );
+                }
+            }
+            for x in [i64::MIN, i64::MIN + 1, -(1 << 40), 1 << 40, i64::MAX - 1, i64::MAX] {
+                for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
+                    assert_eq!(wrap(x, n, w), wrap_outside(x, n, w), "x {x} n {n} {w:?}");
+                    let (a, b) = wrap_pair(x, n, w);
+                    assert_eq!(a, wrap_outside(x, n, w), "x {x} n {n} {w:?}");
+                    if x < i64::MAX {
+                        assert_eq!(b, wrap_outside(x + 1, n, w), "x {x} n {n} {w:?}");
+                    }
+                    assert!(a < n && b < n);
                 }
             }
             assert_eq!(wrap(-1, n, Wrap::Repeat), n - 1);
