@@ -268,10 +268,12 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let mut world = build_world(scene, env, a.light_select, background);
     let build = t0.elapsed();
-    // The caustics' pilot is part of the render, as the edge mask is: its time counts there.
+    // The caustics' pilot is part of the render, as the edge mask is: its time counts there,
+    // and it runs on the render's threads (`--threads`).
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
     let t1 = std::time::Instant::now();
     if a.photons > 0.0 {
-        world.aim_caustics(&cam, w, h, a.seed);
+        pool.install(|| world.aim_caustics(&cam, w, h, a.seed));
     }
     let pilot = t1.elapsed();
     let ropts = RenderOptions {
@@ -334,7 +336,6 @@ pub fn run(a: RenderArgs) -> Result<()> {
             note!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
     let res = pool.install(|| crate::render::render_from(&world, &cam, &ropts, film, Some(&stop)));
     write_image(
         &a.output,

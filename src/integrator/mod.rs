@@ -117,6 +117,8 @@ pub struct World {
     /// Where the caustics' photons are aimed ([`caustics`], [`World::aim_caustics`]); `None`
     /// (no photons) until aimed, and when no caster is in sight of a receiver.
     pub casters: Option<caustics::Casters>,
+    /// The scene's box, `None` without triangles: computed once when the world is built.
+    pub bounds: Option<(Vec3, Vec3)>,
 }
 
 /// The version of what relight's estimators compute: raised whenever the same scene, settings

@@ -26,7 +26,8 @@ pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, backgro
     // The BVH's triangle order becomes the scene's, so that hit indices need no mapping.
     scene.mesh.reorder_tris(&order);
     let area = AreaLights::new(&scene);
-    let (radius, size) = match scene.bounds() {
+    let bounds = scene.bounds();
+    let (radius, size) = match bounds {
         Some((lo, hi)) => (0.5 * (hi - lo).length(), (hi - lo).abs().max_element()),
         None => (1.0, 1.0),
     };
@@ -34,7 +35,7 @@ pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, backgro
     let opaque = scene.materials.iter().all(|m| m.alpha == crate::scene::AlphaMode::Opaque);
     let casters = None;
     let eps = 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6;
-    World { scene, accel, env, area, p_env, background, eps, opaque, casters }
+    World { scene, accel, env, area, p_env, background, eps, opaque, casters, bounds }
 }
 
 /// Render settings.
