@@ -231,6 +231,7 @@ def main():
                 run_one = mitsuba if p[0] == "mi" else (lambda sc, n, q: relight(glb, res(sc), n, q))
                 best[p] = min(best[p], run_one(scene, p[1], path[p]))
         rows = {"mi": [], "rl": []}
+        maker = "%s:%s:%s" % (relight_sha, sha(glb), sha(env))  # what makes relight's images
         for p in points:
             kind, n = p
             ref = M if kind == "mi" else R
@@ -240,7 +241,6 @@ def main():
             nseeds = min(8 * base_seeds, max(base_seeds, math.ceil(base_seeds * target / n)))
             key = "%s.rl%d" % (scene, n)
             entry = made.get(key)
-            maker = "%s:%s:%s" % (relight_sha, sha(glb), sha(env)) if kind == "rl" else None
             reuse_rl = (kind == "rl" and a.reuse_relight and entry is not None and entry[0] == maker
                         and entry[1] >= nseeds)
             if kind == "rl" and not reuse_rl and key in made:

@@ -227,7 +227,10 @@ impl World {
             .iter()
             .map(|(&m, pts)| {
                 let (pc, pr) = bounding_sphere(pts.iter().copied());
-                match material_sphere(mesh, m) {
+                let corners = (0..mesh.len() as u32)
+                    .filter(move |&t| mesh.material(t) == m)
+                    .flat_map(move |t| mesh.tri(t).v.map(|k| mesh.position(k)));
+                match bounding_sphere(corners) {
                     (c, r) if r <= 2.0 * pr => (c, r),
                     _ => (pc, 1.5 * pr),
                 }
@@ -391,37 +394,8 @@ fn bounding_sphere(pts: impl Iterator<Item = Vec3> + Clone) -> (Vec3, f32) {
         hi = hi.max(p);
     }
     let c = 0.5 * (lo + hi);
-    let r2 = pts.map(|p| p.distance_squared(c)).fold(0.0f32, f32::max);
-    padded_sphere(c, r2, hi)
-}
-
-/// The sphere of centre `c` whose radius is `√r2` padded by 1% and a hair relative to the
-/// box's largest coordinate `hi` ([`bounding_sphere`]).
-fn padded_sphere(c: Vec3, r2: f32, hi: Vec3) -> (Vec3, f32) {
-    (c, r2.sqrt() * 1.01 + 1e-4 * (1.0 + hi.abs().max_element()))
-}
-
-/// [`bounding_sphere`] of the corners of material `m`'s triangles, in one plain loop per pass
-/// instead of a filtered iterator chain: the same points in the same order, so the same
-/// sphere to the bit (tested); the pilot's share of a 1-spp render that did not shrink with
-/// threads.
-fn material_sphere(mesh: &crate::scene::mesh::Mesh, m: u32) -> (Vec3, f32) {
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for t in mesh.tris().iter().filter(|t| t.material == m) {
-        for &k in &t.v {
-            let p = mesh.position(k);
-            lo = lo.min(p);
-            hi = hi.max(p);
-        }
-    }
-    let c = 0.5 * (lo + hi);
-    let mut r2 = 0.0f32;
-    for t in mesh.tris().iter().filter(|t| t.material == m) {
-        for &k in &t.v {
-            r2 = f32::max(r2, mesh.position(k).distance_squared(c));
-        }
-    }
-    padded_sphere(c, r2, hi)
+    let r = pts.map(|p| p.distance_squared(c)).fold(0.0f32, f32::max).sqrt();
+    (c, r * 1.01 + 1e-4 * (1.0 + hi.abs().max_element()))
 }
 
 #[cfg(test)]
@@ -429,40 +403,6 @@ mod tests {
     use super::*;
     use crate::sampling::chi2::{chi2_discrete, SIGNIFICANCE};
     use crate::sampling::rng::Rng;
-
-    #[test]
-    fn material_spheres_are_the_corners_bounding_spheres() {
-        // The pilot's loop must give the iterator form's sphere to the bit, for each material of
-        // a mesh whose materials interleave, with signed zeros and a flat material among them.
-        use crate::scene::mesh::{Mesh, Vertex};
-        let mut rng = Rng::new(21);
-        let mut mesh = Mesh::default();
-        for i in 0..3000u32 {
-            let mut p = Vec3::new(rng.next_f32() - 0.5, rng.next_f32() * 2.0, rng.next_f32() - 0.5) * 7.0;
-            if i % 5 == 0 {
-                p.y = if i % 10 == 0 { -0.0 } else { 0.0 };
-            }
-            mesh.push_vertex(&Vertex { p, ..Vertex::default() });
-        }
-        for t in 0..1000u32 {
-            let m = if t % 7 == 0 { 2 } else { (t % 3) % 2 };
-            // Material 2: only the vertices on y = ±0 (a floor).
-            let v =
-                if m == 2 { [t * 5 % 3000, (t * 5 + 5) % 3000, (t * 5 + 10) % 3000] } else { [t, t + 1000, t + 2000] };
-            assert!(mesh.push_tri(v, m));
-        }
-        for m in 0..3 {
-            let corners = (0..mesh.len() as u32)
-                .filter(|&t| mesh.material(t) == m)
-                .flat_map(|t| mesh.tri(t).v.map(|k| mesh.position(k)));
-            let (a, b) = (material_sphere(&mesh, m), bounding_sphere(corners));
-            assert_eq!(
-                (a.0.to_array().map(f32::to_bits), a.1.to_bits()),
-                (b.0.to_array().map(f32::to_bits), b.1.to_bits()),
-                "material {m}"
-            );
-        }
-    }
 
     /// Two overlapping bounding spheres (radii 1 and ½, centres 0.8 apart) seen along a tilted
     /// direction.

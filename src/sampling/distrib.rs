@@ -63,6 +63,13 @@ fn build_cdf(func: &mut [f32], cdf: &mut [f32]) -> f64 {
 /// CDFs up to this many entries are searched by a linear count rather than by bisection.
 const SHORT_CDF: usize = 80;
 
+/// Whether a CDF of `len` entries is short: searched by a linear count ([`sample_cdf`]) and
+/// given no guide table ([`build_guide`], [`Distribution2D`]'s rows).
+#[inline(always)]
+fn is_short(len: usize) -> bool {
+    len <= SHORT_CDF
+}
+
 /// Finds the interval `i` with `cdf[i] <= u < cdf[i + 1]` and returns it with `u` remapped to
 /// [0, 1) within the interval, so that one random number can be reused.
 #[inline]
@@ -71,7 +78,7 @@ fn sample_cdf(cdf: &[f32], u: f32) -> (usize, f32) {
     // partition point). Up to SHORT_CDF entries it is counted by a linear scan, which the
     // compiler vectorises: its loads are independent, where each step of a binary search waits
     // for the previous one's (the normal-bin light's CDFs have 9 to 65 entries).
-    let count = if cdf.len() <= SHORT_CDF {
+    let count = if is_short(cdf.len()) {
         // Counted in u32 lanes: a usize count makes the compiler widen every comparison mask
         // to 64 bits, half as many per instruction.
         cdf.iter().map(|&c| (c <= u) as u32).sum::<u32>() as usize
@@ -96,7 +103,7 @@ fn interval_of(cdf: &[f32], count: usize, u: f32) -> (usize, f32) {
 /// most 2²⁴): entry `k` of its `g + 1` is the number of CDF entries `<= k/g` (the index table
 /// of Chen and Asau 1974; Devroye 1986, §III.2.4). Empty for a short CDF, which is scanned.
 fn build_guide(cdf: &[f32], g: usize) -> Vec<u32> {
-    if cdf.len() <= SHORT_CDF {
+    if is_short(cdf.len()) {
         return Vec::new();
     }
     let mut guide = vec![0; g + 1];
@@ -252,7 +259,7 @@ impl Distribution2D {
         // 256 slots (a 6×4096² cube's rows: 16 entries per slot, guides 6% of the CDFs).
         let row_guide = (nu.next_power_of_two() / 4).clamp(16, 1 << 8);
         let mut cond_guide: Vec<u32> = Vec::new();
-        if nu + 1 > SHORT_CDF {
+        if !is_short(nu + 1) {
             cond_guide = vec![0; nv * (row_guide + 1)];
             cond_guide
                 .par_chunks_mut(row_guide + 1)
