@@ -149,8 +149,14 @@ def main():
     made_path = os.path.join(out, "relight_images.json")
     made = {}
     if os.path.exists(made_path):
-        with open(made_path) as f:
-            made = json.load(f)
+        try:
+            with open(made_path) as f:
+                made = json.load(f)
+            if not isinstance(made, dict):
+                raise ValueError("not an object")
+        except ValueError as e:
+            print("%s: unreadable (%s); relight's images will be rendered again" % (made_path, e), file=sys.stderr)
+            made = {}
 
     def save_made():
         with open(made_path + ".tmp", "w") as f:
