@@ -104,6 +104,10 @@ pub const PILOT_PATHS: u32 = 1;
 /// Photons of the pilot ([`World::aim_caustics`]).
 pub const PILOT_PHOTONS: u32 = 1024;
 
+/// Pilot photons traced between checks of whether the count has decided
+/// ([`World::aim_caustics`]).
+const PILOT_BLOCK: u32 = 128;
+
 /// The least share of the pilot's photons that must reach the camera for a render to trace
 /// photons. Measured (8192 pilot photons under the forest probe): the refs plane and sphere
 /// 18.7%, the demo 16.5%, DamagedHelmet 0.8% (where photons cost 17% more time for the same
@@ -240,17 +244,26 @@ impl World {
         let casters = Casters::from_spheres(spheres, (0.5 * (lo + hi), 0.5 * (hi - lo).length() + 1e-3))?;
         // A pilot of photons: where too few reach the camera (a caster reflecting light where
         // the receivers it faces are out of view), photons would cost more than they save.
-        let hits: u32 = (0..PILOT_PHOTONS)
-            .into_par_iter()
-            .map(|j| {
-                let mut rng =
-                    Sampler::new(crate::sampling::sobol::SamplerKind::Random, seed ^ 0x7068_6f74, j as u64, 0);
-                let mut hit = 0;
-                self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _| hit = 1);
-                hit
-            })
-            .sum();
-        if (hits as f32) < MIN_YIELD * PILOT_PHOTONS as f32 {
+        // Traced in blocks, in photon order, until the count decides: the verdict is the one
+        // all `PILOT_PHOTONS` give (a count only grows), for a fifth of them on the demo.
+        let need = (MIN_YIELD * PILOT_PHOTONS as f32).ceil() as u32;
+        let mut hits = 0u32;
+        for block in (0..PILOT_PHOTONS).step_by(PILOT_BLOCK as usize) {
+            if hits >= need || hits + (PILOT_PHOTONS - block) < need {
+                break;
+            }
+            hits += (block..(block + PILOT_BLOCK).min(PILOT_PHOTONS))
+                .into_par_iter()
+                .map(|j| {
+                    let mut rng =
+                        Sampler::new(crate::sampling::sobol::SamplerKind::Random, seed ^ 0x7068_6f74, j as u64, 0);
+                    let mut hit = 0;
+                    self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _| hit = 1);
+                    hit
+                })
+                .sum::<u32>();
+        }
+        if hits < need {
             return None;
         }
         Some(casters)
