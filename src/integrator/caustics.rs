@@ -172,8 +172,8 @@ impl World {
     /// the caster points that receivers see. Per caster material photons are aimed at the
     /// material's bounding sphere, or at 1.5 times the sphere of the points seen when the
     /// material's is more than twice that (a caster larger than what receivers see of it: a
-    /// glossy floor). Then [`PILOT_PHOTONS`] photons are traced at them; if fewer than
-    /// [`MIN_YIELD`] of them reach the camera, none will be. The pilot's numbers are its own
+    /// glossy floor). Then [`PILOT_PHOTONS`] photons are traced at them (in blocks, until the
+    /// count decides); if fewer than [`MIN_YIELD`] of them reach the camera, none will be. The pilot's numbers are its own
     /// (from `seed`), so the spheres, like the edge mask, depend on the scene, camera and seed
     /// only: each render's estimate is unbiased for them, and a resumed render aims the same.
     pub fn aim_caustics(&mut self, cam: &crate::scene::Camera, w: usize, h: usize, seed: u64) {
