@@ -173,9 +173,10 @@ impl World {
     /// material's bounding sphere, or at 1.5 times the sphere of the points seen when the
     /// material's is more than twice that (a caster larger than what receivers see of it: a
     /// glossy floor). Then [`PILOT_PHOTONS`] photons are traced at them (in blocks, until the
-    /// count decides); if fewer than [`MIN_YIELD`] of them reach the camera, none will be. The pilot's numbers are its own
-    /// (from `seed`), so the spheres, like the edge mask, depend on the scene, camera and seed
-    /// only: each render's estimate is unbiased for them, and a resumed render aims the same.
+    /// count decides); if fewer than [`MIN_YIELD`] of them reach the camera, none will be. The
+    /// pilot's numbers are its own (from `seed`), so the spheres, like the edge mask, depend
+    /// on the scene, camera and seed only: each render's estimate is unbiased for them, and a
+    /// resumed render aims the same.
     pub fn aim_caustics(&mut self, cam: &crate::scene::Camera, w: usize, h: usize, seed: u64) {
         let edge = (((w * h) as f64 / 16.0).sqrt() as usize).clamp(16, PILOT_RAYS);
         self.casters = self.caustic_targets(&cam.rays(w as f32 / h.max(1) as f32), edge, seed);
@@ -245,7 +246,8 @@ impl World {
         // A pilot of photons: where too few reach the camera (a caster reflecting light where
         // the receivers it faces are out of view), photons would cost more than they save.
         // Traced in blocks, in photon order, until the count decides: the verdict is the one
-        // all `PILOT_PHOTONS` give (a count only grows), for a fifth of them on the demo.
+        // all `PILOT_PHOTONS` give (a count only grows), for one or two blocks on the demo and
+        // the plane (their 31st hit within 256 photons, seeds 0–3).
         let need = (MIN_YIELD * PILOT_PHOTONS as f32).ceil() as u32;
         let mut hits = 0u32;
         for block in (0..PILOT_PHOTONS).step_by(PILOT_BLOCK as usize) {
