@@ -216,25 +216,12 @@ mod tests {
     fn wrap_keeps_each_modes_definition() {
         // The in-range shortcut and the pair's second index must give what the modes'
         // definitions give, on both sides of the range and far outside it.
+        let far = [i64::MIN, i64::MIN + 1, -(1 << 40), 1 << 40, i64::MAX - 1, i64::MAX];
         for n in [1usize, 2, 3, 7, 16, 1 << 20] {
-            for x in -40i64..40 {
+            for x in (-40i64..40).chain(far) {
                 for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
                     assert_eq!(wrap(x, n, w), wrap_outside(x, n, w), "x {x} n {n} {w:?}");
                     assert!(wrap(x, n, w) < n);
-                }
-            }
-            for x in -40i64..40 {
-                for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
-                    assert_eq!(
-                        wrap_pair(x, n, w),
-                        (wrap_outside(x, n, w), wrap_outside(x + 1, n, w)),
-                        "x {x} n {n} {w:?}"
-                    );
-                }
-            }
-            for x in [i64::MIN, i64::MIN + 1, -(1 << 40), 1 << 40, i64::MAX - 1, i64::MAX] {
-                for w in [Wrap::Repeat, Wrap::Clamp, Wrap::Mirror] {
-                    assert_eq!(wrap(x, n, w), wrap_outside(x, n, w), "x {x} n {n} {w:?}");
                     let (a, b) = wrap_pair(x, n, w);
                     assert_eq!(a, wrap_outside(x, n, w), "x {x} n {n} {w:?}");
                     if x < i64::MAX {
