@@ -656,6 +656,98 @@ fn polished_metal_takes_camera_samples_where_its_reflection_changes_across_the_p
     assert!(v_edges < 0.9 * v_uniform, "mirror-rule pixels: {v_edges:.3e} against {v_uniform:.3e}");
 }
 
+#[test]
+fn paths_fork_past_polished_metal_keeping_the_mean_and_cutting_the_noise() {
+    // `Settings::fork`: on the demo, the polished copper sphere's pixels (edge pixels, so one
+    // path per camera sample) fork into 4 paths at the ground they reflect. The forks carry a
+    // quarter of the throughput each, so where the copper reflects the ground its mean over
+    // 24 seeds at 1 spp must agree with the unforked paths' (12 seeds at 16 spp) within 4
+    // standard errors of the difference (each about 2% of the mean: a missing 1/4, or light
+    // sampled once too often at the fork, is many of them), and its per-pixel variance over
+    // 24 seeds at 1 spp must fall: measured 0.022 of the unforked (the caustic seen in the
+    // copper: rare paths that find the sun through the copper again), bound 0.5.
+    let (demo, cam) = demo_world();
+    // Under a sky with a sun (of 1/64 of the sky's solid angle), as `relight render` lights
+    // it, the sun's caustic off the copper onto the ground is what the copper reflects.
+    let sun = Vec3::new(0.5, 0.6, 0.3).normalize();
+    let c0 = CubeMap::constant(32, Vec3::ZERO);
+    let sky = CubeMap::from_fn(32, |f, x, y| {
+        let d = c0.texel_dir(f, x, y);
+        Vec3::new(0.4, 0.5, 0.8) * (0.5 + 0.5 * d.y.max(0.0)) + Vec3::splat(2000.0 * d.dot(sun).max(0.0).powi(400))
+    });
+    let env = EnvLight::new(&sky, env_opts(Strategy::MisNormal));
+    let world = build_world(demo.scene.clone(), env, LightSelect::Power, Background::Probe);
+    let (w, h) = (97, 55);
+    let c = every_corner(&world, &cam, w, h);
+    let copper = world.scene.materials.iter().position(|m| m.name == "polished_copper").unwrap() as u32;
+    let inside: Vec<usize> = (0..w * h)
+        .filter(|&i| {
+            let (x, y) = (i % w, i / w);
+            // Copper reflecting the ground (mirror directions downwards) at every corner.
+            [c[y][x], c[y][x + 1], c[y + 1][x], c[y + 1][x + 1]]
+                .iter()
+                .all(|a| a.material == copper && a.mirror.y < 0.0)
+        })
+        .collect();
+    assert!(inside.len() >= 20, "{} copper pixels", inside.len());
+    let renders = |fork: u32, spp: u32, seeds: u64| -> Vec<Image> {
+        (0..seeds)
+            .map(|s| {
+                let mut o = split_opts(w, h, spp, 2000 + s, Strategy::MisNormal, 8, 4);
+                o.settings.fork = fork;
+                render(&world, &cam, &o).image
+            })
+            .collect()
+    };
+    let (plain, forked) = (renders(1, 1, 24), renders(4, 1, 24));
+    let copper_mean = |imgs: &[Image]| {
+        let ms: Vec<f64> = imgs
+            .iter()
+            .map(|m| inside.iter().map(|&i| m.pixels[i].element_sum() as f64).sum::<f64>() / inside.len() as f64)
+            .collect();
+        let m = ms.iter().sum::<f64>() / ms.len() as f64;
+        let var = ms.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (ms.len() - 1) as f64;
+        (m, (var / ms.len() as f64).sqrt())
+    };
+    // The unforked mean from 16 spp, whose standard error is then about the forked one's.
+    let ((m1, se1), (m4, se4)) = (copper_mean(&renders(1, 16, 12)), copper_mean(&forked));
+    eprintln!("copper mean: {m1:.4} ± {se1:.4} unforked, {m4:.4} ± {se4:.4} forked");
+    assert!((m4 - m1).abs() < 4.0 * (se1 * se1 + se4 * se4).sqrt(), "{m4} ± {se4} against {m1} ± {se1}");
+    let variance = |imgs: &[Image]| -> f64 {
+        inside
+            .iter()
+            .map(|&i| {
+                let v: Vec<f64> = imgs.iter().map(|m| m.pixels[i].element_sum() as f64).collect();
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64
+            })
+            .sum()
+    };
+    let ratio = variance(&forked) / variance(&plain);
+    eprintln!("copper pixels' variance forked / unforked: {ratio:.3}");
+    assert!(ratio < 0.5, "{ratio}");
+
+    // Nothing forks without a sharp chain: the rough gold (α = 0.25) and the Lambertian
+    // ground alone give the same image to the bit.
+    let mut scene = plane_scene(0.5);
+    scene.materials.push(Material {
+        base_color: Vec4::new(1.0, 0.77, 0.34, 1.0),
+        metallic: 1.0,
+        roughness: 0.5,
+        ..Material::default()
+    });
+    sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 32, 16).add_to(&mut scene, 1);
+    let env = EnvLight::new(&tiny_sun(16), env_opts(Strategy::MisNormal));
+    let world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let cam = Camera::look_at("c", Vec3::new(0.0, 1.5, 4.0), Vec3::new(0.0, 0.8, 0.0), 0.8);
+    let img = |fork: u32| {
+        let mut o = split_opts(32, 24, 2, 5, Strategy::MisNormal, 8, 1);
+        o.settings.fork = fork;
+        render(&world, &cam, &o).image.pixels
+    };
+    assert_eq!(img(1), img(4));
+}
+
 /// The SSE and AVX box tests give the same image bit for bit (the demo: triangles, textures,
 /// an area light, the probe), so an image does not depend on the CPU it was rendered on
 /// beyond that.
@@ -736,6 +828,10 @@ fn render_bad_input_gives_clear_errors() {
         vec!["--split", "0"],
         vec!["--split", "65"],
         vec!["--uniform-split=yes"],
+        vec!["--fork", "0"],
+        vec!["--fork", "65"],
+        vec!["--split", "65", "--fork", "4"],
+        vec!["--fork", "-2"],
         vec!["--photons", "-1"],
         vec!["--photons", "NaN"],
         vec!["--photons", "65"],

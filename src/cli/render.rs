@@ -63,6 +63,15 @@ pub struct RenderArgs {
     /// camera samples carry the noise (BENCHMARKS.md, sessions 11 and 14).
     #[arg(long)]
     pub uniform_split: bool,
+    /// Paths per camera sample at the first surface past polished metal or clear glass: a
+    /// path that reaches a rougher surface through sharp lobes only (GGX alpha below 0.1, as
+    /// --photons counts them) splits there into N paths, or N/--split where the camera's hit
+    /// already split, so that the ground seen in a mirror is lit by as many paths as the ground
+    /// seen directly. Its light noise (a caustic seen in a mirror) is what the camera samples
+    /// of a mirror's edge pixels cannot cut. Default: the --split count; 1 turns it off
+    /// (BENCHMARKS.md, session 19).
+    #[arg(long, value_name = "N")]
+    pub fork: Option<u32>,
     /// Photons per pixel and sample for caustics traced from the light; 0 leaves them to the
     /// path tracer. Environment light that a sharp glossy lobe (GGX alpha below 0.1: polished
     /// metal, glossy plastic) reflects onto a rougher surface the camera sees is traced from
@@ -240,6 +249,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
     if !(1..=MAX_SPLIT).contains(&a.split) {
         bail!("--split must be 1 to {MAX_SPLIT}, not {}", a.split);
     }
+    let fork = a.fork.unwrap_or(a.split);
+    if !(1..=MAX_SPLIT).contains(&fork) {
+        bail!("--fork must be 1 to {MAX_SPLIT}, not {fork}");
+    }
     if !(0.0..=MAX_PHOTONS).contains(&a.photons) {
         bail!("--photons must be 0 to {MAX_PHOTONS} per pixel and sample, not {}", a.photons);
     }
@@ -289,6 +302,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
             split: a.split,
             split_edges: !a.uniform_split,
             photons: a.photons,
+            fork,
             ..Settings::default()
         },
         sampler: a.sampler,
@@ -317,6 +331,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     // checkpoint resumes only in the relight that made it, or one that renders the same.
     key["estimator"] = crate::integrator::ESTIMATOR_VERSION.into();
     key["photons"] = a.photons.into();
+    key["fork"] = fork.into();
     let key = key.to_string();
     let film = match &a.resume {
         Some(p) => {

@@ -126,8 +126,9 @@ pub struct World {
 /// continues it to the same image (`relight render --resume`). 14: the mirror rule for edge
 /// pixels and the light choice's factor π (session 14); checkpoints from before have none.
 /// 15: caustics traced from the light ([`caustics`], session 15); 16: light sampling at their
-/// casters for the diffuse lobe alone.
-pub const ESTIMATOR_VERSION: u32 = 16;
+/// casters for the diffuse lobe alone; 17: paths fork past sharp chains (`Settings::fork`,
+/// session 19).
+pub const ESTIMATOR_VERSION: u32 = 17;
 
 /// What a camera ray sees first (from [`World::appearance`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -190,6 +191,18 @@ pub struct Settings {
     /// environment`) to the photons. The renderer sets it when it traces them
     /// ([`World::traces_caustics`]); set by hand, without photons, the image lacks those paths.
     pub caustics: bool,
+    /// Paths at the first vertex past a chain of sharp lobes from the camera: a path whose
+    /// every bounce so far took a glossy-only lobe sharper than [`crate::bsdf::CAUSTIC_ALPHA`]
+    /// (polished metal, clear glass) forks into `fork / split` paths (at least 1) at the first
+    /// surface that is not glossy-only, each carrying `1/k` of the throughput; their average is
+    /// the path's estimate, so the image's expectation is unchanged. The ground seen in a
+    /// mirror is then lit by `fork` paths per camera sample, as the ground seen directly is by
+    /// `split`: its light noise (the sun's caustic off the mirror itself, `camera → mirror →
+    /// ground → mirror → sun`) is what the camera samples of a mirror's edge pixels cannot
+    /// cut. 1 (no fork) here; `relight render` takes `--split` (`--fork`). On the demo at 4
+    /// spp, 128 seeds paired: relMSE 0.0153 → 0.0102 for 4% more time (BENCHMARKS.md,
+    /// session 19).
+    pub fork: u32,
 }
 
 impl Default for Settings {
@@ -202,6 +215,7 @@ impl Default for Settings {
             split_edges: true,
             photons: 0.0,
             caustics: false,
+            fork: 1,
         }
     }
 }
@@ -250,6 +264,7 @@ fn transmission(m: &Material, tex: &impl Fn(&crate::scene::TexRef) -> Vec4) -> f
 }
 
 /// A surface point with its material evaluated.
+#[derive(Clone)]
 struct Surface {
     p: Vec3,
     ng: Vec3,
@@ -567,6 +582,9 @@ impl World {
         rays: &mut u64,
     ) -> Vec3 {
         let staged = staged && paths as usize <= MAX_STAGED;
+        // The split paths already share the first vertex: together they make at least
+        // `st.fork` paths at the first vertex past a sharp chain.
+        let fork = (st.fork / paths).max(1);
         let mut sum = Vec3::ZERO;
         if staged && st.strategy.nee() {
             // Every path's first light sample is drawn before any path goes on: each waits on
@@ -587,11 +605,18 @@ impl World {
                 *rng = Some(r);
             }
             for (rng, first) in rngs.iter_mut().flatten().zip(&first) {
-                sum += self.path_from(sf, wo, wo_l, rng, st, Some(first), rays);
+                sum += match fork {
+                    1 => self.path_from::<false>(sf, wo, wo_l, rng, st, Some(first), 1, rays),
+                    _ => self.path_from::<true>(sf, wo, wo_l, rng, st, Some(first), fork, rays),
+                };
             }
         } else {
             for k in 0..paths {
-                sum += self.path_from(sf, wo, wo_l, &mut sampler(k), st, None, rays);
+                let rng = &mut sampler(k);
+                sum += match fork {
+                    1 => self.path_from::<false>(sf, wo, wo_l, rng, st, None, 1, rays),
+                    _ => self.path_from::<true>(sf, wo, wo_l, rng, st, None, fork, rays),
+                };
             }
         }
         sum
@@ -708,7 +733,7 @@ impl World {
     /// `st.max_depth`, with throughput 1 at `sf0`. `first`: the path's first light sample, if
     /// [`Self::li`] drew it ahead.
     #[allow(clippy::too_many_arguments)]
-    fn path_from(
+    fn path_from<const FORKS: bool>(
         &self,
         sf0: &Surface,
         wo: Vec3,
@@ -716,13 +741,15 @@ impl World {
         rng: &mut Sampler,
         st: &Settings,
         first: Option<&FirstNee>,
+        fork: u32,
         rays: &mut u64,
     ) -> Vec3 {
         let mut l = Vec3::ZERO;
         let mut beta = Vec3::ONE;
-        let mut prev_pdf; // BSDF/direction pdf of the last bounce (for MIS)
-        let mut prev_facing; // the environment distribution light sampling used there
-        let mut prev_p;
+        // Set at every bounce before they are read.
+        let mut prev_pdf = 0.0; // BSDF/direction pdf of the last bounce (for MIS)
+        let mut prev_facing = Facing::ANY; // the environment distribution light sampling used there
+        let mut prev_p = Vec3::ZERO;
         // Absorption coefficient of the medium the current segment runs through (the camera is
         // outside every volume).
         let mut sigma = Vec3::ZERO;
@@ -745,189 +772,240 @@ impl World {
         // ([`caustics`]). `escape` is the share of the BSDF sample's throughput its other lobes
         // carry, for the ray that leaves the caster.
         let mut escape;
+        // Whether every bounce so far took a sharp lobe (glossy-only, sharper than
+        // `CAUSTIC_ALPHA`): the first vertex past such a chain splits into `fork` paths.
+        let mut sharp = FORKS && fork > 1;
+        let mut forked: Option<Fork> = None;
         loop {
-            let cut = st.caustics
-                && depth == 2
-                && sf.bsdf.caster_alpha().is_some_and(|a| sf0.bsdf.receives_from(a))
-                && self.casters.as_ref().is_some_and(|c| c.contains(sf.p));
-            // At the surface of segment `depth`, its emission and punctual lights counted.
-            // Next-event estimation.
-            let staged = first.filter(|_| depth == 1);
-            let facing = match staged {
-                Some(f) => f.facing,
-                // Where the photons carry the caster's glossy lobe, light sampling is for its
-                // diffuse lobe alone: the cosine set, as at a camera hit.
-                None => self.facing_at(sf, wo, strategy, (depth >= 2 && !cut).then_some(wo_l.z)),
-            };
-            let nee = match staged {
-                Some(f) => Some((f.u_sel, f.u)),
-                None => draw_nee(rng),
-            };
-            if let Some((u_sel, u)) = nee {
-                let mis = strategy != Strategy::Env;
-                if u_sel < self.p_env {
-                    let s = match staged {
-                        Some(f) => f.env,
-                        None => self.env.sample_facing(facing, u_sel / self.p_env, u),
-                    };
-                    if let Some(s) = s {
-                        let wi_l = sf.to_local(s.dir);
-                        if sf.side_ok(s.dir, wi_l) {
-                            let f = if cut { sf.bsdf.eval_diffuse(wo_l, wi_l) } else { sf.bsdf.eval(wo_l, wi_l) };
-                            if f != Vec3::ZERO {
+            loop {
+                if FORKS && sharp && depth >= 2 && !sf.bsdf.only_glossy() {
+                    sharp = false;
+                    forked = Some(Fork {
+                        beta,
+                        prev_pdf,
+                        prev_facing,
+                        prev_p,
+                        sigma,
+                        wo,
+                        wo_l,
+                        surface: sf.clone(),
+                        depth,
+                        rng: rng.clone(),
+                        next: 1,
+                    });
+                    beta /= fork as f32;
+                    *rng = rng.fork(0, fork);
+                }
+                let cut = st.caustics
+                    && depth == 2
+                    && sf.bsdf.caster_alpha().is_some_and(|a| sf0.bsdf.receives_from(a))
+                    && self.casters.as_ref().is_some_and(|c| c.contains(sf.p));
+                // At the surface of segment `depth`, its emission and punctual lights counted.
+                // Next-event estimation.
+                let staged = first.filter(|_| depth == 1);
+                let facing = match staged {
+                    Some(f) => f.facing,
+                    // Where the photons carry the caster's glossy lobe, light sampling is for its
+                    // diffuse lobe alone: the cosine set, as at a camera hit.
+                    None => self.facing_at(sf, wo, strategy, (depth >= 2 && !cut).then_some(wo_l.z)),
+                };
+                let nee = match staged {
+                    Some(f) => Some((f.u_sel, f.u)),
+                    None => draw_nee(rng),
+                };
+                if let Some((u_sel, u)) = nee {
+                    let mis = strategy != Strategy::Env;
+                    if u_sel < self.p_env {
+                        let s = match staged {
+                            Some(f) => f.env,
+                            None => self.env.sample_facing(facing, u_sel / self.p_env, u),
+                        };
+                        if let Some(s) = s {
+                            let wi_l = sf.to_local(s.dir);
+                            if sf.side_ok(s.dir, wi_l) {
+                                let f = if cut { sf.bsdf.eval_diffuse(wo_l, wi_l) } else { sf.bsdf.eval(wo_l, wi_l) };
+                                if f != Vec3::ZERO {
+                                    *rays += 1;
+                                    let org = self.offset(sf.p, sf.ng, s.dir);
+                                    if !occluded(org, s.dir, f32::INFINITY) {
+                                        let pl = self.p_env * s.pdf;
+                                        let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
+                                        let tr = transmittance(sf.medium_after(s.dir, sigma), f32::INFINITY);
+                                        l += beta * f * tr * wi_l.z.abs() * s.radiance * (w / pl);
+                                    }
+                                }
+                            }
+                        }
+                    } else if let Some(s) = self.area.sample(&self.scene, (u_sel - self.p_env) / (1.0 - self.p_env), u)
+                    {
+                        let dvec = s.p - sf.p;
+                        let dist2 = dvec.length_squared();
+                        let dir = dvec / dist2.sqrt();
+                        let cos_l = -dir.dot(s.n);
+                        let m = self.material(s.tri);
+                        let facing = cos_l > 0.0 || m.double_sided;
+                        let wi_l = sf.to_local(dir);
+                        if facing && sf.side_ok(dir, wi_l) {
+                            let mut le = m.emissive;
+                            if let Some(tx) = &m.emissive_tex {
+                                let mesh = &self.scene.mesh;
+                                let set = mesh.tri(s.tri).v.map(|k| mesh.uv_set(tx.texcoord, k));
+                                let uv = bary(set, Vec3::new(1.0 - s.uv.x - s.uv.y, s.uv.x, s.uv.y));
+                                le *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).truncate();
+                            }
+                            let f = sf.bsdf.eval(wo_l, wi_l);
+                            if f != Vec3::ZERO && le != Vec3::ZERO {
                                 *rays += 1;
-                                let org = self.offset(sf.p, sf.ng, s.dir);
-                                if !occluded(org, s.dir, f32::INFINITY) {
-                                    let pl = self.p_env * s.pdf;
+                                let org = self.offset(sf.p, sf.ng, dir);
+                                let dist = dist2.sqrt();
+                                let tmax = dist * (1.0 - 1e-4) - self.eps;
+                                if !occluded(org, dir, tmax) {
+                                    let pl = (1.0 - self.p_env) * s.pdf_area * dist2 / cos_l.abs();
                                     let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
-                                    let tr = transmittance(sf.medium_after(s.dir, sigma), f32::INFINITY);
-                                    l += beta * f * tr * wi_l.z.abs() * s.radiance * (w / pl);
+                                    let tr = transmittance(sf.medium_after(dir, sigma), dist);
+                                    l += beta * f * tr * wi_l.z.abs() * le * (w / pl);
                                 }
                             }
                         }
                     }
-                } else if let Some(s) = self.area.sample(&self.scene, (u_sel - self.p_env) / (1.0 - self.p_env), u) {
-                    let dvec = s.p - sf.p;
-                    let dist2 = dvec.length_squared();
-                    let dir = dvec / dist2.sqrt();
-                    let cos_l = -dir.dot(s.n);
-                    let m = self.material(s.tri);
-                    let facing = cos_l > 0.0 || m.double_sided;
-                    let wi_l = sf.to_local(dir);
-                    if facing && sf.side_ok(dir, wi_l) {
-                        let mut le = m.emissive;
-                        if let Some(tx) = &m.emissive_tex {
-                            let mesh = &self.scene.mesh;
-                            let set = mesh.tri(s.tri).v.map(|k| mesh.uv_set(tx.texcoord, k));
-                            let uv = bary(set, Vec3::new(1.0 - s.uv.x - s.uv.y, s.uv.x, s.uv.y));
-                            le *= self.scene.textures[tx.texture as usize].sample(tx.uv(uv)).truncate();
-                        }
-                        let f = sf.bsdf.eval(wo_l, wi_l);
-                        if f != Vec3::ZERO && le != Vec3::ZERO {
-                            *rays += 1;
-                            let org = self.offset(sf.p, sf.ng, dir);
-                            let dist = dist2.sqrt();
-                            let tmax = dist * (1.0 - 1e-4) - self.eps;
-                            if !occluded(org, dir, tmax) {
-                                let pl = (1.0 - self.p_env) * s.pdf_area * dist2 / cos_l.abs();
-                                let w = if mis { power_heuristic(pl, sf.bsdf.pdf(wo_l, wi_l)) } else { 1.0 };
-                                let tr = transmittance(sf.medium_after(dir, sigma), dist);
-                                l += beta * f * tr * wi_l.z.abs() * le * (w / pl);
+                }
+                // Continue the path. The cosine and uniform strategies sample both hemispheres (each
+                // with probability ½) when the surface transmits.
+                let u_lobe = rng.next_1d();
+                let u = rng.next_2d();
+                let both = sf.bsdf.transmits();
+                let (wi_l, f, pdf) = match strategy {
+                    Strategy::Cosine | Strategy::Uniform => {
+                        let (mut wi, mut pdf) = if strategy == Strategy::Cosine {
+                            let wi = cosine_hemisphere(u);
+                            (wi, wi.z / std::f32::consts::PI)
+                        } else {
+                            (uniform_hemisphere(u), UNIFORM_HEMISPHERE_PDF)
+                        };
+                        if both {
+                            pdf *= 0.5;
+                            if u_lobe < 0.5 {
+                                wi.z = -wi.z;
                             }
                         }
+                        (wi, sf.bsdf.eval(wo_l, wi), pdf)
                     }
-                }
-            }
-            // Continue the path. The cosine and uniform strategies sample both hemispheres (each
-            // with probability ½) when the surface transmits.
-            let u_lobe = rng.next_1d();
-            let u = rng.next_2d();
-            let both = sf.bsdf.transmits();
-            let (wi_l, f, pdf) = match strategy {
-                Strategy::Cosine | Strategy::Uniform => {
-                    let (mut wi, mut pdf) = if strategy == Strategy::Cosine {
-                        let wi = cosine_hemisphere(u);
-                        (wi, wi.z / std::f32::consts::PI)
-                    } else {
-                        (uniform_hemisphere(u), UNIFORM_HEMISPHERE_PDF)
-                    };
-                    if both {
-                        pdf *= 0.5;
-                        if u_lobe < 0.5 {
-                            wi.z = -wi.z;
-                        }
-                    }
-                    (wi, sf.bsdf.eval(wo_l, wi), pdf)
-                }
-                _ => match sf.bsdf.sample(wo_l, u_lobe, u) {
-                    Some(s) => (s.wi, s.f, s.pdf),
-                    None => break,
-                },
-            };
-            if pdf <= 0.0 || wi_l.z == 0.0 {
-                break;
-            }
-            let wi = sf.to_world(wi_l);
-            if !sf.side_ok(wi, wi_l) {
-                break;
-            }
-            escape = cut.then(|| {
-                let d = sf.bsdf.eval_diffuse(wo_l, wi_l);
-                let share = |f: f32, d: f32| if f > 0.0 { (d / f).min(1.0) } else { 0.0 };
-                Vec3::new(share(f.x, d.x), share(f.y, d.y), share(f.z, d.z))
-            });
-            beta *= f * (wi_l.z.abs() / pdf);
-            if beta == Vec3::ZERO || !beta.is_finite() {
-                break;
-            }
-            if depth + 1 >= st.rr_depth {
-                let q = beta.max_element().min(0.95);
-                if rng.next_1d() >= q {
+                    _ => match sf.bsdf.sample(wo_l, u_lobe, u) {
+                        Some(s) => (s.wi, s.f, s.pdf),
+                        None => break,
+                    },
+                };
+                if pdf <= 0.0 || wi_l.z == 0.0 {
                     break;
                 }
-                beta /= q;
-            }
-            sigma = sf.medium_after(wi, sigma);
-            prev_pdf = pdf;
-            prev_facing = facing;
-            prev_p = sf.p;
-            o = self.offset(sf.p, sf.ng, wi);
-            d = wi;
-            // If the ray escapes, its radiance and pdf are read from here: start loading them
-            // while the ray is traced.
-            self.env.prefetch(d);
-            depth += 1;
-            // Segment `depth`.
-            *rays += 1;
-            let Some(hit) = self.accel.closest(o, d, 0.0, f32::INFINITY, accept) else {
-                if sigma != Vec3::ZERO {
-                    // Escaping from inside an open volume: absorbed over an infinite path.
-                    beta *= transmittance(sigma, f32::INFINITY);
+                let wi = sf.to_world(wi_l);
+                if !sf.side_ok(wi, wi_l) {
+                    break;
                 }
-                let (le, pdf) = self.env.radiance_pdf_facing(d, prev_facing);
-                let w = match strategy {
-                    Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => {
-                        power_heuristic(prev_pdf, self.p_env * pdf)
+                escape = cut.then(|| {
+                    let d = sf.bsdf.eval_diffuse(wo_l, wi_l);
+                    let share = |f: f32, d: f32| if f > 0.0 { (d / f).min(1.0) } else { 0.0 };
+                    Vec3::new(share(f.x, d.x), share(f.y, d.y), share(f.z, d.z))
+                });
+                beta *= f * (wi_l.z.abs() / pdf);
+                if beta == Vec3::ZERO || !beta.is_finite() {
+                    break;
+                }
+                sharp = FORKS && sharp && sf.bsdf.only_glossy() && sf.bsdf.caster_alpha().is_some();
+                if depth + 1 >= st.rr_depth {
+                    let q = beta.max_element().min(0.95);
+                    if rng.next_1d() >= q {
+                        break;
                     }
-                    Strategy::Env => 0.0,
-                    _ => 1.0,
-                };
-                if w > 0.0 {
-                    l += beta * le * w * escape.unwrap_or(Vec3::ONE);
+                    beta /= q;
                 }
-                break;
-            };
-            if sigma != Vec3::ZERO {
-                beta *= transmittance(sigma, hit.t);
-            }
-            wo = -d;
-            owned = self.surface(hit.tri, hit.uv, wo);
-            sf = &owned;
-            if sf.emission != Vec3::ZERO {
-                // Emitters that light sampling cannot pick (unlit surfaces) always count in full.
-                let pl = self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng);
-                let w = if pl <= 0.0 {
-                    1.0
-                } else {
-                    match strategy {
-                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => power_heuristic(prev_pdf, pl),
+                sigma = sf.medium_after(wi, sigma);
+                prev_pdf = pdf;
+                prev_facing = facing;
+                prev_p = sf.p;
+                o = self.offset(sf.p, sf.ng, wi);
+                d = wi;
+                // If the ray escapes, its radiance and pdf are read from here: start loading them
+                // while the ray is traced.
+                self.env.prefetch(d);
+                depth += 1;
+                // Segment `depth`.
+                *rays += 1;
+                let Some(hit) = self.accel.closest(o, d, 0.0, f32::INFINITY, accept) else {
+                    if sigma != Vec3::ZERO {
+                        // Escaping from inside an open volume: absorbed over an infinite path.
+                        beta *= transmittance(sigma, f32::INFINITY);
+                    }
+                    let (le, pdf) = self.env.radiance_pdf_facing(d, prev_facing);
+                    let w = match strategy {
+                        Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => {
+                            power_heuristic(prev_pdf, self.p_env * pdf)
+                        }
                         Strategy::Env => 0.0,
                         _ => 1.0,
+                    };
+                    if w > 0.0 {
+                        l += beta * le * w * escape.unwrap_or(Vec3::ONE);
                     }
+                    break;
                 };
-                l += beta * sf.emission * w;
+                if sigma != Vec3::ZERO {
+                    beta *= transmittance(sigma, hit.t);
+                }
+                wo = -d;
+                owned = self.surface(hit.tri, hit.uv, wo);
+                sf = &owned;
+                if sf.emission != Vec3::ZERO {
+                    // Emitters that light sampling cannot pick (unlit surfaces) always count in full.
+                    let pl = self.area_pdf_solid(hit.tri, prev_p, sf.p, sf.ng);
+                    let w = if pl <= 0.0 {
+                        1.0
+                    } else {
+                        match strategy {
+                            Strategy::Mis | Strategy::MisComp | Strategy::MisNormal => power_heuristic(prev_pdf, pl),
+                            Strategy::Env => 0.0,
+                            _ => 1.0,
+                        }
+                    };
+                    l += beta * sf.emission * w;
+                }
+                if depth >= st.max_depth || sf.unlit {
+                    break;
+                }
+                wo_l = sf.to_local(wo);
+                if wo_l.z <= 0.0 {
+                    break;
+                }
+                l += beta * self.punctual(sf, wo_l, sigma, rays);
             }
-            if depth >= st.max_depth || sf.unlit {
-                break;
-            }
-            wo_l = sf.to_local(wo);
-            if wo_l.z <= 0.0 {
-                break;
-            }
-            l += beta * self.punctual(sf, wo_l, sigma, rays);
+            // A path ended: the next of the fork's paths, if any, from the fork's vertex.
+            let Some(f) = forked.as_mut().filter(|f| FORKS && f.next < fork) else { break };
+            beta = f.beta / fork as f32;
+            (prev_pdf, prev_facing, prev_p, sigma, wo, wo_l, depth) =
+                (f.prev_pdf, f.prev_facing, f.prev_p, f.sigma, f.wo, f.wo_l, f.depth);
+            owned = f.surface.clone();
+            sf = &owned;
+            *rng = f.rng.fork(f.next, fork);
+            f.next += 1;
         }
         l
     }
+}
+
+/// The state of a path at the vertex where it forks ([`World::path_from`]), for each of the
+/// fork's paths to start from.
+struct Fork {
+    beta: Vec3,
+    prev_pdf: f32,
+    prev_facing: Facing,
+    prev_p: Vec3,
+    sigma: Vec3,
+    wo: Vec3,
+    wo_l: Vec3,
+    surface: Surface,
+    depth: u32,
+    rng: Sampler,
+    next: u32,
 }
 
 #[cfg(test)]

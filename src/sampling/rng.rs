@@ -42,6 +42,13 @@ impl Rng {
         Rng { state: mix64(key ^ sample.wrapping_mul(0x2545_f491_4f6c_dd1d)) }
     }
 
+    /// An independent stream `j` branching from this one's state (the state itself is left
+    /// as it is).
+    #[inline]
+    pub fn fork(&self, j: u64) -> Rng {
+        Rng { state: mix64(self.state ^ mix64(j.wrapping_add(1).wrapping_mul(0xd1b5_4a32_d192_ed03))) }
+    }
+
     /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {

@@ -173,6 +173,15 @@ impl PixelSampler {
 }
 
 impl Sampler {
+    /// The numbers of path `j` of the `k` a path splits into where it stands: from its next
+    /// dimension pair on, the pairs of sample `index · k + j` (so that the `k` paths of every
+    /// sample are consecutive Sobol points, stratified together), and a 1D stream of its own.
+    #[inline]
+    pub fn fork(&self, j: u32, k: u32) -> Sampler {
+        let index = self.rindex.reverse_bits().wrapping_mul(k).wrapping_add(j);
+        Sampler { rng: self.rng.fork(j as u64), rindex: index.reverse_bits(), ..self.clone() }
+    }
+
     /// The stream of sample `index` of pixel `pixel` under `seed`.
     #[inline]
     pub fn new(kind: SamplerKind, seed: u64, pixel: u64, index: u32) -> Sampler {
@@ -261,6 +270,44 @@ mod tests {
         // The paths' 1D numbers are distinct streams.
         let firsts: std::collections::HashSet<u32> = paths.iter_mut().map(|p| p.next_1d().to_bits()).collect();
         assert_eq!(firsts.len(), 64);
+    }
+
+    #[test]
+    fn forked_paths_continue_as_consecutive_samples_and_stratify_together() {
+        // Path `j` of the 4 that sample `s` forks into, after 3 pairs, draws the later pairs of
+        // sample `4 s + j`; the 4 forks of 16 samples are then 64 consecutive Sobol points of
+        // each later pair, one per cell of an 8×8 grid, and their 1D streams are distinct and
+        // unlike the parent's.
+        let px = PixelSampler::new(SamplerKind::Sobol, 9, 1234);
+        let mut forks = Vec::new();
+        let mut parents = std::collections::HashSet::new();
+        for s in 0..16 {
+            let mut p = px.sample(s);
+            for _ in 0..3 {
+                p.next_2d();
+            }
+            for j in 0..4 {
+                let (mut f, mut same) = (p.fork(j, 4), px.sample(4 * s + j));
+                for _ in 0..3 {
+                    same.next_2d();
+                }
+                assert_eq!(f.clone().next_2d(), same.next_2d(), "sample {s}, fork {j}");
+                forks.push(f.clone());
+                assert_ne!(f.next_1d(), p.clone().next_1d());
+            }
+            parents.insert(p.next_1d().to_bits());
+        }
+        for pair in 0..3 {
+            let mut cells = [0u32; 64];
+            for f in &mut forks {
+                let u = f.next_2d();
+                cells[(u.y * 8.0) as usize * 8 + (u.x * 8.0) as usize] += 1;
+            }
+            assert!(cells.iter().all(|&c| c == 1), "pair {pair}: {cells:?}");
+        }
+        let firsts: std::collections::HashSet<u32> = forks.iter_mut().map(|f| f.next_1d().to_bits()).collect();
+        assert_eq!(firsts.len(), 64);
+        assert!(firsts.is_disjoint(&parents));
     }
 
     #[test]
