@@ -200,7 +200,7 @@ pub struct Settings {
     /// `split`: its light noise (the sun's caustic off the mirror itself, `camera → mirror →
     /// ground → mirror → sun`) is what the camera samples of a mirror's edge pixels cannot
     /// cut. 1 (no fork) here; `relight render` takes `--split` (`--fork`). On the demo at 4
-    /// spp, 128 seeds paired: relMSE 0.0153 → 0.0102 for 4% more time (BENCHMARKS.md,
+    /// spp, 128 seeds paired: relMSE 0.0153 → 0.0102 for 10% more time (BENCHMARKS.md,
     /// session 19).
     pub fork: u32,
 }
@@ -731,7 +731,10 @@ impl World {
     /// The rest of a path from the camera ray's hit `sf0` (seen along `-wo`, local `wo_l`):
     /// light sampling and BSDF sampling there, then segment after segment as far as
     /// `st.max_depth`, with throughput 1 at `sf0`. `first`: the path's first light sample, if
-    /// [`Self::li`] drew it ahead.
+    /// [`Self::li`] drew it ahead. With `FORKS`, a path whose bounces so far all took sharp
+    /// lobes forks into `fork` paths at its first vertex that is not glossy-only
+    /// ([`Settings::fork`]): the state there is kept, and each fork restarts from it with
+    /// `β / fork` and numbers of its own ([`Sampler::fork`]) once the one before has ended.
     #[allow(clippy::too_many_arguments)]
     fn path_from<const FORKS: bool>(
         &self,
