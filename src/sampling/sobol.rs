@@ -176,6 +176,11 @@ impl Sampler {
     /// The numbers of path `j` of the `k` a path splits into where it stands: from its next
     /// dimension pair on, the pairs of sample `index · k + j` (so that the `k` paths of every
     /// sample are consecutive Sobol points, stratified together), and a 1D stream of its own.
+    /// A fork and the pixel's own sample `index · k + j` draw the same numbers where both
+    /// draw the same pair (a fork past a sharp chain of one bounce and a path still on a
+    /// longer one): each is uniform, so the estimate stays unbiased, and scrambling the
+    /// forks apart (the pixel seed salted) measured no better, +1.7% ± 1.9% relMSE on the
+    /// demo at 4 spp (BENCHMARKS.md, session 19).
     #[inline]
     pub fn fork(&self, j: u32, k: u32) -> Sampler {
         let index = self.rindex.reverse_bits().wrapping_mul(k).wrapping_add(j);
