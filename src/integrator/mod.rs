@@ -193,9 +193,10 @@ pub struct Settings {
     pub caustics: bool,
     /// Paths at the first vertex past a chain of sharp lobes from the camera: a path whose
     /// every bounce so far took a glossy-only lobe sharper than [`crate::bsdf::CAUSTIC_ALPHA`]
-    /// (polished metal, clear glass) forks into `fork / split` paths (at least 1) at the first
-    /// surface that is not glossy-only, each carrying `1/k` of the throughput; their average is
-    /// the path's estimate, so the image's expectation is unchanged. The ground seen in a
+    /// (polished metal, clear glass) forks, at the first surface that is not glossy-only, into
+    /// `k = fork / n` paths (at least 1; `n` the paths that share its camera hit: `split`, or 1
+    /// in an edge pixel), each carrying `1/k` of the throughput; their average is the path's
+    /// estimate, so the image's expectation is unchanged. The ground seen in a
     /// mirror is then lit by `fork` paths per camera sample, as the ground seen directly is by
     /// `split`: its light noise (the sun's caustic off the mirror itself, `camera → mirror →
     /// ground → mirror → sun`) is what the camera samples of a mirror's edge pixels cannot
