@@ -664,7 +664,7 @@ impl World {
     /// A light sample's numbers, in the order every path draws them: the choice between the
     /// environment and the area lights, then the point. Starts loading an alias-table light's
     /// first bin (nothing for the inverse CDFs `relight render` builds).
-    #[inline]
+    #[inline(always)]
     fn light_numbers(&self, rng: &mut Sampler) -> (f32, Vec2) {
         let u_sel = rng.next_1d();
         let u = rng.next_2d();

@@ -416,7 +416,7 @@ impl EnvLight {
     /// Starts loading what [`Self::radiance_pdf`] of `d` will read, the texel's radiance and
     /// pmf (a cache hint, issued before tracing a ray that may escape towards `d`, so that the
     /// two cache misses overlap with traversal).
-    #[inline]
+    #[inline(always)]
     pub fn prefetch(&self, d: Vec3) {
         let (face, x, y, _) = self.texel_of(self.to_local(d));
         let i = (face * self.n + y) * self.n + x;

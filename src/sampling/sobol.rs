@@ -200,7 +200,7 @@ impl Sampler {
     }
 
     /// A uniform point of [0, 1)² for the next 2D dimension pair.
-    #[inline]
+    #[inline(always)]
     pub fn next_2d(&mut self) -> Vec2 {
         match self.kind {
             SamplerKind::Random => self.rng.next_vec2(),
