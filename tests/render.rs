@@ -511,6 +511,13 @@ fn demo_world() -> (World, Camera) {
     (build_world(scene, env, LightSelect::Power, Background::Probe), cam)
 }
 
+/// Pixel `i`'s mean over `imgs` (its channels summed) and its sample variance.
+fn pixel_mean_var(imgs: &[Image], i: usize) -> (f64, f64) {
+    let v: Vec<f64> = imgs.iter().map(|m| m.pixels[i].element_sum() as f64).collect();
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    (mean, v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64)
+}
+
 /// What a ray through every pixel corner of a `w × h` image sees, `(w + 1) × (h + 1)`, rows
 /// first.
 fn every_corner(world: &World, cam: &Camera, w: usize, h: usize) -> Vec<Vec<Appearance>> {
@@ -645,9 +652,8 @@ fn polished_metal_takes_camera_samples_where_its_reflection_changes_across_the_p
         (0..w * h)
             .filter(|&i| by_mirror[i])
             .map(|i| {
-                let v: Vec<f64> = imgs.iter().map(|m| m.pixels[i].element_sum() as f64).collect();
-                let mean = v.iter().sum::<f64>() / seeds as f64;
-                v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (seeds - 1) as f64 / (mean * mean + 0.01)
+                let (mean, var) = pixel_mean_var(&imgs, i);
+                var / (mean * mean + 0.01)
             })
             .sum()
     };
@@ -701,28 +707,15 @@ fn paths_fork_past_polished_metal_keeping_the_mean_and_cutting_the_noise() {
     };
     let (plain, forked) = (renders(1, 1, 24), renders(4, 1, 24));
     let copper_mean = |imgs: &[Image]| {
-        let ms: Vec<f64> = imgs
-            .iter()
-            .map(|m| inside.iter().map(|&i| m.pixels[i].element_sum() as f64).sum::<f64>() / inside.len() as f64)
-            .collect();
-        let m = ms.iter().sum::<f64>() / ms.len() as f64;
-        let var = ms.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (ms.len() - 1) as f64;
-        (m, (var / ms.len() as f64).sqrt())
+        seeds_mean_se(imgs.len() as u64, |s| {
+            inside.iter().map(|&i| imgs[s as usize].pixels[i].element_sum() as f64).sum::<f64>() / inside.len() as f64
+        })
     };
     // The unforked mean from 16 spp, whose standard error is then about the forked one's.
     let ((m1, se1), (m4, se4)) = (copper_mean(&renders(1, 16, 12)), copper_mean(&forked));
     eprintln!("copper mean: {m1:.4} ± {se1:.4} unforked, {m4:.4} ± {se4:.4} forked");
     assert!((m4 - m1).abs() < 4.0 * (se1 * se1 + se4 * se4).sqrt(), "{m4} ± {se4} against {m1} ± {se1}");
-    let variance = |imgs: &[Image]| -> f64 {
-        inside
-            .iter()
-            .map(|&i| {
-                let v: Vec<f64> = imgs.iter().map(|m| m.pixels[i].element_sum() as f64).collect();
-                let mean = v.iter().sum::<f64>() / v.len() as f64;
-                v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64
-            })
-            .sum()
-    };
+    let variance = |imgs: &[Image]| -> f64 { inside.iter().map(|&i| pixel_mean_var(imgs, i).1).sum() };
     let ratio = variance(&forked) / variance(&plain);
     eprintln!("copper pixels' variance forked / unforked: {ratio:.3}");
     assert!(ratio < 0.5, "{ratio}");

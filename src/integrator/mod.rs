@@ -606,18 +606,11 @@ impl World {
                 *rng = Some(r);
             }
             for (rng, first) in rngs.iter_mut().flatten().zip(&first) {
-                sum += match fork {
-                    1 => self.path_from::<false>(sf, wo, wo_l, rng, st, Some(first), 1, rays),
-                    _ => self.path_from::<true>(sf, wo, wo_l, rng, st, Some(first), fork, rays),
-                };
+                sum += self.path_or_forks(sf, wo, wo_l, rng, st, Some(first), fork, rays);
             }
         } else {
             for k in 0..paths {
-                let rng = &mut sampler(k);
-                sum += match fork {
-                    1 => self.path_from::<false>(sf, wo, wo_l, rng, st, None, 1, rays),
-                    _ => self.path_from::<true>(sf, wo, wo_l, rng, st, None, fork, rays),
-                };
+                sum += self.path_or_forks(sf, wo, wo_l, &mut sampler(k), st, None, fork, rays);
             }
         }
         sum
@@ -727,6 +720,26 @@ impl World {
             }
         }
         sum
+    }
+
+    /// [`Self::path_from`], compiled without the forks where `fork` is 1.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn path_or_forks(
+        &self,
+        sf0: &Surface,
+        wo: Vec3,
+        wo_l: Vec3,
+        rng: &mut Sampler,
+        st: &Settings,
+        first: Option<&FirstNee>,
+        fork: u32,
+        rays: &mut u64,
+    ) -> Vec3 {
+        match fork {
+            1 => self.path_from::<false>(sf0, wo, wo_l, rng, st, first, 1, rays),
+            _ => self.path_from::<true>(sf0, wo, wo_l, rng, st, first, fork, rays),
+        }
     }
 
     /// The rest of a path from the camera ray's hit `sf0` (seen along `-wo`, local `wo_l`):

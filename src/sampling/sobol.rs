@@ -245,6 +245,20 @@ mod tests {
         }
     }
 
+    /// For each of the next `pairs` dimension pairs, the 64 samplers' points fall one in each
+    /// cell of an 8×8 grid.
+    fn assert_one_per_cell(samplers: &mut [Sampler], pairs: usize) {
+        assert_eq!(samplers.len(), 64);
+        for pair in 0..pairs {
+            let mut cells = [0u32; 64];
+            for p in samplers.iter_mut() {
+                let u = p.next_2d();
+                cells[(u.y * 8.0) as usize * 8 + (u.x * 8.0) as usize] += 1;
+            }
+            assert!(cells.iter().all(|&c| c == 1), "pair {pair}: {cells:?}");
+        }
+    }
+
     #[test]
     fn split_paths_continue_their_sample_and_stratify_together() {
         for kind in [SamplerKind::Sobol, SamplerKind::Random] {
@@ -264,14 +278,7 @@ mod tests {
         // cell of an 8×8 grid holds exactly one (for every later pair, with its own scramble).
         let px = PixelSampler::new(SamplerKind::Sobol, 9, 1234);
         let mut paths: Vec<Sampler> = (0..16).flat_map(|s| (0..4).map(move |k| px.split(s, k, 4))).collect();
-        for pair in 1..4 {
-            let mut cells = [0u32; 64];
-            for p in &mut paths {
-                let u = p.next_2d();
-                cells[(u.y * 8.0) as usize * 8 + (u.x * 8.0) as usize] += 1;
-            }
-            assert!(cells.iter().all(|&c| c == 1), "pair {pair}: {cells:?}");
-        }
+        assert_one_per_cell(&mut paths, 3);
         // The paths' 1D numbers are distinct streams.
         let firsts: std::collections::HashSet<u32> = paths.iter_mut().map(|p| p.next_1d().to_bits()).collect();
         assert_eq!(firsts.len(), 64);
@@ -302,14 +309,7 @@ mod tests {
             }
             parents.insert(p.next_1d().to_bits());
         }
-        for pair in 0..3 {
-            let mut cells = [0u32; 64];
-            for f in &mut forks {
-                let u = f.next_2d();
-                cells[(u.y * 8.0) as usize * 8 + (u.x * 8.0) as usize] += 1;
-            }
-            assert!(cells.iter().all(|&c| c == 1), "pair {pair}: {cells:?}");
-        }
+        assert_one_per_cell(&mut forks, 3);
         let firsts: std::collections::HashSet<u32> = forks.iter_mut().map(|f| f.next_1d().to_bits()).collect();
         assert_eq!(firsts.len(), 64);
         assert!(firsts.is_disjoint(&parents));
