@@ -9,7 +9,9 @@
 //! (0, 0, 3.5) with a 40° vertical field of view, and 2^20 random rays (origin uniform in the
 //! bounding box, direction uniform on the sphere, splitmix64 streams), float64 arithmetic cast
 //! to float32. Prints best-of-3 closest-hit and occlusion rates, hit counts and Σt (the
-//! script's checksums), one `RESULT` line per set.
+//! script's checksums), one `RESULT` line per set. Primary rays are traced as a coherent batch
+//! (`Accel::closest_coherent`, as the renderer traces camera rays); a `PREFETCH` line gives
+//! their rate without that hint.
 //!
 //!     cargo run --release --example raybench -- SCENE.glb|demo [--threads N] [--export DIR]
 //!
@@ -272,8 +274,21 @@ fn main() {
     // of 3 each), so that their ratio is measured in the same run; RESULT reports the one the
     // renderer uses (`Simd::detect`).
     let default_simd = accel.simd();
+    // Primary rays go in pixel order, so they are traced as a coherent batch, as the
+    // renderer traces its camera rays (`Accel::closest_coherent`: no prefetching).
+    let coherent = |name: &str| name.starts_with("primary");
+    let hint = |coherent: bool| {
+        move |accel: &Accel, o: Vec3, d: Vec3| {
+            if coherent {
+                accel.closest_coherent(o, d, 0.0, f32::INFINITY, |_, _, _| true)
+            } else {
+                accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true)
+            }
+        }
+    };
     let variants: Vec<Simd> = [Simd::Sse, Simd::Avx].into_iter().filter(|s| s.available()).collect();
     for (name, rays) in &sets {
+        let closest = hint(coherent(name));
         let mut best = vec![(f64::INFINITY, 0usize, 0f64, f64::INFINITY, 0usize); variants.len()];
         for _ in 0..3 {
             for (k, &simd) in variants.iter().enumerate() {
@@ -283,11 +298,9 @@ fn main() {
                     pool.install(|| {
                         rays.par_chunks(4096)
                             .map(|c| {
-                                c.iter().fold((0usize, 0f64), |(n, s), &(o, d)| {
-                                    match accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true) {
-                                        Some(h) => (n + 1, s + h.t as f64),
-                                        None => (n, s),
-                                    }
+                                c.iter().fold((0usize, 0f64), |(n, s), &(o, d)| match closest(accel, o, d) {
+                                    Some(h) => (n + 1, s + h.t as f64),
+                                    None => (n, s),
                                 })
                             })
                             .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
@@ -309,6 +322,26 @@ fn main() {
             }
         }
         accel.set_simd(default_simd);
+        if coherent(name) && accel.prefetches() {
+            // What the hint is worth: the same rays traced one by one, prefetching.
+            let (t, hits) = best_of(3, || {
+                let accel = &accel;
+                pool.install(|| {
+                    rays.par_chunks(4096)
+                        .map(|c| {
+                            c.iter()
+                                .filter(|&&(o, d)| accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_some())
+                                .count()
+                        })
+                        .sum::<usize>()
+                })
+            });
+            println!(
+                "PREFETCH {name}: closest with prefetching (no coherent hint) {:.3}s {:.2} Mrays/s hits={hits}",
+                t,
+                rays.len() as f64 / t / 1e6
+            );
+        }
         let rate = |t: f64| rays.len() as f64 / t / 1e6;
         for (k, &simd) in variants.iter().enumerate() {
             let (tc, hits, sum_t, to, occ) = best[k];

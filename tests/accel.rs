@@ -140,3 +140,36 @@ fn surfaces_very_close_to_the_origin_are_found() {
     }
     assert_eq!(n, 20_000);
 }
+
+#[test]
+fn coherent_rays_find_the_same_hits_in_a_prefetching_tree() {
+    // 327,680 triangles: a tree of about 12 MB, big enough that traversal prefetches children
+    // (8 MB or more), which `closest_coherent` skips. Skipping it must change nothing: the
+    // same hit, bit for bit, for camera-like rays (a pinhole grid, most hitting) and random
+    // ones, with an alpha-like `accept` rejecting every fifth triangle; and no interior ray
+    // escapes through a crack.
+    let (tris, _) = icosphere(7);
+    let (accel, _) = Accel::build(&tris);
+    assert!(accel.prefetches(), "the test needs a tree that prefetches");
+    let bits = |h: Option<relight::accel::Hit>| h.map(|h| (h.t.to_bits(), h.tri, h.uv.x.to_bits(), h.uv.y.to_bits()));
+    let accept = |t: u32, _: f32, _: f32| !t.is_multiple_of(5);
+    let mut rng = Rng::new(9);
+    let (mut hits, mut escaped) = (0, 0);
+    for i in 0..40_000 {
+        let (o, d) = if i % 2 == 0 {
+            let (x, y) = ((i / 2 % 200) as f32 / 100.0 - 1.0, (i / 400) as f32 / 50.0 - 1.0);
+            (Vec3::new(0.0, 0.0, 3.5), Vec3::new(0.4 * x, 0.4 * y, -1.0).normalize())
+        } else {
+            (uniform_sphere(rng.next_vec2()) * 0.8 * rng.next_f32().cbrt(), uniform_sphere(rng.next_vec2()))
+        };
+        let plain = accel.closest(o, d, 0.0, f32::INFINITY, accept);
+        assert_eq!(bits(accel.closest_coherent(o, d, 0.0, f32::INFINITY, accept)), bits(plain), "ray {i} ({o}, {d})");
+        hits += plain.is_some() as usize;
+        if i % 2 == 1 {
+            escaped += accel.closest_coherent(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_none() as usize;
+        }
+    }
+    // Interior rays (half of them) nearly all hit; of the grid rays, about a quarter do.
+    assert!(hits > 22_000, "the test must exercise hits: {hits}");
+    assert_eq!(escaped, 0, "interior rays escaped");
+}

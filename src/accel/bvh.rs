@@ -337,6 +337,12 @@ impl Bvh {
         (leaves.len(), spanning)
     }
 
+    /// Whether traversal prefetches children ([`Self::prefetch`]): trees of
+    /// [`PREFETCH_MIN_BYTES`] or more.
+    pub fn prefetches(&self) -> bool {
+        self.prefetch
+    }
+
     /// The box test's instruction set.
     pub fn simd(&self) -> Simd {
         self.simd
@@ -367,7 +373,23 @@ impl Bvh {
         tmax: f32,
         accept: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<(f32, u32, f32, f32)> {
-        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept })
+        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept, prefetch: self.prefetch })
+    }
+
+    /// [`Self::closest`] for a ray that is one of a coherent batch (camera rays through
+    /// neighbouring pixels): the nodes and triangles it visits were mostly just visited by its
+    /// neighbours and are in cache, so it never prefetches (Embree's
+    /// `RTC_RAY_QUERY_FLAG_COHERENT` is the same kind of hint). The same hit, bit for bit.
+    #[inline]
+    pub fn closest_coherent(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+        accept: &impl Fn(u32, f32, f32) -> bool,
+    ) -> Option<(f32, u32, f32, f32)> {
+        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept, prefetch: false })
     }
 
     /// True if an accepted hit lies in `(tmin, tmax)`.
@@ -425,12 +447,11 @@ impl Bvh {
     /// the ones visited later overlaps with the work on the first. Only for trees of
     /// [`PREFETCH_MIN_BYTES`] or more: out of cache this pays (1.3 M-triangle icosphere, random
     /// rays 1.17 → 0.90 s), while in cache the prefetches only take issue slots and line-fill
-    /// buffers from the renderer's own misses (Lambert-sphere render 8–9% slower, demo 14%).
+    /// buffers from the renderer's own misses (Lambert-sphere render 8–9% slower, demo 14%),
+    /// and so they do for coherent rays in any tree (icosphere primary rays 0.34 → 0.39 s with
+    /// them; [`Self::closest_coherent`]).
     #[inline(always)]
     fn prefetch(&self, node: &Node, mask: u32) {
-        if !self.prefetch {
-            return;
-        }
         for i in lanes(mask) {
             let c = node.child[i];
             // Every cache line of the child: a node, or a leaf's one or two blocks (144 B each).
@@ -464,6 +485,8 @@ type Ray = (Vec3A, Vec3A, f32, f32);
 struct ClosestQuery<'f, F> {
     ray: Ray,
     accept: &'f F,
+    /// Whether to prefetch the children a ray will visit ([`Bvh::prefetch`]).
+    prefetch: bool,
 }
 
 impl<F: Fn(u32, f32, f32) -> bool> Query for ClosestQuery<'_, F> {
@@ -471,7 +494,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for ClosestQuery<'_, F> {
     #[inline(always)]
     fn run<R: BoxTest>(self, bvh: &Bvh) -> Self::Out {
         let (mut small, mut big) = ([Default::default(); INLINE_STACK], Vec::new());
-        let mut t = Closest::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray);
+        let mut t = Closest::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray, self.prefetch);
         while t.step(bvh, self.accept) {}
         t.best
     }
@@ -487,7 +510,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for OccludedQuery<'_, F> {
     #[inline(always)]
     fn run<R: BoxTest>(self, bvh: &Bvh) -> bool {
         let (mut small, mut big) = ([0; INLINE_STACK], Vec::new());
-        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray);
+        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray, bvh.prefetch);
         while t.step(bvh, self.accept) {}
         t.hit
     }
@@ -504,12 +527,14 @@ struct Closest<'s, R> {
     stack: &'s mut [(u32, f32)],
     sp: usize,
     cur: u32,
+    prefetch: bool,
 }
 
 impl<'s, R: BoxTest> Closest<'s, R> {
     #[inline(always)]
-    fn new(bvh: &Bvh, stack: &'s mut [(u32, f32)], (o, d, tmin, tmax): Ray) -> Self {
-        Closest { br: R::new(o, d), sr: ShearedRay::new(o, d), tmin, tmax, best: None, stack, sp: 0, cur: bvh.root }
+    fn new(bvh: &Bvh, stack: &'s mut [(u32, f32)], (o, d, tmin, tmax): Ray, prefetch: bool) -> Self {
+        let (br, sr) = (R::new(o, d), ShearedRay::new(o, d));
+        Closest { br, sr, tmin, tmax, best: None, stack, sp: 0, cur: bvh.root, prefetch }
     }
 
     /// Visits the current node or leaf and moves to the next; false once none is left.
@@ -524,7 +549,9 @@ impl<'s, R: BoxTest> Closest<'s, R> {
                     self.cur = node.child[mask.trailing_zeros() as usize];
                     return true;
                 }
-                bvh.prefetch(node, mask);
+                if self.prefetch {
+                    bvh.prefetch(node, mask);
+                }
                 // Two or more children: visit the nearest next, push the others farthest
                 // first so they pop nearest first.
                 // Insertion-sorted in place on top of the stack, the nearest last; it is
@@ -581,12 +608,14 @@ struct Occluded<'s, R> {
     stack: &'s mut [u32],
     sp: usize,
     cur: u32,
+    prefetch: bool,
 }
 
 impl<'s, R: BoxTest> Occluded<'s, R> {
     #[inline(always)]
-    fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray) -> Self {
-        Occluded { br: R::new(o, d), sr: ShearedRay::new(o, d), tmin, tmax, hit: false, stack, sp: 0, cur: bvh.root }
+    fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray, prefetch: bool) -> Self {
+        let (br, sr) = (R::new(o, d), ShearedRay::new(o, d));
+        Occluded { br, sr, tmin, tmax, hit: false, stack, sp: 0, cur: bvh.root, prefetch }
     }
 
     /// Visits the current node or leaf and moves to the next; false once an accepted hit is
@@ -598,7 +627,7 @@ impl<'s, R: BoxTest> Occluded<'s, R> {
             let node = &bvh.nodes[cur as usize];
             let (mask, _) = self.br.test(node, self.tmin, self.tmax);
             if mask != 0 {
-                if mask & (mask - 1) != 0 {
+                if self.prefetch && mask & (mask - 1) != 0 {
                     bvh.prefetch(node, mask);
                 }
                 for i in lanes(mask & (mask - 1)) {

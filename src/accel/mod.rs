@@ -73,6 +73,12 @@ impl Accel {
         self.bvh.as_ref().map_or((0, 0, 0), |b| b.shape())
     }
 
+    /// Whether traversal prefetches the children a ray will visit (trees too big for the
+    /// cache; never in [`Self::closest_coherent`]).
+    pub fn prefetches(&self) -> bool {
+        self.bvh.as_ref().is_some_and(|b| b.prefetches())
+    }
+
     /// Number of triangles.
     pub fn len(&self) -> usize {
         self.len
@@ -95,6 +101,22 @@ impl Accel {
         accept: impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         let (t, tri, u, v) = self.bvh.as_ref()?.closest(o.into(), d.into(), tmin, tmax, &accept)?;
+        Some(Hit { t, tri, uv: Vec2::new(u, v) })
+    }
+
+    /// [`Self::closest`] for one of a coherent batch of rays (camera rays through neighbouring
+    /// pixels, in order): the same hit, found without prefetching, which only costs such rays
+    /// (their nodes are in cache from their neighbours).
+    #[inline]
+    pub fn closest_coherent(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        tmin: f32,
+        tmax: f32,
+        accept: impl Fn(u32, f32, f32) -> bool,
+    ) -> Option<Hit> {
+        let (t, tri, u, v) = self.bvh.as_ref()?.closest_coherent(o.into(), d.into(), tmin, tmax, &accept)?;
         Some(Hit { t, tri, uv: Vec2::new(u, v) })
     }
 
