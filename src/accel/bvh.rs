@@ -337,8 +337,8 @@ impl Bvh {
         (leaves.len(), spanning)
     }
 
-    /// Whether traversal prefetches children ([`Self::prefetch`]): trees of
-    /// [`PREFETCH_MIN_BYTES`] or more.
+    /// Whether traversal prefetches the children a ray will visit: trees of 8 MB or more
+    /// (nodes and triangle blocks), which do not fit in the cache.
     pub fn prefetches(&self) -> bool {
         self.prefetch
     }
