@@ -130,7 +130,7 @@ trait BoxTest {
     fn new(o: Vec3A, d: Vec3A) -> Self;
     /// Bitmask of the children whose boxes the ray overlaps within `(tmin, tmax)`, and their
     /// entry distances.
-    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]);
+    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [f32; WIDTH]);
 }
 
 /// The reciprocal direction and near-plane indices both box tests use: a zero component
@@ -167,12 +167,12 @@ impl BoxTest for BoxRay {
     /// `t = (plane − o) · (1/d)`; entry = max(near planes, tmin), exit = min(far planes, tmax) ·
     /// (1 + 2γ₃); a child is hit when entry ≤ exit. Both groups of four lanes in turn.
     #[inline(always)]
-    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
+    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [f32; WIDTH]) {
         let [nx, ny, nz] = self.near;
         let b = &n.b;
         let mut mask = 0;
-        let mut tns = [Vec4::ZERO; GROUPS];
-        for (g, tn_g) in tns.iter_mut().enumerate() {
+        let mut tns = [0.0; WIDTH];
+        for (g, tn_g) in tns.chunks_exact_mut(4).enumerate() {
             let tnx = (b[nx][g] - self.o[0]) * self.inv[0];
             let tny = (b[ny][g] - self.o[1]) * self.inv[1];
             let tnz = (b[nz][g] - self.o[2]) * self.inv[2];
@@ -182,7 +182,7 @@ impl BoxTest for BoxRay {
             let tn = tnx.max(tny).max(tnz.max(Vec4::splat(tmin)));
             let tf = tfx.min(tfy).min(tfz.min(Vec4::splat(tmax))) * Vec4::splat(FAR_SCALE);
             mask |= tn.cmple(tf).bitmask() << (4 * g);
-            *tn_g = tn;
+            tn.write_to_slice(tn_g);
         }
         (mask, tns)
     }
@@ -207,7 +207,7 @@ impl BoxTest for AvxRay {
     }
 
     #[inline(always)]
-    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
+    fn test(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [f32; WIDTH]) {
         // SAFETY: as in `new`.
         unsafe { self.test_avx(n, tmin, tmax) }
     }
@@ -236,12 +236,12 @@ impl AvxRay {
     /// Safety: the CPU must have AVX.
     #[target_feature(enable = "avx")]
     #[inline]
-    unsafe fn test_avx(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [Vec4; GROUPS]) {
+    unsafe fn test_avx(&self, n: &Node, tmin: f32, tmax: f32) -> (u32, [f32; WIDTH]) {
         use std::arch::x86_64::*;
         let [nx, ny, nz] = self.near;
         // A node is 32-byte aligned and each plane `b[k]` is 32 contiguous bytes at a
         // multiple of 32 within it, so the aligned loads are in bounds and aligned; the store
-        // writes the 32 bytes of `[Vec4; 2]`.
+        // writes the 32 bytes of `[f32; 8]`.
         let plane = |k: usize| _mm256_load_ps(n.b[k].as_ptr() as *const f32);
         let slab = |k: usize, a: usize| _mm256_mul_ps(_mm256_sub_ps(plane(k), self.o[a]), self.inv[a]);
         let (tnx, tny, tnz) = (slab(nx, 0), slab(ny, 1), slab(nz, 2));
@@ -252,8 +252,8 @@ impl AvxRay {
             _mm256_set1_ps(FAR_SCALE),
         );
         let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OS>(tn, tf)) as u32;
-        let mut tns = [Vec4::ZERO; GROUPS];
-        _mm256_storeu_ps(tns.as_mut_ptr() as *mut f32, tn);
+        let mut tns = [0.0; WIDTH];
+        _mm256_storeu_ps(tns.as_mut_ptr(), tn);
         (mask, tns)
     }
 }
@@ -557,9 +557,20 @@ impl<'s, R: BoxTest> Closest<'s, R> {
                 // Insertion-sorted in place on top of the stack, the nearest last; it is
                 // then taken off again as the next node.
                 let sp = self.sp;
+                let rest = mask & (mask - 1);
+                if rest & (rest - 1) == 0 {
+                    // Exactly two, the commonest case: what the sort below does with them
+                    // (on equal distances the second lane goes first).
+                    let (a, b) = (mask.trailing_zeros() as usize, rest.trailing_zeros() as usize);
+                    let (near, far) = if tn[a] < tn[b] { (a, b) } else { (b, a) };
+                    self.stack[sp] = (node.child[far], tn[far]);
+                    self.sp = sp + 1;
+                    self.cur = node.child[near];
+                    return true;
+                }
                 let mut top = sp;
                 for i in lanes(mask) {
-                    let item = (node.child[i], tn[i / 4][i % 4]);
+                    let item = (node.child[i], tn[i]);
                     let mut j = top;
                     while j > sp && self.stack[j - 1].1 < item.1 {
                         self.stack[j] = self.stack[j - 1];
