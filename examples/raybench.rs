@@ -280,7 +280,7 @@ fn main() {
     let hint = |coherent: bool| {
         move |accel: &Accel, o: Vec3, d: Vec3| {
             if coherent {
-                accel.closest_coherent(o, d, 0.0, f32::INFINITY, |_, _, _| true)
+                accel.closest_coherent(o, d, |_, _, _| true)
             } else {
                 accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true)
             }

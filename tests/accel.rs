@@ -163,10 +163,10 @@ fn coherent_rays_find_the_same_hits_in_a_prefetching_tree() {
             (uniform_sphere(rng.next_vec2()) * 0.8 * rng.next_f32().cbrt(), uniform_sphere(rng.next_vec2()))
         };
         let plain = accel.closest(o, d, 0.0, f32::INFINITY, accept);
-        assert_eq!(bits(accel.closest_coherent(o, d, 0.0, f32::INFINITY, accept)), bits(plain), "ray {i} ({o}, {d})");
+        assert_eq!(bits(accel.closest_coherent(o, d, accept)), bits(plain), "ray {i} ({o}, {d})");
         hits += plain.is_some() as usize;
         if i % 2 == 1 {
-            escaped += accel.closest_coherent(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_none() as usize;
+            escaped += accel.closest_coherent(o, d, |_, _, _| true).is_none() as usize;
         }
     }
     // Interior rays (half of them) nearly all hit; of the grid rays, about a quarter do.

@@ -363,33 +363,20 @@ impl Bvh {
         self.nodes.len() * std::mem::size_of::<Node>() + self.blocks.len() * std::mem::size_of::<Tri4>()
     }
 
-    /// Closest accepted hit in `(tmin, tmax)`: `(t, triangle, V/det, W/det)`.
+    /// Closest accepted hit in `(tmin, tmax)`: `(t, triangle, V/det, W/det)`. A `coherent` ray
+    /// is one of a batch whose neighbours just visited the same nodes (camera rays through
+    /// neighbouring pixels): it finds them in cache, so it never prefetches (Embree's
+    /// `RTC_RAY_QUERY_FLAG_COHERENT` is the same kind of hint). The hit is the same either way,
+    /// bit for bit.
     #[inline]
     pub fn closest(
         &self,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
+        (o, d): (Vec3A, Vec3A),
+        (tmin, tmax): (f32, f32),
+        coherent: bool,
         accept: &impl Fn(u32, f32, f32) -> bool,
     ) -> Option<(f32, u32, f32, f32)> {
-        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept, prefetch: self.prefetch })
-    }
-
-    /// [`Self::closest`] for a ray that is one of a coherent batch (camera rays through
-    /// neighbouring pixels): the nodes and triangles it visits were mostly just visited by its
-    /// neighbours and are in cache, so it never prefetches (Embree's
-    /// `RTC_RAY_QUERY_FLAG_COHERENT` is the same kind of hint). The same hit, bit for bit.
-    #[inline]
-    pub fn closest_coherent(
-        &self,
-        o: Vec3A,
-        d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-        accept: &impl Fn(u32, f32, f32) -> bool,
-    ) -> Option<(f32, u32, f32, f32)> {
-        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept, prefetch: false })
+        self.dispatch(ClosestQuery { ray: (o, d, tmin, tmax), accept, prefetch: self.prefetch && !coherent })
     }
 
     /// True if an accepted hit lies in `(tmin, tmax)`.
@@ -449,7 +436,7 @@ impl Bvh {
     /// rays 1.17 → 0.90 s), while in cache the prefetches only take issue slots and line-fill
     /// buffers from the renderer's own misses (Lambert-sphere render 8–9% slower, demo 14%),
     /// and so they do for coherent rays in any tree (icosphere primary rays 0.34 → 0.39 s with
-    /// them; [`Self::closest_coherent`]).
+    /// them; the `coherent` rays of [`Self::closest`]).
     #[inline(always)]
     fn prefetch(&self, node: &Node, mask: u32) {
         for i in lanes(mask) {
@@ -913,7 +900,7 @@ mod tests {
                 .iter()
                 .filter_map(|t| TriGeom::new(*t).intersect(&sr, 0.0, f32::INFINITY).map(|h| h.0))
                 .min_by(f32::total_cmp);
-            let got = bvh.closest(o.into(), d.into(), 0.0, f32::INFINITY, &|_, _, _| true);
+            let got = bvh.closest((o.into(), d.into()), (0.0, f32::INFINITY), false, &|_, _, _| true);
             assert_eq!(got.map(|h| h.0), brute);
             if let Some((t, i, _, _)) = got {
                 assert_eq!(

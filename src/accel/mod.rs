@@ -100,23 +100,17 @@ impl Accel {
         tmax: f32,
         accept: impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
-        let (t, tri, u, v) = self.bvh.as_ref()?.closest(o.into(), d.into(), tmin, tmax, &accept)?;
+        let (t, tri, u, v) = self.bvh.as_ref()?.closest((o.into(), d.into()), (tmin, tmax), false, &accept)?;
         Some(Hit { t, tri, uv: Vec2::new(u, v) })
     }
 
-    /// [`Self::closest`] for one of a coherent batch of rays (camera rays through neighbouring
-    /// pixels, in order): the same hit, found without prefetching, which only costs such rays
-    /// (their nodes are in cache from their neighbours).
+    /// The closest hit along the whole ray `o + t d`, `t > 0`, for one of a coherent batch of
+    /// rays (camera rays through neighbouring pixels, in order): the same hit as
+    /// [`Self::closest`], found without prefetching, which only costs such rays (their nodes
+    /// are in cache from their neighbours).
     #[inline]
-    pub fn closest_coherent(
-        &self,
-        o: Vec3,
-        d: Vec3,
-        tmin: f32,
-        tmax: f32,
-        accept: impl Fn(u32, f32, f32) -> bool,
-    ) -> Option<Hit> {
-        let (t, tri, u, v) = self.bvh.as_ref()?.closest_coherent(o.into(), d.into(), tmin, tmax, &accept)?;
+    pub fn closest_coherent(&self, o: Vec3, d: Vec3, accept: impl Fn(u32, f32, f32) -> bool) -> Option<Hit> {
+        let (t, tri, u, v) = self.bvh.as_ref()?.closest((o.into(), d.into()), (0.0, f32::INFINITY), true, &accept)?;
         Some(Hit { t, tri, uv: Vec2::new(u, v) })
     }
 

@@ -620,7 +620,7 @@ impl World {
     /// pixel order, so as a coherent batch ([`Accel::closest_coherent`]).
     #[inline]
     pub fn camera_hit(&self, o: Vec3, d: Vec3) -> Option<Hit> {
-        self.accel.closest_coherent(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v))
+        self.accel.closest_coherent(o, d, |t, u, v| self.accept(t, u, v))
     }
 
     /// What a ray from `o` along `d` sees first, cheaply: the hit's material, distance,
