@@ -324,15 +324,12 @@ fn main() {
         accel.set_simd(default_simd);
         if coherent(name) && accel.prefetches() {
             // What the hint is worth: the same rays traced one by one, prefetching.
+            let plain = hint(false);
             let (t, hits) = best_of(3, || {
                 let accel = &accel;
                 pool.install(|| {
                     rays.par_chunks(4096)
-                        .map(|c| {
-                            c.iter()
-                                .filter(|&&(o, d)| accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_some())
-                                .count()
-                        })
+                        .map(|c| c.iter().filter(|&&(o, d)| plain(accel, o, d).is_some()).count())
                         .sum::<usize>()
                 })
             });

@@ -497,7 +497,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for OccludedQuery<'_, F> {
     #[inline(always)]
     fn run<R: BoxTest>(self, bvh: &Bvh) -> bool {
         let (mut small, mut big) = ([0; INLINE_STACK], Vec::new());
-        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray, bvh.prefetch);
+        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray);
         while t.step(bvh, self.accept) {}
         t.hit
     }
@@ -541,8 +541,6 @@ impl<'s, R: BoxTest> Closest<'s, R> {
                 }
                 // Two or more children: visit the nearest next, push the others farthest
                 // first so they pop nearest first.
-                // Insertion-sorted in place on top of the stack, the nearest last; it is
-                // then taken off again as the next node.
                 let sp = self.sp;
                 let rest = mask & (mask - 1);
                 if rest & (rest - 1) == 0 {
@@ -555,6 +553,8 @@ impl<'s, R: BoxTest> Closest<'s, R> {
                     self.cur = node.child[near];
                     return true;
                 }
+                // More: insertion-sorted in place on top of the stack, the nearest last; it is
+                // then taken off again as the next node.
                 let mut top = sp;
                 for i in lanes(mask) {
                     let item = (node.child[i], tn[i]);
@@ -606,14 +606,12 @@ struct Occluded<'s, R> {
     stack: &'s mut [u32],
     sp: usize,
     cur: u32,
-    prefetch: bool,
 }
 
 impl<'s, R: BoxTest> Occluded<'s, R> {
     #[inline(always)]
-    fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray, prefetch: bool) -> Self {
-        let (br, sr) = (R::new(o, d), ShearedRay::new(o, d));
-        Occluded { br, sr, tmin, tmax, hit: false, stack, sp: 0, cur: bvh.root, prefetch }
+    fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray) -> Self {
+        Occluded { br: R::new(o, d), sr: ShearedRay::new(o, d), tmin, tmax, hit: false, stack, sp: 0, cur: bvh.root }
     }
 
     /// Visits the current node or leaf and moves to the next; false once an accepted hit is
@@ -625,7 +623,7 @@ impl<'s, R: BoxTest> Occluded<'s, R> {
             let node = &bvh.nodes[cur as usize];
             let (mask, _) = self.br.test(node, self.tmin, self.tmax);
             if mask != 0 {
-                if self.prefetch && mask & (mask - 1) != 0 {
+                if bvh.prefetch && mask & (mask - 1) != 0 {
                     bvh.prefetch(node, mask);
                 }
                 for i in lanes(mask & (mask - 1)) {
