@@ -9,9 +9,11 @@
 //! (0, 0, 3.5) with a 40° vertical field of view, and 2^20 random rays (origin uniform in the
 //! bounding box, direction uniform on the sphere, splitmix64 streams), float64 arithmetic cast
 //! to float32. Prints best-of-3 closest-hit and occlusion rates, hit counts and Σt (the
-//! script's checksums), one `RESULT` line per set. Primary rays are traced as a coherent batch
-//! (`Accel::closest_coherent`, as the renderer traces camera rays); a `PREFETCH` line gives
-//! their rate without that hint.
+//! script's checksums), one `RESULT` line per set. Primary rays are traced as the renderer
+//! traces camera rays, in packets of 8 rays through 4 × 2 pixels (`Accel::closest_packet`,
+//! a coherent batch); a `PACKET` line gives their rate traced one by one
+//! (`Accel::closest_coherent`), and a `PREFETCH` line, for trees that prefetch, one by one
+//! without the coherent hint.
 //!
 //!     cargo run --release --example raybench -- SCENE.glb|demo [--threads N] [--export DIR]
 //!
@@ -167,6 +169,33 @@ fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (b, out.expect("n > 0"))
 }
 
+/// How closest-hit rays are traced.
+#[derive(Clone, Copy)]
+enum How {
+    /// In packets of 8 consecutive rays (`Accel::closest_packet`).
+    Packets,
+    /// One by one, as a coherent batch (`Accel::closest_coherent`).
+    Coherent,
+    /// One by one (`Accel::closest`).
+    Plain,
+}
+
+/// The rays of a `w`-pixel-wide image in scanline order, reordered into tiles of 4 × 2
+/// pixels, tile after tile in scanline order (`w` a multiple of 4, an even number of rows).
+fn tiles(rays: &[(Vec3, Vec3)], w: usize) -> Vec<(Vec3, Vec3)> {
+    let h = rays.len() / w;
+    assert!(w.is_multiple_of(4) && h.is_multiple_of(2) && rays.len() == w * h);
+    let mut out = Vec::with_capacity(rays.len());
+    for ty in (0..h).step_by(2) {
+        for tx in (0..w).step_by(4) {
+            for y in ty..ty + 2 {
+                out.extend_from_slice(&rays[y * w + tx..y * w + tx + 4]);
+            }
+        }
+    }
+    out
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(path) = args.first() else {
@@ -274,38 +303,51 @@ fn main() {
     // of 3 each), so that their ratio is measured in the same run; RESULT reports the one the
     // renderer uses (`Simd::detect`).
     let default_simd = accel.simd();
-    // Primary rays go in pixel order, so they are traced as a coherent batch, as the
-    // renderer traces its camera rays (`Accel::closest_coherent`: no prefetching).
+    // Primary rays are camera rays through neighbouring pixels: they are traced as the
+    // renderer traces its camera rays, in packets of 8 (4 × 2 pixels,
+    // `Accel::closest_packet`), which go without prefetching (a coherent batch). Lines
+    // `PACKET` and `PREFETCH` give what the packets and the hint are worth.
     let coherent = |name: &str| name.starts_with("primary");
-    let hint = |coherent: bool| {
-        move |accel: &Accel, o: Vec3, d: Vec3| {
-            if coherent {
-                accel.closest_coherent(o, d, |_, _, _| true)
-            } else {
-                accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true)
+    let trace = |accel: &Accel, c: &[(Vec3, Vec3)], how: How| -> (usize, f64) {
+        let mut out = [None; relight::accel::PACKET];
+        let mut sum = (0usize, 0f64);
+        let mut add = |h: Option<relight::accel::Hit>| {
+            if let Some(h) = h {
+                sum = (sum.0 + 1, sum.1 + h.t as f64);
             }
+        };
+        match how {
+            How::Packets => {
+                for p in c.chunks(relight::accel::PACKET) {
+                    accel.closest_packet(p, |_, _, _| true, &mut out);
+                    out[..p.len()].iter().for_each(|&h| add(h));
+                }
+            }
+            How::Coherent => c.iter().for_each(|&(o, d)| add(accel.closest_coherent(o, d, |_, _, _| true))),
+            How::Plain => c.iter().for_each(|&(o, d)| add(accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true))),
         }
+        sum
     };
     let variants: Vec<Simd> = [Simd::Sse, Simd::Avx].into_iter().filter(|s| s.available()).collect();
     for (name, rays) in &sets {
-        let closest = hint(coherent(name));
+        // Packets take 4 × 2 pixels of the 1024 × 1024 image: the same rays, in tile order.
+        let rays = &if coherent(name) { tiles(rays, 1024) } else { rays.clone() };
+        let how = if coherent(name) { How::Packets } else { How::Plain };
+        let timed = |accel: &Accel, how: How| {
+            best_of(1, || {
+                pool.install(|| {
+                    rays.par_chunks(4096)
+                        .map(|c| trace(accel, c, how))
+                        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+                })
+            })
+        };
         let mut best = vec![(f64::INFINITY, 0usize, 0f64, f64::INFINITY, 0usize); variants.len()];
         for _ in 0..3 {
             for (k, &simd) in variants.iter().enumerate() {
                 accel.set_simd(simd);
                 let accel = &accel;
-                let (tc, (hits, sum_t)) = best_of(1, || {
-                    pool.install(|| {
-                        rays.par_chunks(4096)
-                            .map(|c| {
-                                c.iter().fold((0usize, 0f64), |(n, s), &(o, d)| match closest(accel, o, d) {
-                                    Some(h) => (n + 1, s + h.t as f64),
-                                    None => (n, s),
-                                })
-                            })
-                            .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
-                    })
-                });
+                let (tc, (hits, sum_t)) = timed(accel, how);
                 let (to, occ) = best_of(1, || {
                     pool.install(|| {
                         rays.par_chunks(4096)
@@ -322,17 +364,34 @@ fn main() {
             }
         }
         accel.set_simd(default_simd);
+        if coherent(name) {
+            // What the packets are worth: the same rays one by one, as a coherent batch (best
+            // of 3, alternating with the packets so that both see the same machine).
+            let (mut tp, mut t1, mut hits) = (f64::INFINITY, f64::INFINITY, 0);
+            for _ in 0..3 {
+                tp = tp.min(timed(&accel, How::Packets).0);
+                let (t, (h, _)) = timed(&accel, How::Coherent);
+                (t1, hits) = (t1.min(t), h);
+            }
+            println!(
+                "PACKET {name}: one by one {:.3}s {:.2} Mrays/s hits={hits} | packets of 8 {:.3}s {:.2} Mrays/s | packets / one by one speed {:.2}",
+                t1,
+                rays.len() as f64 / t1 / 1e6,
+                tp,
+                rays.len() as f64 / tp / 1e6,
+                t1 / tp
+            );
+        }
         if coherent(name) && accel.prefetches() {
             // What the hint is worth: the same rays traced one by one, prefetching.
-            let plain = hint(false);
-            let (t, hits) = best_of(3, || {
-                let accel = &accel;
-                pool.install(|| {
-                    rays.par_chunks(4096)
-                        .map(|c| c.iter().filter(|&&(o, d)| plain(accel, o, d).is_some()).count())
-                        .sum::<usize>()
-                })
-            });
+            let (t, (hits, _)) = {
+                let mut r = (f64::INFINITY, (0, 0.0));
+                for _ in 0..3 {
+                    let x = timed(&accel, How::Plain);
+                    r = (r.0.min(x.0), x.1);
+                }
+                r
+            };
             println!(
                 "PREFETCH {name}: closest with prefetching (no coherent hint) {:.3}s {:.2} Mrays/s hits={hits}",
                 t,

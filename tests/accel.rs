@@ -173,3 +173,100 @@ fn coherent_rays_find_the_same_hits_in_a_prefetching_tree() {
     assert!(hits > 22_000, "the test must exercise hits: {hits}");
     assert_eq!(escaped, 0, "interior rays escaped");
 }
+
+/// Checks that a packet's hits are those of the same rays traced one by one
+/// (`closest_coherent`): the same distance bit for bit, and the same triangle and
+/// barycentrics, or else (a tie) another triangle that the ray hits at exactly that distance.
+/// Returns the hits.
+fn check_packet(
+    accel: &Accel,
+    tris: &[[Vec3; 3]],
+    order: &[u32],
+    rays: &[(Vec3, Vec3)],
+    accept: impl Fn(u32, f32, f32) -> bool + Copy,
+    what: &str,
+) -> (bool, usize) {
+    use relight::accel::{ShearedRay, TriGeom};
+    let mut out = [None; relight::accel::PACKET];
+    let packet = accel.closest_packet(rays, accept, &mut out);
+    let mut hits = 0;
+    for (i, (&(o, d), got)) in rays.iter().zip(out).enumerate() {
+        let single = accel.closest_coherent(o, d, accept);
+        match (got, single) {
+            (None, None) => {}
+            (Some(g), Some(s)) => {
+                assert_eq!(g.t.to_bits(), s.t.to_bits(), "{what}, ray {i} ({o}, {d}): distance");
+                if g.tri == s.tri {
+                    assert_eq!(
+                        (g.uv.x.to_bits(), g.uv.y.to_bits()),
+                        (s.uv.x.to_bits(), s.uv.y.to_bits()),
+                        "{what}, ray {i}"
+                    );
+                } else {
+                    let sr = ShearedRay::new(o.into(), d.into());
+                    let own = TriGeom::new(tris[order[g.tri as usize] as usize]).intersect(&sr, 0.0, f32::INFINITY);
+                    assert_eq!(own.map(|h| h.0.to_bits()), Some(g.t.to_bits()), "{what}, ray {i}: not a tie");
+                }
+                assert!(accept(g.tri, g.uv.x, g.uv.y), "{what}, ray {i}: a rejected triangle");
+                hits += 1;
+            }
+            (g, s) => panic!("{what}, ray {i} ({o}, {d}): packet {g:?}, single {s:?}"),
+        }
+    }
+    (packet, hits)
+}
+
+#[test]
+fn packets_find_the_hits_single_rays_find() {
+    // Packets of camera rays (4 × 2 pixels of a 258 × 258 pinhole image at 40°, jittered, and
+    // shorter packets along the right edge), and of an orthographic camera's rays (one
+    // direction, origins spread over the packet, which exercises the interval pre-test's
+    // origin bounds), against the displaced icosphere with an alpha-like `accept` rejecting
+    // every fifth triangle. Each ray must get what it gets alone; packets straddling the
+    // image's centre lines, whose rays go both ways along an axis, are traced ray by ray, and
+    // the others as packets (so that a packet path that silently never ran fails the test).
+    let (tris, _) = icosphere(6);
+    let (mut accel, order) = Accel::build(&tris);
+    let accept = |t: u32, _: f32, _: f32| !t.is_multiple_of(5);
+    let mut rng = Rng::new(31);
+    // 258 pixels wide, so that the tiles at 128 straddle the centre lines.
+    let n = 258;
+    let tan = 20f32.to_radians().tan();
+    let (mut together, mut alone, mut hits) = (0, 0, 0);
+    for simd in [relight::accel::Simd::Avx, relight::accel::Simd::Sse] {
+        if !accel.set_simd(simd) {
+            eprintln!("note: this CPU has no AVX; only the one-by-one path is tested");
+            continue;
+        }
+        for ortho in [false, true] {
+            for ty in (0..n).step_by(2) {
+                for tx in (0..n).step_by(4) {
+                    let width = if tx + 4 >= n { 1 + (ty / 2) % 4 } else { 4 };
+                    let mut rays = Vec::new();
+                    for (dx, dy) in (0..2).flat_map(|dy| (0..width).map(move |dx| (dx, dy))) {
+                        let j = rng.next_vec2();
+                        let x = ((tx + dx) as f32 + j.x) / n as f32 * 2.0 - 1.0;
+                        let y = 1.0 - ((ty + dy) as f32 + j.y) / n as f32 * 2.0;
+                        rays.push(if ortho {
+                            (Vec3::new(1.3 * x, 1.3 * y, 3.5), Vec3::new(0.05, -0.03, -1.0).normalize())
+                        } else {
+                            (Vec3::new(0.0, 0.0, 3.5), Vec3::new(x * tan, y * tan, -1.0).normalize())
+                        });
+                    }
+                    let what = format!("{simd:?}, ortho {ortho}, tile ({tx}, {ty})");
+                    let (packet, h) = check_packet(&accel, &tris, &order, &rays, accept, &what);
+                    hits += h;
+                    let straddles = !ortho && (tx == 128 || ty == 128);
+                    assert_eq!(packet, simd == relight::accel::Simd::Avx && !straddles, "{what}");
+                    if packet {
+                        together += 1;
+                    } else {
+                        alone += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("{together} packets traced together, {alone} ray by ray, {hits} hits");
+    assert!(hits > 50_000, "the test must exercise hits: {hits}");
+}

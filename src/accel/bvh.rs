@@ -24,7 +24,7 @@ use obvhs::bvh2::Bvh2;
 /// leaf's triangles are `first .. first + count` in the BVH's triangle order, which is the
 /// order of the [`Tri4`] lanes (triangle `i` is lane `i % 4` of block `i / 4`). A leaf may
 /// start anywhere in a block and run into the next one, so that blocks are full.
-const LEAF: u32 = 1 << 31;
+pub(super) const LEAF: u32 = 1 << 31;
 
 /// Most triangles in a BVH: 27 bits of a leaf reference.
 pub const MAX_TRIANGLES: usize = 1 << 27;
@@ -46,7 +46,7 @@ const PLACE_WINDOW: usize = 8;
 const PREFETCH_MIN_BYTES: usize = 8 << 20;
 
 /// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, `ε = 2⁻²⁴` (pbrt-v4 eq. 6.26 and §6.8.2).
-const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub(super) const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// Entries of the traversal stack kept on the machine stack; deeper trees use the heap.
 pub(crate) const INLINE_STACK: usize = 64;
@@ -65,8 +65,8 @@ pub(crate) const WIDTH: usize = 4 * GROUPS;
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 pub struct Node {
-    b: [[Vec4; GROUPS]; 6],
-    child: [u32; WIDTH],
+    pub(super) b: [[Vec4; GROUPS]; 6],
+    pub(super) child: [u32; WIDTH],
 }
 
 impl Node {
@@ -137,7 +137,7 @@ trait BoxTest {
 /// would give 0 · ∞ = NaN for a plane through the origin, so a tiny one of the same sign
 /// gives the limit instead; plane `near[a]` of axis `a` is the one the ray enters first.
 #[inline(always)]
-fn box_setup(d: Vec3A) -> (Vec3A, [usize; 3]) {
+pub(super) fn box_setup(d: Vec3A) -> (Vec3A, [usize; 3]) {
     let fix = |x: f32| if x.abs() < 1e-30 { 1e-30f32.copysign(x) } else { x };
     let d = Vec3A::new(fix(d.x), fix(d.y), fix(d.z));
     let near = |x: f32| if x >= 0.0 { 0 } else { 1 };
@@ -267,7 +267,7 @@ fn leaf_range(leaf: u32) -> (u32, u32) {
 
 /// The indices of the set bits of `mask`, lowest first.
 #[inline(always)]
-fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
+pub(super) fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
     std::iter::from_fn(move || {
         (mask != 0).then(|| {
             let i = mask.trailing_zeros() as usize;
@@ -279,10 +279,10 @@ fn lanes(mut mask: u32) -> impl Iterator<Item = usize> {
 
 /// The BVH: nodes, triangle blocks (in the BVH's triangle order) and the root reference.
 pub struct Bvh {
-    nodes: Vec<Node>,
-    blocks: Vec<Tri4>,
-    root: u32,
-    depth: usize,
+    pub(super) nodes: Vec<Node>,
+    pub(super) blocks: Vec<Tri4>,
+    pub(super) root: u32,
+    pub(super) depth: usize,
     /// The box test's instruction set: [`Simd::detect`] at build.
     simd: Simd,
     /// Whether traversal prefetches children: trees of [`PREFETCH_MIN_BYTES`] or more.
@@ -408,7 +408,11 @@ impl Bvh {
     /// taking the stack: a closure would not inline into the AVX traversal.) Each node level
     /// leaves at most `WIDTH - 1` entries; the closest-hit sort briefly holds one more.
     #[inline(always)]
-    fn stack<'a, T: Copy + Default>(&self, small: &'a mut [T; INLINE_STACK], big: &'a mut Vec<T>) -> &'a mut [T] {
+    pub(super) fn stack<'a, T: Copy + Default>(
+        &self,
+        small: &'a mut [T; INLINE_STACK],
+        big: &'a mut Vec<T>,
+    ) -> &'a mut [T] {
         let need = self.depth * (WIDTH - 1) + 1;
         if need <= INLINE_STACK {
             small
@@ -421,7 +425,7 @@ impl Bvh {
     /// The blocks that leaf reference `leaf` covers: for each, the index of its lane 0's
     /// triangle, the block, and the mask of the lanes that belong to the leaf.
     #[inline(always)]
-    fn leaf_blocks(&self, leaf: u32) -> impl Iterator<Item = (u32, &Tri4, u32)> {
+    pub(super) fn leaf_blocks(&self, leaf: u32) -> impl Iterator<Item = (u32, &Tri4, u32)> {
         let (first, end) = leaf_range(leaf);
         (first / 4..end.div_ceil(4)).map(move |b| {
             let base = 4 * b;

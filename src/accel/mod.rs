@@ -4,10 +4,12 @@
 //! is kept apart from shading data, so traversal touches only what it needs.
 
 pub mod bvh;
+pub mod packet;
 pub mod triangle;
 
 pub use bvh::{Simd, MAX_TRIANGLES};
 use glam::{Vec2, Vec3};
+pub use packet::PACKET;
 pub use triangle::{ShearedRay, Tri4, TriGeom};
 
 /// A closest hit.
@@ -112,6 +114,44 @@ impl Accel {
     pub fn closest_coherent(&self, o: Vec3, d: Vec3, accept: impl Fn(u32, f32, f32) -> bool) -> Option<Hit> {
         let (t, tri, u, v) = self.bvh.as_ref()?.closest((o.into(), d.into()), (0.0, f32::INFINITY), true, &accept)?;
         Some(Hit { t, tri, uv: Vec2::new(u, v) })
+    }
+
+    /// The closest hits of a packet of up to [`PACKET`] coherent rays `(o, d)` (camera rays
+    /// through neighbouring pixels), each in `(0, ∞)` like [`Self::closest_coherent`], into
+    /// `out[i]` for ray `i`: traced together where the CPU has AVX and the rays share the
+    /// triangle test's axis permutation ([`packet`]), else one by one. Either way each ray gets
+    /// the distance [`Self::closest_coherent`] gives it, bit for bit, and the same triangle,
+    /// except that of two triangles hit at exactly the same distance either may be named.
+    /// Returns whether the rays went as one packet.
+    ///
+    /// # Panics
+    /// If `rays` is empty or longer than [`PACKET`], or `out` is shorter than `rays`.
+    pub fn closest_packet(
+        &self,
+        rays: &[(Vec3, Vec3)],
+        accept: impl Fn(u32, f32, f32) -> bool,
+        out: &mut [Option<Hit>],
+    ) -> bool {
+        assert!(!rays.is_empty() && rays.len() <= PACKET && out.len() >= rays.len(), "{} rays", rays.len());
+        let Some(bvh) = &self.bvh else {
+            out[..rays.len()].fill(None);
+            return false;
+        };
+        let mut raw = [None; PACKET];
+        let mut r = [(glam::Vec3A::ZERO, glam::Vec3A::ZERO); PACKET];
+        for (a, &(o, d)) in r.iter_mut().zip(rays) {
+            *a = (o.into(), d.into());
+        }
+        let packet = bvh.closest_packet(&r[..rays.len()], &accept, &mut raw);
+        if !packet {
+            for (h, &(o, d)) in raw.iter_mut().zip(&r[..rays.len()]) {
+                *h = bvh.closest((o, d), (0.0, f32::INFINITY), true, &accept);
+            }
+        }
+        for (h, raw) in out.iter_mut().zip(&raw[..rays.len()]) {
+            *h = raw.map(|(t, tri, u, v)| Hit { t, tri, uv: Vec2::new(u, v) });
+        }
+        packet
     }
 
     /// True if anything (accepted by `accept`) blocks `o + t d` for `t` in `(tmin, tmax)`.

@@ -35,9 +35,9 @@ impl TriGeom {
 /// (Woop et al. 2013, §3 and Listing 1).
 #[derive(Clone, Copy, Debug)]
 pub struct ShearedRay {
-    o: Vec3A,
-    k: [u8; 3],
-    s: Vec3A,
+    pub(super) o: Vec3A,
+    pub(super) k: [u8; 3],
+    pub(super) s: Vec3A,
 }
 
 impl ShearedRay {
@@ -76,7 +76,7 @@ fn pick(k: u8, x: Vec3A, y: Vec3A, z: Vec3A) -> Vec3A {
 /// `p q − s t` in f64, rounded to f32: the paper's fallback for edge functions that come out
 /// exactly zero in f32 (§3.3), which decides rays through edges and vertices consistently.
 #[inline(never)]
-fn edge_f64(p: f32, q: f32, s: f32, t: f32) -> f32 {
+pub(super) fn edge_f64(p: f32, q: f32, s: f32, t: f32) -> f32 {
     (p as f64 * q as f64 - s as f64 * t as f64) as f32
 }
 
@@ -127,7 +127,7 @@ impl TriGeom {
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(16))]
 pub struct Tri4 {
-    v: [Vec4; 9],
+    pub(super) v: [Vec4; 9],
 }
 
 impl Tri4 {

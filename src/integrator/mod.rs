@@ -623,6 +623,15 @@ impl World {
         self.accel.closest_coherent(o, d, |t, u, v| self.accept(t, u, v))
     }
 
+    /// The closest hits of up to [`crate::accel::PACKET`] camera rays `(o, d)` through
+    /// neighbouring pixels, into `out[i]` for ray `i`: traced as one packet where they can be
+    /// ([`Accel::closest_packet`]). Each ray gets the hit [`Self::camera_hit`] gives it, except
+    /// that of two triangles hit at exactly the same distance either may be named.
+    #[inline]
+    pub fn camera_hits(&self, rays: &[(Vec3, Vec3)], out: &mut [Option<Hit>]) {
+        self.accel.closest_packet(rays, |t, u, v| self.accept(t, u, v), out);
+    }
+
     /// What a ray from `o` along `d` sees first, cheaply: the hit's material, distance,
     /// interpolated normal (without normal maps) and colour (base colour and emission with
     /// their textures), or a miss. [`crate::render::edges`] compares it between a pixel's

@@ -4,7 +4,7 @@
 //! bit-identical whatever the thread count or scheduling. Non-finite samples are dropped and
 //! counted.
 
-use crate::accel::Accel;
+use crate::accel::{Accel, PACKET};
 use crate::image::Image;
 use crate::integrator::{Background, Settings, World};
 use crate::light::area::AreaLights;
@@ -154,28 +154,53 @@ pub fn render_pass(
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         let (mut r, mut dr) = (0u64, 0u64);
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
-        for (x, acc) in row.iter_mut().enumerate() {
-            let pixel = PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64);
-            // One camera sample of `split` paths per sample, or in an edge pixel `split` camera
-            // samples (samples `s · split + k` whole, as stratified as the other pixels' paths)
-            // of one path each.
-            let (cams, paths) = if edges.is_some_and(|e| e.is_edge(x, y)) { (split, 1) } else { (1, split) };
+        // A sample's camera rays for up to `PACKET` neighbouring pixels at a time, traced as
+        // packets ([`World::camera_hits`]), then shaded pixel by pixel in the order of the
+        // rays: each pixel adds the same numbers in the same order as one traced alone.
+        let mut cam_rays: Vec<(Vec3, Vec3)> = Vec::with_capacity(PACKET * split as usize);
+        let mut samplers = Vec::with_capacity(PACKET * split as usize);
+        let mut hits = vec![None; PACKET * split as usize];
+        for (x0, accs) in (0..w).step_by(PACKET).zip(row.chunks_mut(PACKET)) {
+            let mut pixels = [(PixelSampler::new(opts.sampler, opts.seed, 0), 1, 1); PACKET];
+            let pixels = &mut pixels[..accs.len()];
+            for (i, p) in pixels.iter_mut().enumerate() {
+                let x = x0 + i;
+                // One camera sample of `split` paths per sample, or in an edge pixel `split`
+                // camera samples (samples `s · split + k` whole, as stratified as the other
+                // pixels' paths) of one path each.
+                let (cams, paths) = if edges.is_some_and(|e| e.is_edge(x, y)) { (split, 1) } else { (1, split) };
+                *p = (PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64), cams, paths);
+            }
             for s in first..first + n {
-                let mut l = Vec3::ZERO;
-                for k in 0..cams {
-                    let ci = s.wrapping_mul(cams).wrapping_add(k);
-                    let mut rng = pixel.sample(ci);
-                    let (o, d) = camera.ray(film_point(x, rng.next_2d()));
-                    let hit = world.camera_hit(o, d);
-                    // One path: the sample's own stream goes on (it is `pixel.split(ci, 0, 1)`).
-                    let sampler = |j| if paths == 1 { rng.clone() } else { pixel.split(ci, j, paths) };
-                    l += world.li(d, hit, paths, sampler, st, &mut r);
+                cam_rays.clear();
+                samplers.clear();
+                for (i, &(pixel, cams, _)) in pixels.iter().enumerate() {
+                    for k in 0..cams {
+                        let ci = s.wrapping_mul(cams).wrapping_add(k);
+                        let mut rng = pixel.sample(ci);
+                        cam_rays.push(camera.ray(film_point(x0 + i, rng.next_2d())));
+                        samplers.push((ci, rng));
+                    }
                 }
-                let l = l / cams as f32;
-                if l.is_finite() {
-                    *acc += l.as_dvec3();
-                } else {
-                    dr += 1;
+                for (rays, out) in cam_rays.chunks(PACKET).zip(hits.chunks_mut(PACKET)) {
+                    world.camera_hits(rays, out);
+                }
+                let mut next = 0;
+                for (acc, &(pixel, cams, paths)) in accs.iter_mut().zip(pixels.iter()) {
+                    let mut l = Vec3::ZERO;
+                    for j in next..next + cams as usize {
+                        let (ci, rng) = &samplers[j];
+                        // One path: the sample's own stream goes on (it is `pixel.split(ci, 0, 1)`).
+                        let sampler = |k| if paths == 1 { rng.clone() } else { pixel.split(*ci, k, paths) };
+                        l += world.li(cam_rays[j].1, hits[j], paths, sampler, st, &mut r);
+                    }
+                    next += cams as usize;
+                    let l = l / cams as f32;
+                    if l.is_finite() {
+                        *acc += l.as_dvec3();
+                    } else {
+                        dr += 1;
+                    }
                 }
             }
         }
