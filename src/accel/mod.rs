@@ -1,7 +1,9 @@
 //! Ray acceleration: an 8-wide BVH over all world-space triangles (topology from obvhs's PLOC
 //! builder, collapsed and traversed here, see [`bvh`]) with the watertight triangle test of
 //! Woop et al. 2013 ([`triangle`]). Intersection data (vertices in SIMD blocks, in BVH order)
-//! is kept apart from shading data, so traversal touches only what it needs.
+//! is kept apart from shading data, so traversal touches only what it needs. Rays go one by
+//! one, or, for camera rays through neighbouring pixels, eight at a time in a packet
+//! ([`packet`]), with the same hits.
 
 pub mod bvh;
 pub mod packet;
