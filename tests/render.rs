@@ -743,7 +743,9 @@ fn paths_fork_past_polished_metal_keeping_the_mean_and_cutting_the_noise() {
 
 /// The SSE and AVX box tests give the same image bit for bit (the demo: triangles, textures,
 /// an area light, the probe), so an image does not depend on the CPU it was rendered on
-/// beyond that.
+/// beyond that. With AVX the camera rays go in packets of 8 pixels (`World::camera_hits`),
+/// with SSE one by one, so this also checks that packets change nothing in a render (two
+/// triangles hit at exactly the same distance could differ; the demo has no such pixel).
 #[test]
 fn same_image_with_the_sse_and_avx_traversals() {
     use relight::accel::Simd;
