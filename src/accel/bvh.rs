@@ -16,7 +16,7 @@
 //! `1 + 2γ₃`, so rounding can never make a box that the ray touches look missed. There is no
 //! minimum distance: a surface at any distance past the origin is found.
 
-use super::triangle::{ShearedRay, Tri4};
+use super::triangle::{ShearedRay, Tri4, Tri4Ray};
 use glam::{Vec3, Vec3A, Vec4};
 use obvhs::bvh2::Bvh2;
 
@@ -445,21 +445,26 @@ impl Bvh {
     fn prefetch(&self, node: &Node, mask: u32) {
         for i in lanes(mask) {
             let c = node.child[i];
-            // Every cache line of the child: a node, or a leaf's one or two blocks (144 B each).
-            let (p, last) = if c & LEAF == 0 {
-                (self.nodes.as_ptr().wrapping_add(c as usize) as *const u8, std::mem::size_of::<Node>() - 1)
+            // Every cache line of the child: a node, or a leaf's blocks (144 B each). Addresses
+            // at most 64 bytes apart from the first byte to the last touch every line.
+            if c & LEAF == 0 {
+                // A node's 224 bytes (four lines, unrolled).
+                let p = self.nodes.as_ptr().wrapping_add(c as usize) as *const u8;
+                for off in [0, 64, 128, std::mem::size_of::<Node>() - 1] {
+                    crate::mem::prefetch(p.wrapping_add(off));
+                }
             } else {
                 let (first, end) = leaf_range(c);
                 let blocks = end.div_ceil(4) - first / 4;
                 let p = self.blocks.as_ptr().wrapping_add((first / 4) as usize) as *const u8;
-                (p, 144 * blocks as usize - 1)
-            };
-            let mut off = 0;
-            while off < last {
-                crate::mem::prefetch(p.wrapping_add(off));
-                off += 64;
+                let last = 144 * blocks as usize - 1;
+                let mut off = 0;
+                while off < last {
+                    crate::mem::prefetch(p.wrapping_add(off));
+                    off += 64;
+                }
+                crate::mem::prefetch(p.wrapping_add(last));
             }
-            crate::mem::prefetch(p.wrapping_add(last));
         }
     }
 }
@@ -511,7 +516,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for OccludedQuery<'_, F> {
 /// on a stack of (reference, entry distance) and popped ones culled by the best distance.
 struct Closest<'s, R> {
     br: R,
-    sr: ShearedRay,
+    tr: Tri4Ray,
     tmin: f32,
     tmax: f32,
     best: Option<(f32, u32, f32, f32)>,
@@ -524,8 +529,8 @@ struct Closest<'s, R> {
 impl<'s, R: BoxTest> Closest<'s, R> {
     #[inline(always)]
     fn new(bvh: &Bvh, stack: &'s mut [(u32, f32)], (o, d, tmin, tmax): Ray, prefetch: bool) -> Self {
-        let (br, sr) = (R::new(o, d), ShearedRay::new(o, d));
-        Closest { br, sr, tmin, tmax, best: None, stack, sp: 0, cur: bvh.root, prefetch }
+        let (br, tr) = (R::new(o, d), Tri4Ray::new(&ShearedRay::new(o, d)));
+        Closest { br, tr, tmin, tmax, best: None, stack, sp: 0, cur: bvh.root, prefetch }
     }
 
     /// Visits the current node or leaf and moves to the next; false once none is left.
@@ -576,7 +581,7 @@ impl<'s, R: BoxTest> Closest<'s, R> {
             }
         } else {
             for (base, block, own) in bvh.leaf_blocks(cur) {
-                let (mask, t, u, v) = block.intersect(&self.sr, self.tmin, self.tmax);
+                let (mask, t, u, v) = block.intersect(&self.tr, self.tmin, self.tmax);
                 for lane in lanes(mask & own) {
                     let id = base + lane as u32;
                     if t[lane] < self.tmax && accept(id, u[lane], v[lane]) {
@@ -603,7 +608,7 @@ impl<'s, R: BoxTest> Closest<'s, R> {
 /// in lane order, unsorted.
 struct Occluded<'s, R> {
     br: R,
-    sr: ShearedRay,
+    tr: Tri4Ray,
     tmin: f32,
     tmax: f32,
     hit: bool,
@@ -615,7 +620,16 @@ struct Occluded<'s, R> {
 impl<'s, R: BoxTest> Occluded<'s, R> {
     #[inline(always)]
     fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray) -> Self {
-        Occluded { br: R::new(o, d), sr: ShearedRay::new(o, d), tmin, tmax, hit: false, stack, sp: 0, cur: bvh.root }
+        Occluded {
+            br: R::new(o, d),
+            tr: Tri4Ray::new(&ShearedRay::new(o, d)),
+            tmin,
+            tmax,
+            hit: false,
+            stack,
+            sp: 0,
+            cur: bvh.root,
+        }
     }
 
     /// Visits the current node or leaf and moves to the next; false once an accepted hit is
@@ -639,7 +653,7 @@ impl<'s, R: BoxTest> Occluded<'s, R> {
             }
         } else {
             for (base, block, own) in bvh.leaf_blocks(cur) {
-                let (mask, _, u, v) = block.intersect(&self.sr, self.tmin, self.tmax);
+                let (mask, _, u, v) = block.intersect(&self.tr, self.tmin, self.tmax);
                 for lane in lanes(mask & own) {
                     if accept(base + lane as u32, u[lane], v[lane]) {
                         self.hit = true;

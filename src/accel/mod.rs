@@ -12,7 +12,7 @@ pub mod triangle;
 pub use bvh::{Simd, MAX_TRIANGLES};
 use glam::{Vec2, Vec3};
 pub use packet::PACKET;
-pub use triangle::{ShearedRay, Tri4, TriGeom};
+pub use triangle::{ShearedRay, Tri4, Tri4Ray, TriGeom};
 
 /// A closest hit.
 #[derive(Clone, Copy, Debug)]
@@ -220,7 +220,7 @@ mod tests {
             let sr = ShearedRay::new(Vec3A::from(o), Vec3A::from(d));
             for chunk in tris.chunks(4) {
                 let block = Tri4::new(chunk);
-                let (mask, t, u, v) = block.intersect(&sr, 0.0, f32::INFINITY);
+                let (mask, t, u, v) = block.intersect(&Tri4Ray::new(&sr), 0.0, f32::INFINITY);
                 for (lane, p) in chunk.iter().enumerate() {
                     let reference = TriGeom::new(*p).intersect(&sr, 0.0, f32::INFINITY);
                     let got = (mask & (1 << lane) != 0).then(|| (t[lane], u[lane], v[lane]));

@@ -62,6 +62,29 @@ impl ShearedRay {
     }
 }
 
+/// A [`ShearedRay`] prepared for [`Tri4::intersect`] once per ray rather than once per block:
+/// its permutation as indices, and its origin (in the permuted axes `kx, ky, kz`) and shear in
+/// every lane.
+#[derive(Clone, Copy, Debug)]
+pub struct Tri4Ray {
+    k: [usize; 3],
+    o: [Vec4; 3],
+    s: [Vec4; 3],
+}
+
+impl Tri4Ray {
+    /// The lanes of `r`.
+    #[inline]
+    pub fn new(r: &ShearedRay) -> Tri4Ray {
+        let k = r.k.map(usize::from);
+        Tri4Ray {
+            k,
+            o: k.map(|a| Vec4::splat(r.o[a])),
+            s: [Vec4::splat(r.s.x), Vec4::splat(r.s.y), Vec4::splat(r.s.z)],
+        }
+    }
+}
+
 /// One of three values by a per-ray index (predictable: the same for every triangle a ray
 /// meets).
 #[inline(always)]
@@ -146,24 +169,24 @@ impl Tri4 {
     }
 
     /// The watertight test for the four lanes, with the same per-lane float operations as
-    /// [`TriGeom::intersect`]. Returns the bitmask of lanes hit in `(tmin, tmax)`, and `t`,
-    /// `V/det`, `W/det` per lane.
+    /// [`TriGeom::intersect`], for the ray `r` prepared once ([`Tri4Ray::new`]). Returns the
+    /// bitmask of lanes hit in `(tmin, tmax)`, and `t`, `V/det`, `W/det` per lane.
     #[inline(always)]
-    pub fn intersect(&self, r: &ShearedRay, tmin: f32, tmax: f32) -> (u32, Vec4, Vec4, Vec4) {
-        let [kx, ky, kz] = r.k.map(usize::from);
-        let o = [Vec4::splat(r.o.x), Vec4::splat(r.o.y), Vec4::splat(r.o.z)];
-        let (sx, sy, sz) = (Vec4::splat(r.s.x), Vec4::splat(r.s.y), Vec4::splat(r.s.z));
+    pub fn intersect(&self, r: &Tri4Ray, tmin: f32, tmax: f32) -> (u32, Vec4, Vec4, Vec4) {
+        let [kx, ky, kz] = r.k;
+        let [okx, oky, okz] = r.o;
+        let [sx, sy, sz] = r.s;
         let v = &self.v;
         // Vertices relative to the origin in the ray's permuted axes, then sheared.
-        let az = v[kz] - o[kz];
-        let bz = v[3 + kz] - o[kz];
-        let cz = v[6 + kz] - o[kz];
-        let ax = (v[kx] - o[kx]) - sx * az;
-        let ay = (v[ky] - o[ky]) - sy * az;
-        let bx = (v[3 + kx] - o[kx]) - sx * bz;
-        let by = (v[3 + ky] - o[ky]) - sy * bz;
-        let cx = (v[6 + kx] - o[kx]) - sx * cz;
-        let cy = (v[6 + ky] - o[ky]) - sy * cz;
+        let az = v[kz] - okz;
+        let bz = v[3 + kz] - okz;
+        let cz = v[6 + kz] - okz;
+        let ax = (v[kx] - okx) - sx * az;
+        let ay = (v[ky] - oky) - sy * az;
+        let bx = (v[3 + kx] - okx) - sx * bz;
+        let by = (v[3 + ky] - oky) - sy * bz;
+        let cx = (v[6 + kx] - okx) - sx * cz;
+        let cy = (v[6 + ky] - oky) - sy * cz;
         let mut u = cx * by - cy * bx;
         let mut vv = ax * cy - ay * cx;
         let mut w = bx * ay - by * ax;
