@@ -1,11 +1,12 @@
 //! Packets of eight coherent rays (camera rays through neighbouring pixels) traced together
 //! through the [`Bvh`], one ray per lane of an AVX register (Wald et al. 2001, "Interactive
 //! Rendering with Coherent Ray Tracing"; the "packet" kernels of Embree, Wald et al. 2014,
-//! §4.2). A node's eight child boxes are tested one at a time against all eight rays, and a
-//! leaf's triangles one at a time against all eight, so the node fetches, the traversal's
-//! bookkeeping and the triangle loads are shared by the eight rays instead of repeated for
-//! each; a single ray pays them alone for 7 nodes and 2 triangle blocks on average
-//! (`BENCHMARKS.md`, session 21).
+//! §4.2). A node's eight child boxes are first tested all at once against the packet's
+//! interval bounds (a conservative pre-test), then those that pass one at a time against the
+//! eight rays; a leaf's triangles are tested one at a time against the eight rays. So the
+//! node fetches, the traversal's bookkeeping and the triangle loads are shared by the eight
+//! rays instead of repeated for each; a single ray pays them alone for 7 nodes and 2
+//! triangle blocks on average (`BENCHMARKS.md`, sessions 21 and 22).
 //!
 //! Each ray gets the same answer as when traced alone ([`Bvh::closest`]): every box test and
 //! triangle test computes, in its lane, the same IEEE operations on the same numbers as the
