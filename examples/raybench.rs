@@ -333,8 +333,9 @@ fn main() {
         // Packets take 4 × 2 pixels of the 1024 × 1024 image: the same rays, in tile order.
         let rays = &if coherent(name) { tiles(rays, 1024) } else { rays.clone() };
         let how = if coherent(name) { How::Packets } else { How::Plain };
-        let timed = |accel: &Accel, how: How| {
-            best_of(1, || {
+        // Best of `rounds` passes over the rays.
+        let timed = |accel: &Accel, how: How, rounds: usize| {
+            best_of(rounds, || {
                 pool.install(|| {
                     rays.par_chunks(4096)
                         .map(|c| trace(accel, c, how))
@@ -347,7 +348,7 @@ fn main() {
             for (k, &simd) in variants.iter().enumerate() {
                 accel.set_simd(simd);
                 let accel = &accel;
-                let (tc, (hits, sum_t)) = timed(accel, how);
+                let (tc, (hits, sum_t)) = timed(accel, how, 1);
                 let (to, occ) = best_of(1, || {
                     pool.install(|| {
                         rays.par_chunks(4096)
@@ -369,8 +370,8 @@ fn main() {
             // of 3, alternating with the packets so that both see the same machine).
             let (mut tp, mut t1, mut hits) = (f64::INFINITY, f64::INFINITY, 0);
             for _ in 0..3 {
-                tp = tp.min(timed(&accel, How::Packets).0);
-                let (t, (h, _)) = timed(&accel, How::Coherent);
+                tp = tp.min(timed(&accel, How::Packets, 1).0);
+                let (t, (h, _)) = timed(&accel, How::Coherent, 1);
                 (t1, hits) = (t1.min(t), h);
             }
             println!(
@@ -384,14 +385,7 @@ fn main() {
         }
         if coherent(name) && accel.prefetches() {
             // What the hint is worth: the same rays traced one by one, prefetching.
-            let (t, (hits, _)) = {
-                let mut r = (f64::INFINITY, (0, 0.0));
-                for _ in 0..3 {
-                    let x = timed(&accel, How::Plain);
-                    r = (r.0.min(x.0), x.1);
-                }
-                r
-            };
+            let (t, (hits, _)) = timed(&accel, How::Plain, 3);
             println!(
                 "PREFETCH {name}: closest with prefetching (no coherent hint) {:.3}s {:.2} Mrays/s hits={hits}",
                 t,

@@ -133,24 +133,30 @@ impl Packet {
     }
 }
 
-/// The smallest lane of `v`, in every lane (`v` holds no NaN).
+/// `op` (min or max) over the eight lanes of `v`, in every lane (`v` holds no NaN).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn reduce(v: __m256, op: impl Fn(__m256, __m256) -> __m256) -> __m256 {
+    let v = op(v, _mm256_permute2f128_ps::<1>(v, v));
+    let v = op(v, _mm256_permute_ps::<0b01_00_11_10>(v));
+    op(v, _mm256_permute_ps::<0b10_11_00_01>(v))
+}
+
+/// The smallest lane of `v`, in every lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
 unsafe fn hmin(v: __m256) -> __m256 {
-    let v = _mm256_min_ps(v, _mm256_permute2f128_ps::<1>(v, v));
-    let v = _mm256_min_ps(v, _mm256_permute_ps::<0b01_00_11_10>(v));
-    _mm256_min_ps(v, _mm256_permute_ps::<0b10_11_00_01>(v))
+    reduce(v, |a, b| _mm256_min_ps(a, b))
 }
 
-/// The largest lane of `v`, in every lane (`v` holds no NaN).
+/// The largest lane of `v`, in every lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
 unsafe fn hmax(v: __m256) -> __m256 {
-    let v = _mm256_max_ps(v, _mm256_permute2f128_ps::<1>(v, v));
-    let v = _mm256_max_ps(v, _mm256_permute_ps::<0b01_00_11_10>(v));
-    _mm256_max_ps(v, _mm256_permute_ps::<0b10_11_00_01>(v))
+    reduce(v, |a, b| _mm256_max_ps(a, b))
 }
 
 /// A child waiting on the packet's stack: its reference, the rays that entered its box and

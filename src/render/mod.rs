@@ -161,16 +161,16 @@ pub fn render_pass(
         let mut samplers = Vec::with_capacity(PACKET * split as usize);
         let mut hits = vec![None; PACKET * split as usize];
         for (x0, accs) in (0..w).step_by(PACKET).zip(row.chunks_mut(PACKET)) {
-            let mut pixels = [(PixelSampler::new(opts.sampler, opts.seed, 0), 1, 1); PACKET];
-            let pixels = &mut pixels[..accs.len()];
-            for (i, p) in pixels.iter_mut().enumerate() {
-                let x = x0 + i;
-                // One camera sample of `split` paths per sample, or in an edge pixel `split`
-                // camera samples (samples `s · split + k` whole, as stratified as the other
-                // pixels' paths) of one path each.
+            // Each pixel's samplers, camera samples and paths per camera sample: one camera
+            // sample of `split` paths per sample, or in an edge pixel `split` camera samples
+            // (samples `s · split + k` whole, as stratified as the other pixels' paths) of one
+            // path each. (Slots past the row's end repeat its last pixel and go unused.)
+            let pixels: [(PixelSampler, u32, u32); PACKET] = std::array::from_fn(|i| {
+                let x = (x0 + i).min(w - 1);
                 let (cams, paths) = if edges.is_some_and(|e| e.is_edge(x, y)) { (split, 1) } else { (1, split) };
-                *p = (PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64), cams, paths);
-            }
+                (PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64), cams, paths)
+            });
+            let pixels = &pixels[..accs.len()];
             for s in first..first + n {
                 cam_rays.clear();
                 samplers.clear();
