@@ -13,7 +13,10 @@
 //! traces camera rays, in packets of 8 rays through 4 × 2 pixels (`Accel::closest_packet`,
 //! a coherent batch); a `PACKET` line gives their rate traced one by one
 //! (`Accel::closest_coherent`), and a `PREFETCH` line, for trees that prefetch, one by one
-//! without the coherent hint.
+//! without the coherent hint. Random rays, in trees too big for the cache (the ones that
+//! interleave, `Accel::interleaves`), are traced as streams of 4096 with 8 in flight
+//! (`Accel::closest_stream`, `Accel::occluded_stream`); a `STREAM` line gives their rates
+//! one by one in the same run. In smaller trees they go one by one.
 //!
 //!     cargo run --release --example raybench -- SCENE.glb|demo [--threads N] [--export DIR]
 //!
@@ -24,7 +27,7 @@
 //! so that `benches/embree_scene.py DIR` runs Embree on exactly the same input.
 
 use glam::Vec3;
-use relight::accel::{Accel, Simd};
+use relight::accel::{Accel, Ray, Simd};
 use relight::scene::{Mesh, Vertex};
 use std::io::Read;
 use std::time::Instant;
@@ -176,7 +179,9 @@ enum How {
     Packets,
     /// One by one, as a coherent batch (`Accel::closest_coherent`).
     Coherent,
-    /// One by one (`Accel::closest`).
+    /// Interleaved, 8 rays in flight (`Accel::closest_stream`, `Accel::occluded_stream`).
+    Stream,
+    /// One by one (`Accel::closest`, `Accel::occluded`).
     Plain,
 }
 
@@ -308,7 +313,9 @@ fn main() {
     // `Accel::closest_packet`), which go without prefetching (a coherent batch). Lines
     // `PACKET` and `PREFETCH` give what the packets and the hint are worth.
     let coherent = |name: &str| name.starts_with("primary");
-    let trace = |accel: &Accel, c: &[(Vec3, Vec3)], how: How| -> (usize, f64) {
+    // Random rays are traced as a stream (`Accel::closest_stream`, interleaved) in trees that
+    // interleave; a `STREAM` line gives what that is worth against one by one.
+    let trace = |accel: &Accel, c: &[Ray], how: How| -> (usize, f64) {
         let mut out = [None; relight::accel::PACKET];
         let mut sum = (0usize, 0f64);
         let mut add = |h: Option<relight::accel::Hit>| {
@@ -319,20 +326,45 @@ fn main() {
         match how {
             How::Packets => {
                 for p in c.chunks(relight::accel::PACKET) {
-                    accel.closest_packet(p, |_, _, _| true, &mut out);
+                    let mut od = [(Vec3::ZERO, Vec3::ZERO); relight::accel::PACKET];
+                    od.iter_mut().zip(p).for_each(|(a, r)| *a = (r.o, r.d));
+                    accel.closest_packet(&od[..p.len()], |_, _, _| true, &mut out);
                     out[..p.len()].iter().for_each(|&h| add(h));
                 }
             }
-            How::Coherent => c.iter().for_each(|&(o, d)| add(accel.closest_coherent(o, d, |_, _, _| true))),
-            How::Plain => c.iter().for_each(|&(o, d)| add(accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true))),
+            How::Coherent => c.iter().for_each(|r| add(accel.closest_coherent(r.o, r.d, |_, _, _| true))),
+            How::Stream => {
+                let mut hits = vec![None; c.len()];
+                accel.closest_stream(c, |_, _, _| true, &mut hits);
+                hits.iter().for_each(|&h| add(h));
+            }
+            How::Plain => c.iter().for_each(|r| add(accel.closest(r.o, r.d, r.tmin, r.tmax, |_, _, _| true))),
         }
         sum
+    };
+    let occluded = |accel: &Accel, c: &[Ray], how: How| -> usize {
+        if let How::Stream = how {
+            let mut occ = vec![false; c.len()];
+            accel.occluded_stream(c, |_, _, _| true, &mut occ);
+            occ.iter().filter(|&&o| o).count()
+        } else {
+            c.iter().filter(|r| accel.occluded(r.o, r.d, r.tmin, r.tmax, |_, _, _| true)).count()
+        }
     };
     let variants: Vec<Simd> = [Simd::Sse, Simd::Avx].into_iter().filter(|s| s.available()).collect();
     for (name, rays) in &sets {
         // Packets take 4 × 2 pixels of the 1024 × 1024 image: the same rays, in tile order.
         let rays = &if coherent(name) { tiles(rays, 1024) } else { rays.clone() };
-        let how = if coherent(name) { How::Packets } else { How::Plain };
+        let rays: Vec<Ray> = rays.iter().map(|&(o, d)| Ray::new(o, d)).collect();
+        // Streams only interleave in trees too big for the cache; in others they would go one
+        // by one, through a buffer.
+        let how = if coherent(name) {
+            How::Packets
+        } else if accel.interleaves() {
+            How::Stream
+        } else {
+            How::Plain
+        };
         // Best of `rounds` passes over the rays.
         let timed = |accel: &Accel, how: How, rounds: usize| {
             best_of(rounds, || {
@@ -343,23 +375,16 @@ fn main() {
                 })
             })
         };
+        let timed_occlusion = |accel: &Accel, how: How| {
+            best_of(1, || pool.install(|| rays.par_chunks(4096).map(|c| occluded(accel, c, how)).sum::<usize>()))
+        };
         let mut best = vec![(f64::INFINITY, 0usize, 0f64, f64::INFINITY, 0usize); variants.len()];
         for _ in 0..3 {
             for (k, &simd) in variants.iter().enumerate() {
                 accel.set_simd(simd);
                 let accel = &accel;
                 let (tc, (hits, sum_t)) = timed(accel, how, 1);
-                let (to, occ) = best_of(1, || {
-                    pool.install(|| {
-                        rays.par_chunks(4096)
-                            .map(|c| {
-                                c.iter()
-                                    .filter(|&&(o, d)| accel.occluded(o, d, 0.0, f32::INFINITY, |_, _, _| true))
-                                    .count()
-                            })
-                            .sum::<usize>()
-                    })
-                });
+                let (to, occ) = timed_occlusion(accel, how);
                 let b = &mut best[k];
                 *b = (b.0.min(tc), hits, sum_t, b.3.min(to), occ);
             }
@@ -381,6 +406,32 @@ fn main() {
                 tp,
                 rays.len() as f64 / tp / 1e6,
                 t1 / tp
+            );
+        }
+        if let How::Stream = how {
+            // What the stream is worth: the same rays one by one (best of 3, alternating).
+            let (mut ts, mut t1, mut os, mut o1) = (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            let mut same = true;
+            for _ in 0..3 {
+                let (a, (hs, sums)) = timed(&accel, How::Stream, 1);
+                let (b, (h1, sum1)) = timed(&accel, How::Plain, 1);
+                let (c, occs) = timed_occlusion(&accel, How::Stream);
+                let (d, occ1) = timed_occlusion(&accel, How::Plain);
+                same &= hs == h1 && sums == sum1 && occs == occ1;
+                (ts, t1, os, o1) = (ts.min(a), t1.min(b), os.min(c), o1.min(d));
+            }
+            assert!(same, "stream and one-by-one answers differ");
+            println!(
+                "STREAM {name}: closest one by one {:.3}s {:.2} Mrays/s | stream {:.3}s {:.2} Mrays/s | stream / one by one speed {:.2}; \
+                 occlusion one by one {:.2} Mrays/s | stream {:.2} Mrays/s | speed {:.2}",
+                t1,
+                rays.len() as f64 / t1 / 1e6,
+                ts,
+                rays.len() as f64 / ts / 1e6,
+                t1 / ts,
+                rays.len() as f64 / o1 / 1e6,
+                rays.len() as f64 / os / 1e6,
+                o1 / os
             );
         }
         if coherent(name) && accel.prefetches() {

@@ -4,7 +4,7 @@
 //! which clamps it to 1e-4).
 
 use glam::Vec3;
-use relight::accel::Accel;
+use relight::accel::{Accel, Ray};
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::uniform_sphere;
 use std::collections::HashMap;
@@ -172,6 +172,67 @@ fn coherent_rays_find_the_same_hits_in_a_prefetching_tree() {
     // Interior rays (half of them) nearly all hit; of the grid rays, about a quarter do.
     assert!(hits > 22_000, "the test must exercise hits: {hits}");
     assert_eq!(escaped, 0, "interior rays escaped");
+}
+
+#[test]
+fn streams_find_the_hits_single_rays_find() {
+    // Streams of many lengths (0, 1, fewer than 8 in flight, a few more, and long ones that
+    // refill their slots many times) against the same rays one by one, on a tree big enough
+    // to interleave (12 MB, level-7 icosphere) and on a small one (one by one inside the
+    // stream too). Rays: from inside (all hit), from the bounding box outside the mesh
+    // (about half hit), and segments (random `tmin` and `tmax`, some ending before the
+    // surface), with an alpha-like `accept` rejecting every fifth triangle. Each ray must get
+    // the same hit bit for bit, triangle included (the stream runs each ray's own traversal,
+    // in the same order), and the same occlusion answer; whichever order rays finish in; with
+    // the AVX and the SSE box tests.
+    let accept = |t: u32, _: f32, _: f32| !t.is_multiple_of(5);
+    let bits = |h: &Option<relight::accel::Hit>| h.map(|h| (h.t.to_bits(), h.tri, h.uv.x.to_bits(), h.uv.y.to_bits()));
+    let mut rng = Rng::new(47);
+    for (level, interleaves) in [(7, true), (4, false)] {
+        let (tris, _) = icosphere(level);
+        let (mut accel, _) = Accel::build(&tris);
+        assert_eq!(accel.interleaves(), interleaves, "level {level}");
+        let (mut hits, mut occluded, mut total) = (0, 0, 0);
+        // Both box tests (each stream and its one-by-one rays on the same one).
+        let simds = [relight::accel::Simd::Avx, relight::accel::Simd::Sse];
+        for (len, simd) in [0, 1, 3, 8, 9, 20, 1000, 5000].into_iter().flat_map(|n| simds.map(|s| (n, s))) {
+            if !accel.set_simd(simd) {
+                continue;
+            }
+            let rays: Vec<Ray> = (0..len)
+                .map(|i| {
+                    let d = uniform_sphere(rng.next_vec2());
+                    match i % 3 {
+                        0 => Ray::new(uniform_sphere(rng.next_vec2()) * 0.8 * rng.next_f32().cbrt(), d),
+                        1 => Ray::new((rng.next_vec2().extend(rng.next_f32()) * 2.0 - 1.0) * 1.15, d),
+                        _ => {
+                            let o = uniform_sphere(rng.next_vec2()) * 0.7;
+                            let tmin = 0.3 * rng.next_f32();
+                            Ray { o, d, tmin, tmax: tmin + 1.2 * rng.next_f32() }
+                        }
+                    }
+                })
+                .collect();
+            let mut got = vec![None; len + 1];
+            let mut occ = vec![true; len + 1];
+            accel.closest_stream(&rays, accept, &mut got);
+            accel.occluded_stream(&rays, accept, &mut occ);
+            for (i, r) in rays.iter().enumerate() {
+                let what = format!("level {level}, {simd:?}, stream of {len}, ray {i} ({r:?})");
+                let single = accel.closest(r.o, r.d, r.tmin, r.tmax, accept);
+                assert_eq!(bits(&got[i]), bits(&single), "{what}");
+                assert_eq!(occ[i], accel.occluded(r.o, r.d, r.tmin, r.tmax, accept), "{what}: occlusion");
+                assert_eq!(occ[i], single.is_some(), "{what}: occlusion against the closest hit");
+                (hits, occluded) = (hits + single.is_some() as usize, occluded + occ[i] as usize);
+            }
+            // Past the rays, nothing is written.
+            assert!(got[len].is_none() && occ[len], "level {level}, stream of {len}: wrote past the rays");
+            total += len;
+        }
+        // Interior rays all hit, so at least a third of all; some rays must miss.
+        assert!(hits > total / 3 && hits < total, "level {level}: {hits} hits of {total}");
+        assert_eq!(hits, occluded);
+    }
 }
 
 /// Checks that a packet's hits are those of the same rays traced one by one

@@ -126,7 +126,7 @@ impl Simd {
 }
 
 /// A ray prepared for the box tests of one instruction set.
-trait BoxTest {
+pub(super) trait BoxTest {
     fn new(o: Vec3A, d: Vec3A) -> Self;
     /// Bitmask of the children whose boxes the ray overlaps within `(tmin, tmax)`, and their
     /// entry distances.
@@ -387,7 +387,7 @@ impl Bvh {
 
     /// Runs `q` with the box test of [`Self::simd`].
     #[inline(always)]
-    fn dispatch<Q: Query>(&self, q: Q) -> Q::Out {
+    pub(super) fn dispatch<Q: Query>(&self, q: Q) -> Q::Out {
         #[cfg(target_arch = "x86_64")]
         if self.simd == Simd::Avx {
             // SAFETY: `simd` is `Avx` only where the CPU has AVX (`Simd::detect`, `set_simd`).
@@ -444,42 +444,62 @@ impl Bvh {
     #[inline(always)]
     fn prefetch(&self, node: &Node, mask: u32) {
         for i in lanes(mask) {
-            let c = node.child[i];
-            // Every cache line of the child: a node, or a leaf's blocks (144 B each). Addresses
-            // at most 64 bytes apart from the first byte to the last touch every line.
-            if c & LEAF == 0 {
-                // A node's 224 bytes (four lines, unrolled).
-                let p = self.nodes.as_ptr().wrapping_add(c as usize) as *const u8;
-                for off in [0, 64, 128, std::mem::size_of::<Node>() - 1] {
-                    crate::mem::prefetch(p.wrapping_add(off));
-                }
-            } else {
-                let (first, end) = leaf_range(c);
-                let blocks = end.div_ceil(4) - first / 4;
-                let p = self.blocks.as_ptr().wrapping_add((first / 4) as usize) as *const u8;
-                let last = 144 * blocks as usize - 1;
-                let mut off = 0;
-                while off < last {
-                    crate::mem::prefetch(p.wrapping_add(off));
-                    off += 64;
-                }
-                crate::mem::prefetch(p.wrapping_add(last));
+            self.prefetch_ref(node.child[i]);
+        }
+    }
+
+    /// Starts loading node or leaf reference `c` (a child of a node) into the cache.
+    #[inline(always)]
+    pub(super) fn prefetch_ref(&self, c: u32) {
+        // Every cache line of the child: a node, or a leaf's blocks (144 B each). Addresses at
+        // most 64 bytes apart from the first byte to the last touch every line.
+        if c & LEAF == 0 {
+            // A node's 224 bytes (four lines, unrolled).
+            let p = self.nodes.as_ptr().wrapping_add(c as usize) as *const u8;
+            for off in [0, 64, 128, std::mem::size_of::<Node>() - 1] {
+                crate::mem::prefetch(p.wrapping_add(off));
             }
+        } else {
+            let (first, end) = leaf_range(c);
+            let blocks = end.div_ceil(4) - first / 4;
+            let p = self.blocks.as_ptr().wrapping_add((first / 4) as usize) as *const u8;
+            let last = 144 * blocks as usize - 1;
+            let mut off = 0;
+            while off < last {
+                crate::mem::prefetch(p.wrapping_add(off));
+                off += 64;
+            }
+            crate::mem::prefetch(p.wrapping_add(last));
         }
     }
 }
 
 /// A traversal request, run by [`Bvh::dispatch`] with the box test of one instruction set.
-trait Query {
+pub(super) trait Query {
     type Out;
     fn run<R: BoxTest>(self, bvh: &Bvh) -> Self::Out;
 }
 
+/// A traversal in progress, advanced one node or leaf at a time, so that a stream can
+/// interleave several ([`super::stream`]).
+pub(super) trait Traversal {
+    /// The answer.
+    type Out;
+    /// Starts over from the root with `ray`.
+    fn restart(&mut self, bvh: &Bvh, ray: RawRay);
+    /// Visits the current node or leaf and moves to the next; false once the answer is known.
+    fn step(&mut self, bvh: &Bvh, accept: &impl Fn(u32, f32, f32) -> bool) -> bool;
+    /// The node or leaf reference the next step visits.
+    fn current(&self) -> u32;
+    /// The answer, once [`Self::step`] has returned false.
+    fn answer(&self) -> Self::Out;
+}
+
 /// A ray `(o, d, tmin, tmax)`.
-type Ray = (Vec3A, Vec3A, f32, f32);
+pub(super) type RawRay = (Vec3A, Vec3A, f32, f32);
 
 struct ClosestQuery<'f, F> {
-    ray: Ray,
+    ray: RawRay,
     accept: &'f F,
     /// Whether to prefetch the children a ray will visit ([`Bvh::prefetch`]).
     prefetch: bool,
@@ -497,7 +517,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for ClosestQuery<'_, F> {
 }
 
 struct OccludedQuery<'f, F> {
-    ray: Ray,
+    ray: RawRay,
     accept: &'f F,
 }
 
@@ -506,7 +526,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for OccludedQuery<'_, F> {
     #[inline(always)]
     fn run<R: BoxTest>(self, bvh: &Bvh) -> bool {
         let (mut small, mut big) = ([0; INLINE_STACK], Vec::new());
-        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray);
+        let mut t = Occluded::<R>::new(bvh, bvh.stack(&mut small, &mut big), self.ray, bvh.prefetch);
         while t.step(bvh, self.accept) {}
         t.hit
     }
@@ -514,7 +534,7 @@ impl<F: Fn(u32, f32, f32) -> bool> Query for OccludedQuery<'_, F> {
 
 /// A closest-hit traversal in progress: ordered (nearest child first), with pending children
 /// on a stack of (reference, entry distance) and popped ones culled by the best distance.
-struct Closest<'s, R> {
+pub(super) struct Closest<'s, R> {
     br: R,
     tr: Tri4Ray,
     tmin: f32,
@@ -527,13 +547,36 @@ struct Closest<'s, R> {
 }
 
 impl<'s, R: BoxTest> Closest<'s, R> {
+    /// A traversal of `ray` from the root, on `stack` (at least [`Bvh::stack`]'s size);
+    /// `prefetch`: whether to prefetch the children it will visit ([`Bvh::prefetch`]).
     #[inline(always)]
-    fn new(bvh: &Bvh, stack: &'s mut [(u32, f32)], (o, d, tmin, tmax): Ray, prefetch: bool) -> Self {
+    pub(super) fn new(bvh: &Bvh, stack: &'s mut [(u32, f32)], (o, d, tmin, tmax): RawRay, prefetch: bool) -> Self {
         let (br, tr) = (R::new(o, d), Tri4Ray::new(&ShearedRay::new(o, d)));
         Closest { br, tr, tmin, tmax, best: None, stack, sp: 0, cur: bvh.root, prefetch }
     }
+}
 
-    /// Visits the current node or leaf and moves to the next; false once none is left.
+impl<R: BoxTest> Traversal for Closest<'_, R> {
+    type Out = Option<(f32, u32, f32, f32)>;
+
+    #[inline(always)]
+    fn restart(&mut self, bvh: &Bvh, ray: RawRay) {
+        let stack = std::mem::take(&mut self.stack);
+        *self = Closest::new(bvh, stack, ray, self.prefetch);
+    }
+
+    #[inline(always)]
+    fn current(&self) -> u32 {
+        self.cur
+    }
+
+    #[inline(always)]
+    fn answer(&self) -> Self::Out {
+        self.best
+    }
+
+    /// Ordered: at a node, the nearest child entered is visited next and the others are
+    /// pushed, farthest first; popped ones are skipped when they start beyond the best hit.
     #[inline(always)]
     fn step(&mut self, bvh: &Bvh, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
         let cur = self.cur;
@@ -606,7 +649,7 @@ impl<'s, R: BoxTest> Closest<'s, R> {
 
 /// An occlusion traversal in progress: any accepted hit ends it, so children go on the stack
 /// in lane order, unsorted.
-struct Occluded<'s, R> {
+pub(super) struct Occluded<'s, R> {
     br: R,
     tr: Tri4Ray,
     tmin: f32,
@@ -615,11 +658,14 @@ struct Occluded<'s, R> {
     stack: &'s mut [u32],
     sp: usize,
     cur: u32,
+    prefetch: bool,
 }
 
 impl<'s, R: BoxTest> Occluded<'s, R> {
+    /// A traversal of `ray` from the root, on `stack` (at least [`Bvh::stack`]'s size);
+    /// `prefetch`: whether to prefetch the children it will visit ([`Bvh::prefetch`]).
     #[inline(always)]
-    fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): Ray) -> Self {
+    pub(super) fn new(bvh: &Bvh, stack: &'s mut [u32], (o, d, tmin, tmax): RawRay, prefetch: bool) -> Self {
         Occluded {
             br: R::new(o, d),
             tr: Tri4Ray::new(&ShearedRay::new(o, d)),
@@ -629,11 +675,31 @@ impl<'s, R: BoxTest> Occluded<'s, R> {
             stack,
             sp: 0,
             cur: bvh.root,
+            prefetch,
         }
     }
+}
 
-    /// Visits the current node or leaf and moves to the next; false once an accepted hit is
-    /// found or none is left.
+impl<R: BoxTest> Traversal for Occluded<'_, R> {
+    type Out = bool;
+
+    #[inline(always)]
+    fn restart(&mut self, bvh: &Bvh, ray: RawRay) {
+        let stack = std::mem::take(&mut self.stack);
+        *self = Occluded::new(bvh, stack, ray, self.prefetch);
+    }
+
+    #[inline(always)]
+    fn current(&self) -> u32 {
+        self.cur
+    }
+
+    #[inline(always)]
+    fn answer(&self) -> bool {
+        self.hit
+    }
+
+    /// Unordered; any accepted hit ends it.
     #[inline(always)]
     fn step(&mut self, bvh: &Bvh, accept: &impl Fn(u32, f32, f32) -> bool) -> bool {
         let cur = self.cur;
@@ -641,7 +707,7 @@ impl<'s, R: BoxTest> Occluded<'s, R> {
             let node = &bvh.nodes[cur as usize];
             let (mask, _) = self.br.test(node, self.tmin, self.tmax);
             if mask != 0 {
-                if bvh.prefetch && mask & (mask - 1) != 0 {
+                if self.prefetch && mask & (mask - 1) != 0 {
                     bvh.prefetch(node, mask);
                 }
                 for i in lanes(mask & (mask - 1)) {

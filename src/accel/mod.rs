@@ -2,16 +2,19 @@
 //! builder, collapsed and traversed here, see [`bvh`]) with the watertight triangle test of
 //! Woop et al. 2013 ([`triangle`]). Intersection data (vertices in SIMD blocks, in BVH order)
 //! is kept apart from shading data, so traversal touches only what it needs. Rays go one by
-//! one, or, for camera rays through neighbouring pixels, eight at a time in a packet
-//! ([`packet`]), with the same hits.
+//! one; for camera rays through neighbouring pixels, eight at a time in a packet ([`packet`]);
+//! or, for many incoherent rays, several in flight at once ([`stream`]); all with the same
+//! hits.
 
 pub mod bvh;
 pub mod packet;
+pub mod stream;
 pub mod triangle;
 
 pub use bvh::{Simd, MAX_TRIANGLES};
 use glam::{Vec2, Vec3};
 pub use packet::PACKET;
+pub use stream::STREAM;
 pub use triangle::{ShearedRay, Tri4, Tri4Ray, TriGeom};
 
 /// A closest hit.
@@ -23,6 +26,32 @@ pub struct Hit {
     pub tri: u32,
     /// Barycentrics of vertices 1 and 2.
     pub uv: Vec2,
+}
+
+/// A ray `o + t d` over the distances `t` in `(tmin, tmax)`, for the stream queries.
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    /// Origin.
+    pub o: Vec3,
+    /// Direction (any length; distances are in its units).
+    pub d: Vec3,
+    /// Start of the distance interval (excluded).
+    pub tmin: f32,
+    /// End of the distance interval (excluded).
+    pub tmax: f32,
+}
+
+impl Ray {
+    /// The whole ray, `t` in `(0, ∞)`.
+    pub fn new(o: Vec3, d: Vec3) -> Ray {
+        Ray { o, d, tmin: 0.0, tmax: f32::INFINITY }
+    }
+
+    /// As the traversal takes it.
+    #[inline(always)]
+    fn raw(&self) -> bvh::RawRay {
+        (self.o.into(), self.d.into(), self.tmin, self.tmax)
+    }
 }
 
 /// The BVH and its triangles.
@@ -81,6 +110,12 @@ impl Accel {
     /// cache; never in [`Self::closest_coherent`]).
     pub fn prefetches(&self) -> bool {
         self.bvh.as_ref().is_some_and(|b| b.prefetches())
+    }
+
+    /// Whether [`Self::closest_stream`] and [`Self::occluded_stream`] interleave their rays
+    /// (trees too big for the cache; in smaller ones they go one by one).
+    pub fn interleaves(&self) -> bool {
+        self.bvh.as_ref().is_some_and(|b| b.interleaves())
     }
 
     /// Number of triangles.
@@ -154,6 +189,42 @@ impl Accel {
             *h = raw.map(|(t, tri, u, v)| Hit { t, tri, uv: Vec2::new(u, v) });
         }
         packet
+    }
+
+    /// The closest accepted hits of many rays (incoherent ones: random rays, a batch of bounce
+    /// rays), into `out[i]` for ray `i`: traced [`STREAM`] at a time, interleaved so that their
+    /// waits for memory overlap ([`stream`]). Each gets what [`Self::closest`] finds for it, bit
+    /// for bit. Only worth it for trees larger than the cache; coherent rays go faster in
+    /// packets ([`Self::closest_packet`]).
+    ///
+    /// # Panics
+    /// If `out` is shorter than `rays`.
+    pub fn closest_stream(&self, rays: &[Ray], accept: impl Fn(u32, f32, f32) -> bool, out: &mut [Option<Hit>]) {
+        assert!(out.len() >= rays.len(), "{} rays, {} answers", rays.len(), out.len());
+        let Some(bvh) = &self.bvh else {
+            out[..rays.len()].fill(None);
+            return;
+        };
+        bvh.closest_stream(
+            rays.len(),
+            |i| rays[i].raw(),
+            &accept,
+            |i, h| out[i] = h.map(|(t, tri, u, v)| Hit { t, tri, uv: Vec2::new(u, v) }),
+        );
+    }
+
+    /// Whether each of many rays is occluded ([`Self::occluded`]), into `out[i]` for ray `i`:
+    /// traced interleaved like [`Self::closest_stream`], with the same answers as one by one.
+    ///
+    /// # Panics
+    /// If `out` is shorter than `rays`.
+    pub fn occluded_stream(&self, rays: &[Ray], accept: impl Fn(u32, f32, f32) -> bool, out: &mut [bool]) {
+        assert!(out.len() >= rays.len(), "{} rays, {} answers", rays.len(), out.len());
+        let Some(bvh) = &self.bvh else {
+            out[..rays.len()].fill(false);
+            return;
+        };
+        bvh.occluded_stream(rays.len(), |i| rays[i].raw(), &accept, |i, o| out[i] = o);
     }
 
     /// True if anything (accepted by `accept`) blocks `o + t d` for `t` in `(tmin, tmax)`.
