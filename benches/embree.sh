@@ -5,7 +5,8 @@
 #
 # Needs ../shared/refs (the Embree script and its ray recipe) and `pip install embreex numpy`.
 # Writes the displaced level-8 icosphere (1,310,720 triangles) with the script, runs Embree,
-# then examples/raybench on the same PLY, and prints both RESULT lines and the ratios.
+# then examples/raybench on the same PLY, and prints both RESULT lines and the ratios (with
+# relight's rays also one by one, where raybench traces them in packets or streams).
 # Then the same for the demo scene and, when ../shared/data is there, its largest model
 # (FlightHelmet): raybench exports the scene's triangles and rays, benches/embree_scene.py
 # runs Embree on them. Last, a memory table: relight's BVH and mesh per triangle (raybench's
@@ -31,14 +32,23 @@ for l in open(sys.argv[1]):
     m = re.match(r"RESULT (\S+) threads=\d+ rays=\d+ best_of_3=\S+\s+([\d.]+) Mrays/s\s+hits=(\d+).*net ([\d.]+) Mrays/s", l)
     if m:
         emb[m[1]] = (float(m[2]), int(m[3]), float(m[4]))
-print("\n%s\n\n| ray set" % sys.argv[3] + " | Embree Mrays/s (net of binding) | relight closest / occlusion Mrays/s | ratio closest (vs net) | hits Embree / relight |")
-print("|---|---|---|---|---|")
+print("\n%s\n\n| ray set" % sys.argv[3] + " | Embree Mrays/s (net of binding) | relight closest / occlusion Mrays/s | ratio closest (vs net) | relight one by one: closest Mrays/s, ratio (vs net) | hits Embree / relight |")
+print("|---|---|---|---|---|---|")
+# The RESULT line's closest rays go in packets (PACKET line) or streams (STREAM line) where
+# raybench uses them; those lines give the same rays one by one, from the same run.
+single = {}
+for l in open(sys.argv[2]):
+    m = re.match(r"(?:PACKET (\S+): one by one|STREAM (\S+): closest one by one) \S+ ([\d.]+) Mrays/s", l)
+    if m:
+        single[m[1] or m[2]] = float(m[3])
 for l in open(sys.argv[2]):
     m = re.match(r"RESULT (\S+) threads=\d+ rays=\d+ closest \S+ ([\d.]+) Mrays/s hits=(\d+).*occlusion \S+ ([\d.]+) Mrays/s", l)
     if m and m[1] in emb:
         e = emb[m[1]]
         r = float(m[2])
-        print(f"| {m[1]} | {e[0]:.2f} ({e[2]:.2f}) | {r:.2f} / {float(m[4]):.2f} | {r/e[0]:.2f} ({r/e[2]:.2f}) | {e[1]} / {m[3]} |")
+        s1 = single.get(m[1], r)
+        print(f"| {m[1]} | {e[0]:.2f} ({e[2]:.2f}) | {r:.2f} / {float(m[4]):.2f} | {r/e[0]:.2f} ({r/e[2]:.2f}) "
+              f"| {s1:.2f}, {s1/e[0]:.2f} ({s1/e[2]:.2f}) | {e[1]} / {m[3]} |")
 PY
 }
 scenes=("icosphere:")
