@@ -498,6 +498,9 @@ pub(super) trait Traversal {
 /// A ray `(o, d, tmin, tmax)`.
 pub(super) type RawRay = (Vec3A, Vec3A, f32, f32);
 
+/// A closest hit as the traversal reports it: `(t, triangle, V/det, W/det)`.
+pub(super) type RawHit = (f32, u32, f32, f32);
+
 struct ClosestQuery<'f, F> {
     ray: RawRay,
     accept: &'f F,
@@ -506,7 +509,7 @@ struct ClosestQuery<'f, F> {
 }
 
 impl<F: Fn(u32, f32, f32) -> bool> Query for ClosestQuery<'_, F> {
-    type Out = Option<(f32, u32, f32, f32)>;
+    type Out = Option<RawHit>;
     #[inline(always)]
     fn run<R: BoxTest>(self, bvh: &Bvh) -> Self::Out {
         let (mut small, mut big) = ([Default::default(); INLINE_STACK], Vec::new());
@@ -539,7 +542,7 @@ pub(super) struct Closest<'s, R> {
     tr: Tri4Ray,
     tmin: f32,
     tmax: f32,
-    best: Option<(f32, u32, f32, f32)>,
+    best: Option<RawHit>,
     stack: &'s mut [(u32, f32)],
     sp: usize,
     cur: u32,
@@ -557,7 +560,7 @@ impl<'s, R: BoxTest> Closest<'s, R> {
 }
 
 impl<R: BoxTest> Traversal for Closest<'_, R> {
-    type Out = Option<(f32, u32, f32, f32)>;
+    type Out = Option<RawHit>;
 
     #[inline(always)]
     fn restart(&mut self, bvh: &Bvh, ray: RawRay) {

@@ -20,16 +20,13 @@
 //! vertex coordinates; camera rays almost always do. Packets that do not, and CPUs without
 //! AVX, are traced ray by ray.
 
-use super::bvh::{lanes, Bvh, FAR_SCALE, INLINE_STACK, LEAF};
+use super::bvh::{lanes, Bvh, RawHit, FAR_SCALE, INLINE_STACK, LEAF};
 #[cfg(doc)]
 use super::triangle::ShearedRay;
 use glam::Vec3A;
 
 /// Rays per packet: one per lane of an AVX register.
 pub const PACKET: usize = 8;
-
-/// A closest hit as the traversal reports it: `(t, triangle, V/det, W/det)`.
-pub(super) type RawHit = (f32, u32, f32, f32);
 
 /// A packet's rays, one per lane: origin, reciprocal direction (with the single-ray box
 /// test's zero fix, `box_setup`) and the shear of the Woop test ([`ShearedRay`]); the axis

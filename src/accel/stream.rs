@@ -12,16 +12,13 @@
 //! the same answer, bit for bit, including which of two triangles at the same distance is
 //! named (tested). Prefetches are only hints and change no result.
 
-use super::bvh::{BoxTest, Bvh, Closest, Occluded, Query, RawRay, Traversal, INLINE_STACK, WIDTH};
+use super::bvh::{BoxTest, Bvh, Closest, Occluded, Query, RawHit, RawRay, Traversal, INLINE_STACK, WIDTH};
 use glam::Vec3A;
 
 /// Rays in flight in a stream. Random rays on the 1.3 M-triangle icosphere (one core, AVX2,
 /// 15.5 MB of nodes and 47 MB of triangles against 8 MB of L3): one by one 0.86 s; 4 in
 /// flight 0.63 s, 8 0.59 s, 12 0.58 s, 16 0.62 s (`BENCHMARKS.md`, session 23).
 pub const STREAM: usize = 8;
-
-/// A closest hit as the traversal reports it: `(t, triangle, V/det, W/det)`.
-type RawHit = (f32, u32, f32, f32);
 
 /// The ray an idle slot is built with before its first real ray.
 const IDLE: RawRay = (Vec3A::ZERO, Vec3A::X, 0.0, 0.0);
