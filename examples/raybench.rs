@@ -417,7 +417,8 @@ fn main() {
                 let (b, (h1, sum1)) = timed(&accel, How::Plain, 1);
                 let (c, occs) = timed_occlusion(&accel, How::Stream);
                 let (d, occ1) = timed_occlusion(&accel, How::Plain);
-                same &= hs == h1 && sums == sum1 && occs == occ1;
+                // The same hits; Σt to rounding, as threads may sum the chunks in another order.
+                same &= hs == h1 && (sums - sum1).abs() <= 1e-9 * sum1.abs() && occs == occ1;
                 (ts, t1, os, o1) = (ts.min(a), t1.min(b), os.min(c), o1.min(d));
             }
             assert!(same, "stream and one-by-one answers differ");
