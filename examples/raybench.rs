@@ -315,7 +315,8 @@ fn main() {
     let coherent = |name: &str| name.starts_with("primary");
     // Random rays are traced as a stream (`Accel::closest_stream`, interleaved) in trees that
     // interleave; a `STREAM` line gives what that is worth against one by one.
-    let trace = |accel: &Accel, c: &[Ray], how: How| -> (usize, f64) {
+    // `pairs` and `c` are the same rays, as `(o, d)` (for packets) and as `Ray`s.
+    let trace = |accel: &Accel, pairs: &[(Vec3, Vec3)], c: &[Ray], how: How| -> (usize, f64) {
         let mut out = [None; relight::accel::PACKET];
         let mut sum = (0usize, 0f64);
         let mut add = |h: Option<relight::accel::Hit>| {
@@ -325,14 +326,12 @@ fn main() {
         };
         match how {
             How::Packets => {
-                for p in c.chunks(relight::accel::PACKET) {
-                    let mut od = [(Vec3::ZERO, Vec3::ZERO); relight::accel::PACKET];
-                    od.iter_mut().zip(p).for_each(|(a, r)| *a = (r.o, r.d));
-                    accel.closest_packet(&od[..p.len()], |_, _, _| true, &mut out);
+                for p in pairs.chunks(relight::accel::PACKET) {
+                    accel.closest_packet(p, |_, _, _| true, &mut out);
                     out[..p.len()].iter().for_each(|&h| add(h));
                 }
             }
-            How::Coherent => c.iter().for_each(|r| add(accel.closest_coherent(r.o, r.d, |_, _, _| true))),
+            How::Coherent => pairs.iter().for_each(|&(o, d)| add(accel.closest_coherent(o, d, |_, _, _| true))),
             How::Stream => {
                 let mut hits = vec![None; c.len()];
                 accel.closest_stream(c, |_, _, _| true, &mut hits);
@@ -354,8 +353,8 @@ fn main() {
     let variants: Vec<Simd> = [Simd::Sse, Simd::Avx].into_iter().filter(|s| s.available()).collect();
     for (name, rays) in &sets {
         // Packets take 4 × 2 pixels of the 1024 × 1024 image: the same rays, in tile order.
-        let rays = &if coherent(name) { tiles(rays, 1024) } else { rays.clone() };
-        let rays: Vec<Ray> = rays.iter().map(|&(o, d)| Ray::new(o, d)).collect();
+        let pairs = &if coherent(name) { tiles(rays, 1024) } else { rays.clone() };
+        let rays: Vec<Ray> = pairs.iter().map(|&(o, d)| Ray::new(o, d)).collect();
         // Streams only interleave in trees too big for the cache; in others they would go one
         // by one, through a buffer.
         let how = if coherent(name) {
@@ -369,8 +368,10 @@ fn main() {
         let timed = |accel: &Accel, how: How, rounds: usize| {
             best_of(rounds, || {
                 pool.install(|| {
-                    rays.par_chunks(4096)
-                        .map(|c| trace(accel, c, how))
+                    pairs
+                        .par_chunks(4096)
+                        .zip(rays.par_chunks(4096))
+                        .map(|(p, c)| trace(accel, p, c, how))
                         .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
                 })
             })

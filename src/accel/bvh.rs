@@ -403,17 +403,23 @@ impl Bvh {
         q.run::<AvxRay>(self)
     }
 
+    /// Entries a traversal stack needs for this tree: each node level leaves at most
+    /// `WIDTH - 1` entries, and the closest-hit sort briefly holds one more.
+    #[inline(always)]
+    pub(super) fn stack_need(&self) -> usize {
+        self.depth * (WIDTH - 1) + 1
+    }
+
     /// A traversal stack deep enough for this tree: `small`, on the call stack, when the tree
     /// is shallow enough (always, in practice), else `big` grown to the depth. (Not a closure
-    /// taking the stack: a closure would not inline into the AVX traversal.) Each node level
-    /// leaves at most `WIDTH - 1` entries; the closest-hit sort briefly holds one more.
+    /// taking the stack: a closure would not inline into the AVX traversal.)
     #[inline(always)]
     pub(super) fn stack<'a, T: Copy + Default>(
         &self,
         small: &'a mut [T; INLINE_STACK],
         big: &'a mut Vec<T>,
     ) -> &'a mut [T] {
-        let need = self.depth * (WIDTH - 1) + 1;
+        let need = self.stack_need();
         if need <= INLINE_STACK {
             small
         } else {

@@ -28,6 +28,14 @@ pub struct Hit {
     pub uv: Vec2,
 }
 
+impl Hit {
+    /// The hit the traversal reports as `(t, triangle, V/det, W/det)`.
+    #[inline(always)]
+    fn from_raw((t, tri, u, v): bvh::RawHit) -> Hit {
+        Hit { t, tri, uv: Vec2::new(u, v) }
+    }
+}
+
 /// A ray `o + t d` over the distances `t` in `(tmin, tmax)`, for the stream queries.
 #[derive(Clone, Copy, Debug)]
 pub struct Ray {
@@ -140,7 +148,7 @@ impl Accel {
         accept: impl Fn(u32, f32, f32) -> bool,
     ) -> Option<Hit> {
         let (t, tri, u, v) = self.bvh.as_ref()?.closest((o.into(), d.into()), (tmin, tmax), false, &accept)?;
-        Some(Hit { t, tri, uv: Vec2::new(u, v) })
+        Some(Hit::from_raw((t, tri, u, v)))
     }
 
     /// The closest hit along the whole ray `o + t d`, `t > 0`, for one of a coherent batch of
@@ -150,7 +158,7 @@ impl Accel {
     #[inline]
     pub fn closest_coherent(&self, o: Vec3, d: Vec3, accept: impl Fn(u32, f32, f32) -> bool) -> Option<Hit> {
         let (t, tri, u, v) = self.bvh.as_ref()?.closest((o.into(), d.into()), (0.0, f32::INFINITY), true, &accept)?;
-        Some(Hit { t, tri, uv: Vec2::new(u, v) })
+        Some(Hit::from_raw((t, tri, u, v)))
     }
 
     /// The closest hits of a packet of up to [`PACKET`] coherent rays `(o, d)` (camera rays
@@ -186,7 +194,7 @@ impl Accel {
             }
         }
         for (h, raw) in out.iter_mut().zip(&raw[..rays.len()]) {
-            *h = raw.map(|(t, tri, u, v)| Hit { t, tri, uv: Vec2::new(u, v) });
+            *h = raw.map(Hit::from_raw);
         }
         packet
     }
@@ -205,12 +213,7 @@ impl Accel {
             out[..rays.len()].fill(None);
             return;
         };
-        bvh.closest_stream(
-            rays.len(),
-            |i| rays[i].raw(),
-            &accept,
-            |i, h| out[i] = h.map(|(t, tri, u, v)| Hit { t, tri, uv: Vec2::new(u, v) }),
-        );
+        bvh.closest_stream(rays.len(), |i| rays[i].raw(), &accept, |i, h| out[i] = h.map(Hit::from_raw));
     }
 
     /// Whether each of many rays is occluded ([`Self::occluded`]), into `out[i]` for ray `i`:

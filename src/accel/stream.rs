@@ -12,7 +12,7 @@
 //! the same answer, bit for bit, including which of two triangles at the same distance is
 //! named (tested). Prefetches are only hints and change no result.
 
-use super::bvh::{BoxTest, Bvh, Closest, Occluded, Query, RawHit, RawRay, Traversal, INLINE_STACK, WIDTH};
+use super::bvh::{BoxTest, Bvh, Closest, Occluded, Query, RawHit, RawRay, Traversal, INLINE_STACK};
 use glam::Vec3A;
 
 /// Rays in flight in a stream. Random rays on the 1.3 M-triangle icosphere (one core, AVX2,
@@ -123,7 +123,7 @@ impl Bvh {
     /// prefetches). And each ray's stack must fit in a slot's inline stack (every tree of
     /// practical depth does).
     pub(super) fn interleaves(&self) -> bool {
-        self.prefetches() && self.depth * (WIDTH - 1) < INLINE_STACK
+        self.prefetches() && self.stack_need() <= INLINE_STACK
     }
 
     /// The closest accepted hits of rays `ray(0) .. ray(n - 1)`, each reported once as
