@@ -42,11 +42,7 @@ const ALL: [Strategy; 7] = [
 
 /// The environment light that strategy `s` renders with (as `relight render` builds it).
 fn env_opts(s: Strategy) -> EnvLightOptions {
-    EnvLightOptions {
-        compensated: matches!(s, Strategy::MisComp | Strategy::MisNormal),
-        normal_bins: s == Strategy::MisNormal,
-        ..EnvLightOptions::new()
-    }
+    s.env_light_options()
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! `relight compare`.
 
+use super::heading;
 use super::render::parse_size;
-use super::LimitArgs;
 use crate::compare::report::{convergence_plots, grid_png, markdown, Report};
 use crate::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
 use crate::image::io::{read_image, write_image, WriteOptions};
@@ -12,7 +12,9 @@ use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// Render one scene with each sampling strategy and measure how noisy each one is.
+/// Compare sampling strategies: noise, error, time and convergence against a reference
+///
+/// Example: relight compare model.glb --probe place.hdr --spp 16 -o compare_model
 ///
 /// Each strategy (`relight render --strategy` values, all unbiased estimators of the same image)
 /// is rendered with the same budget, then compared with a reference: RMSE, relative MSE, mean
@@ -29,52 +31,69 @@ pub struct CompareArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub input: super::SceneArgs,
-    /// Strategies to compare, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform,cosine,bsdf,env,mis")]
-    pub strategies: Vec<Strategy>,
     /// Samples per pixel per strategy (equal sample count).
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 32, value_name = "N", help_heading = heading::OUTPUT)]
     pub spp: u32,
     /// Give every strategy this many seconds instead of equal spp.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, help_heading = heading::OUTPUT)]
     pub equal_time: Option<f64>,
-    /// A reference image (linear EXR of the same size); default: render one with mis.
-    #[arg(long, value_name = "FILE.exr", conflicts_with = "reference_spp")]
+    /// A reference image (linear EXR of the same size) [default: render one with mis].
+    #[arg(long, value_name = "FILE.exr", conflicts_with = "reference_spp", help_heading = heading::OUTPUT)]
     pub reference: Option<PathBuf>,
     /// Samples per pixel of the rendered reference [default: 16 × --spp].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", help_heading = heading::OUTPUT)]
     pub reference_spp: Option<u32>,
-    /// Image size WxH.
-    #[arg(long, default_value = "256x256")]
+    /// Image size WxH in pixels.
+    #[arg(long, default_value = "256x256", value_name = "WxH", help_heading = heading::OUTPUT)]
     pub size: String,
     /// Output folder (created if missing).
-    #[arg(short, long, value_name = "DIR", default_value = "compare")]
+    #[arg(short, long, value_name = "DIR", default_value = "compare", help_heading = heading::OUTPUT)]
     pub output: PathBuf,
     /// Random seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_name = "N", help_heading = heading::OUTPUT)]
     pub seed: u64,
-    /// Maximum path depth (Mitsuba's max_depth).
-    #[arg(long, default_value_t = 16)]
-    pub max_depth: u32,
-    /// Random numbers. Independent random numbers by default, so that the fitted slopes measure
-    /// each strategy's Monte Carlo rate (-1); Owen-scrambled Sobol converges faster than -1 on
-    /// smooth integrands.
-    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Random)]
-    pub sampler: crate::sampling::sobol::SamplerKind,
-    /// Exposure of the grid images, in stops.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub exposure: f32,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    /// Worker threads [default: all cores].
+    ///
+    /// Equal-sample figures do not depend on it; times and efficiencies do.
+    #[arg(long, value_name = "N", help_heading = heading::OUTPUT)]
+    pub threads: Option<usize>,
     #[command(flatten)]
     #[allow(missing_docs)]
-    pub limits: LimitArgs,
+    pub display: super::DisplayArgs,
+    /// No progress bar.
+    #[arg(long, help_heading = heading::OUTPUT)]
+    pub quiet: bool,
+    /// Strategies to compare, comma separated (any of `relight render --strategy`).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform,cosine,bsdf,env,mis,mis-normal", help_heading = heading::ADVANCED)]
+    pub strategies: Vec<Strategy>,
+    /// Maximum number of path segments, as in `relight render`.
+    #[arg(long, default_value_t = 16, value_name = "N", help_heading = heading::ADVANCED)]
+    pub max_depth: u32,
+    /// Random numbers: independent (random) or Owen-scrambled Sobol.
+    ///
+    /// Independent random numbers by default, so that the fitted slopes measure each
+    /// strategy's Monte Carlo rate (-1); Owen-scrambled Sobol converges faster than -1 on
+    /// smooth integrands.
+    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Random, help_heading = heading::ADVANCED)]
+    pub sampler: crate::sampling::sobol::SamplerKind,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub limits: super::ImageLimitArgs,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub scene_limits: super::SceneLimitArgs,
 }
 
 /// Runs `relight compare`.
 pub fn run(a: CompareArgs) -> Result<()> {
+    let pool = super::thread_pool(a.threads)?;
+    pool.install(|| run_in_pool(a))
+}
+
+fn run_in_pool(a: CompareArgs) -> Result<()> {
     let (w, h) = parse_size(&a.size)?;
+    a.input.check()?;
+    a.display.check()?;
     if a.spp < 2 {
         bail!("--spp must be at least 2 (each strategy is rendered as two halves)");
     }
@@ -86,11 +105,13 @@ pub fn run(a: CompareArgs) -> Result<()> {
             bail!("--equal-time must be a positive number of seconds");
         }
     }
-    let limits = a.limits.limits();
-    let (scene, cube) = a.input.load(&limits, a.limits.scene_limits())?;
-    let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
+    crate::image::io::check_output(&a.output.join("grid.png"))
+        .with_context(|| format!("{}: cannot write in the output folder", a.output.display()))?;
+    let limits = a.limits.limits();
+    let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
+    let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     // Check a given reference before any rendering.
     let given_ref = match &a.reference {
         Some(p) => {
@@ -111,26 +132,21 @@ pub fn run(a: CompareArgs) -> Result<()> {
         None => None,
     };
     let cube = Arc::new(cube);
-    let env_for = |compensated: bool, normal_bins: bool| {
+    let env_for = |s: Strategy| {
         EnvLight::from_shared(
             cube.clone(),
             EnvLightOptions {
-                compensated,
-                normal_bins,
-                // As `render`: inverse CDFs keep the Sobol points stratified.
-                alias: false,
                 rotate_y_deg: a.input.rotate_y,
                 intensity: a.input.probe_intensity,
+                ..s.env_light_options()
             },
         )
     };
-    let world = build_world(scene.clone(), env_for(false, false), LightSelect::Power, Background::Probe);
-    let world_for = |s: Strategy, normal_bins: bool| {
-        a.strategies
-            .contains(&s)
-            .then(|| build_world(scene.clone(), env_for(true, normal_bins), LightSelect::Power, Background::Probe))
+    let world = build_world(scene.clone(), env_for(Strategy::Mis), LightSelect::Power, Background::Probe);
+    let world_for = |s: Strategy| {
+        a.strategies.contains(&s).then(|| build_world(scene.clone(), env_for(s), LightSelect::Power, Background::Probe))
     };
-    let (world_comp, world_normal) = (world_for(Strategy::MisComp, false), world_for(Strategy::MisNormal, true));
+    let (world_comp, world_normal) = (world_for(Strategy::MisComp), world_for(Strategy::MisNormal));
     let base = RenderOptions {
         width: w,
         height: h,
@@ -214,7 +230,7 @@ pub fn run(a: CompareArgs) -> Result<()> {
     bar.finish_and_clear();
     let refs: Vec<(String, &crate::image::Image, f64)> =
         images.iter().zip(&reports).map(|((n, i), r)| (n.clone(), i, r.errors.rel_mse)).collect();
-    grid_png(&a.output.join("grid.png"), &reference, &refs, a.exposure)?;
+    grid_png(&a.output.join("grid.png"), &reference, &refs, a.display.exposure, a.display.tonemap)?;
     convergence_plots(&a.output.join("convergence.png"), &a.output.join("convergence.svg"), &reports)?;
     let report = Report {
         scene: a.input.scene.as_ref().map_or("<built-in demo scene>".into(), |p| p.display().to_string()),

@@ -1,6 +1,6 @@
 //! `relight convert`.
 
-use super::{warn_sanitized, LimitArgs};
+use super::warn_sanitized;
 use crate::image::io::{write_image, EnvmapAttr, WriteOptions};
 use crate::image::tonemap::Tonemap;
 use crate::probe::layout::{cube_to_cross, face_image, face_paths};
@@ -11,7 +11,7 @@ use crate::probe::{read_probe_source, CubeMap, InputMapping, Mapping};
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
-/// Convert a light probe to another mapping and/or file format.
+/// Convert a light probe between mappings and file formats
 ///
 /// Any input mapping converts to any output mapping through an in-memory cube map, with
 /// area-correct resampling (total power is preserved). The output format follows OUT's
@@ -22,6 +22,11 @@ use std::path::{Path, PathBuf};
 /// shows a glTF scene); angular maps and mirror balls look along -Z. HDRShop-style lat-long
 /// panoramas made from an angular probe put the probe's forward direction at the image
 /// centre; relight puts forward (-Z) at u = 0.25, so such a pair differs by `--rotate-y 90`.
+///
+/// Examples:
+///   relight convert probes/city_512.hdr --to cross -o city_cross.exr
+///   relight convert probe.exr --from angular --to latlong --rotate-y 90 -o probe_ll.hdr
+///   relight convert cube.exr --to faces -o stage.exr      # stage_px.exr ... stage_nz.exr
 #[derive(clap::Args, Debug)]
 #[command(verbatim_doc_comment)]
 pub struct ConvertArgs {
@@ -31,31 +36,36 @@ pub struct ConvertArgs {
     /// Output mapping.
     #[arg(long, value_enum)]
     pub to: Mapping,
-    /// Input mapping; auto uses the OpenEXR envmap attribute, a _px-style name, then the
-    /// aspect ratio (2:1 latlong, 4:3 cross, 3:4 vcross, 1:6 strip).
+    /// Input mapping.
+    ///
+    /// auto uses the OpenEXR envmap attribute, a _px-style name, then the aspect ratio (2:1
+    /// latlong, 4:3 cross whose unused cells are black, 3:4 vcross likewise, 1:6 strip).
     #[arg(long, value_enum, default_value_t = InputMapping::Auto)]
     pub from: InputMapping,
-    /// Cube face size N of the intermediate cube map (output sizes follow: latlong 4N×2N,
+    /// Cube face size N of the intermediate cube map.
+    ///
+    /// Output sizes follow: latlong 4N×2N,
     /// angular/sphere 4N×4N, cross 4N×3N, vcross 3N×4N, strip N×6N) [default: keeps the input's
     /// texel density, e.g. lat-long width / 4].
     #[arg(long, value_name = "N")]
     pub size: Option<usize>,
-    /// Rotate the environment about +Y by DEG degrees, counter-clockwise seen from above
-    /// (a direction at +X moves towards -Z for +90).
+    /// Rotate the environment about +Y by DEG degrees, counter-clockwise seen from above.
+    ///
+    /// A direction at +X moves towards -Z for +90.
     #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
     pub rotate_y: f32,
     /// Scale radiance by 2^EV (all output formats).
     #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true)]
     pub exposure: f32,
     /// Tonemap for .png output.
-    #[arg(long, value_enum, default_value_t = Tonemap::None)]
+    #[arg(long, value_enum, default_value_t = Tonemap::KhronosNeutral)]
     pub tonemap: Tonemap,
     /// Output file; with --to faces, the base name that _px ... _nz are added to.
     #[arg(short, long, value_name = "OUT")]
     pub output: PathBuf,
     #[command(flatten)]
     #[allow(missing_docs)]
-    pub limits: LimitArgs,
+    pub limits: super::ImageLimitArgs,
 }
 
 /// Writes `cube` to `out` in mapping `to` (already rotated and scaled).
@@ -91,11 +101,25 @@ pub fn write_probe(cube: &CubeMap, to: Mapping, out: &Path, tonemap: Tonemap) ->
     }
 }
 
+/// Largest cube face `--size` accepts: a 16384² face makes a 64k × 32k lat-long.
+const MAX_FACE: usize = 16384;
+
 /// Runs `relight convert`.
 pub fn run(a: ConvertArgs) -> Result<()> {
     let limits = a.limits.limits();
-    if let Some(0) = a.size {
-        anyhow::bail!("--size must be at least 1");
+    if let Some(n) = a.size {
+        if !(1..=MAX_FACE).contains(&n) {
+            anyhow::bail!("--size must be 1 to {MAX_FACE}, not {n}");
+        }
+    }
+    super::check_finite("--rotate-y", a.rotate_y as f64)?;
+    super::check_range("--exposure", a.exposure as f64, -super::MAX_EV, super::MAX_EV)?;
+    let outputs = match a.to {
+        Mapping::Faces => face_paths(&a.output).to_vec(),
+        _ => vec![a.output.clone()],
+    };
+    for o in &outputs {
+        crate::image::io::check_output(o)?;
     }
     let src = read_probe_source(&a.input, a.from, &limits)?;
     warn_sanitized(&src.path, src.raw.bad);

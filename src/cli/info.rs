@@ -1,18 +1,20 @@
 //! `relight info`.
 
-use super::{warn_sanitized, LimitArgs};
+use super::warn_sanitized;
 use crate::probe::stats::probe_info;
 use crate::probe::{read_probe_source, InputMapping};
 use anyhow::Result;
 use std::path::PathBuf;
 
-/// Print facts about a light probe.
+/// Print facts about a light probe: size, mapping, range, power, brightest direction.
 ///
-/// Resolution, mapping, channels and compression; min/max/mean of the stored values; counts
-/// of NaN, infinite and negative values (replaced by 0); dynamic range; total power ∫L dω and
-/// upward irradiance ∫L cos⁺θ dω per channel; the brightest direction (azimuth 0° = -Z,
-/// 90° = +X; elevation above the horizon) and the fraction of power in the brightest 1% of
-/// the sphere.
+/// Resolution, mapping, channels and compression; min/max/mean of the stored values over the
+/// map's own domain (the disk of an angular map or mirror ball, the faces of a cross); counts
+/// of NaN, infinite and negative values (replaced by 0); dynamic range between the 1st and
+/// 99.999th percentiles of the non-black texels' luminance, weighted by solid angle; total
+/// power ∫L dω and upward irradiance ∫L cos⁺θ dω per channel; the brightest direction
+/// (azimuth 0° = -Z, 90° = +X; elevation above the horizon) and the fraction of power in the
+/// brightest 1% of the sphere.
 #[derive(clap::Args, Debug)]
 pub struct InfoArgs {
     /// The probe file (.exr, .pfm, .hdr, .png, .jpg).
@@ -25,7 +27,7 @@ pub struct InfoArgs {
     pub json: bool,
     #[command(flatten)]
     #[allow(missing_docs)]
-    pub limits: LimitArgs,
+    pub limits: super::ImageLimitArgs,
 }
 
 fn rgb(v: [f64; 3]) -> String {
@@ -48,7 +50,12 @@ pub fn run(a: InfoArgs) -> Result<()> {
     outln!("max (r g b)     {}", rgb(i.max))?;
     outln!("mean (r g b)    {}", rgb(i.mean))?;
     outln!("bad values      {} NaN, {} Inf, {} negative", i.nan_count, i.inf_count, i.negative_count)?;
-    outln!("dynamic range   {:.1} stops", i.dynamic_range_stops)?;
+    outln!(
+        "dynamic range   {:.1} stops (luminance {:.4} to {:.4}: the 1st and 99.999th percentiles of the non-black texels by solid angle)",
+        i.dynamic_range_stops,
+        i.luminance_low,
+        i.luminance_high
+    )?;
     outln!("power ∫L dω     {}", rgb(i.power))?;
     outln!("irradiance up   {}", rgb(i.irradiance_up))?;
     let d = i.brightest_direction;

@@ -23,79 +23,124 @@ mod compare;
 mod convert;
 mod info;
 mod render;
+mod tonemap;
 
+use anyhow::bail;
 use clap::{Parser, Subcommand};
 
+/// Help headings that group the options of `render` and `compare`.
+pub(crate) mod heading {
+    /// The model and the view of it.
+    pub const SCENE: &str = "Scene and camera";
+    /// The probe and how it lights the scene.
+    pub const LIGHTING: &str = "Lighting";
+    /// What is written, how many samples, and how it looks.
+    pub const OUTPUT: &str = "Output";
+    /// Caps on what an input may claim.
+    pub const LIMITS: &str = "Limits";
+    /// The estimator's knobs: their defaults are what the benchmarks chose.
+    pub const ADVANCED: &str = "Advanced sampling";
+}
+
 /// relight: a CPU path tracer for image-based lighting.
+///
+/// Lights glTF models with captured light probes (HDR photos of a place), converts probes
+/// between mappings and formats, and measures how much noise importance sampling removes.
+/// Run `relight render` with no arguments for the built-in demo.
 #[derive(Parser, Debug)]
-#[command(name = "relight", version, about, long_about = None, propagate_version = true)]
+#[command(name = "relight", version, about, propagate_version = true)]
 pub struct Cli {
     /// The subcommand.
     #[command(subcommand)]
     pub command: Command,
 }
 
-/// The subcommands.
+/// The subcommands. Each one's help is its arguments struct's doc comment: the first
+/// paragraph is the one line `relight -h` lists, the rest shows in `relight VERB --help`.
 #[derive(Subcommand, Debug)]
+#[allow(missing_docs)]
 pub enum Command {
-    /// Render a glTF model lit by a light probe (no arguments: the built-in demo).
     Render(render::RenderArgs),
-    /// Compare sampling strategies: noise, error, time and convergence against a reference.
     Compare(compare::CompareArgs),
-    /// Convert a light probe between mappings and file formats.
     Convert(convert::ConvertArgs),
-    /// Print facts about a light probe: size, mapping, range, power, brightest direction.
     Info(info::InfoArgs),
+    Tonemap(tonemap::TonemapArgs),
 }
 
 /// The scene, probe and camera flags shared by `render` and `compare`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct SceneArgs {
     /// The glTF model (.gltf or .glb) [default: the built-in demo scene].
+    #[arg(value_name = "SCENE", help_heading = heading::SCENE)]
     pub scene: Option<std::path::PathBuf>,
+    /// A glTF camera by index or name [default: the first; if none, frame the model].
+    #[arg(long, value_name = "INDEX|NAME", help_heading = heading::SCENE)]
+    pub camera: Option<String>,
+    /// Camera position X,Y,Z, in metres (overrides the glTF camera).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true, help_heading = heading::SCENE)]
+    pub eye: Option<String>,
+    /// Point looked at X,Y,Z (with --eye) [default: the model's centre].
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true, help_heading = heading::SCENE)]
+    pub target: Option<String>,
+    /// Vertical field of view in degrees, above 0 and below 180 (overrides the camera's).
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true, help_heading = heading::SCENE)]
+    pub fov: Option<f32>,
     /// The light probe [default: the built-in city probe].
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", help_heading = heading::LIGHTING)]
     pub probe: Option<std::path::PathBuf>,
     /// The probe's mapping (see `relight convert --help`).
-    #[arg(long, value_enum, default_value_t = crate::probe::InputMapping::Auto)]
+    #[arg(long, value_enum, value_name = "MAPPING", default_value_t = crate::probe::InputMapping::Auto, help_heading = heading::LIGHTING)]
     pub probe_mapping: crate::probe::InputMapping,
     /// Rotate the probe about +Y by DEG degrees (counter-clockwise seen from above).
-    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true, help_heading = heading::LIGHTING)]
     pub rotate_y: f32,
-    /// Multiply the probe's radiance by X.
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    /// Multiply the probe's radiance by X (0 or more).
+    #[arg(long, value_name = "X", default_value_t = 1.0, allow_negative_numbers = true, help_heading = heading::LIGHTING)]
     pub probe_intensity: f32,
-    /// A glTF camera by index or name [default: the first; if none, frame the model].
-    #[arg(long, value_name = "INDEX|NAME")]
-    pub camera: Option<String>,
-    /// Camera position X,Y,Z (overrides the glTF camera).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    pub eye: Option<String>,
-    /// Point looked at X,Y,Z (with --eye; default: the model's centre).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    pub target: Option<String>,
-    /// Vertical field of view in degrees (overrides the camera's).
-    #[arg(long, value_name = "DEG")]
-    pub fov: Option<f32>,
-    /// Allow buffer and texture files outside the model's folder.
-    #[arg(long)]
-    pub allow_outside_files: bool,
 }
 
 impl SceneArgs {
+    /// Checks the flags that need no file: the camera's numbers and the probe's rotation and
+    /// intensity. Called before anything is loaded.
+    pub fn check(&self) -> anyhow::Result<()> {
+        check_finite("--rotate-y", self.rotate_y as f64)?;
+        if !(self.probe_intensity.is_finite() && self.probe_intensity >= 0.0) {
+            bail!("--probe-intensity must be a finite number, 0 or more, not {}", self.probe_intensity);
+        }
+        if let Some(f) = self.fov {
+            if !(f > 0.0 && f < 180.0) {
+                bail!("--fov must be above 0 and below 180 degrees, not {f}");
+            }
+        }
+        match (&self.eye, &self.target) {
+            (Some(e), Some(t)) => {
+                let (e, t) = (render::parse_vec3(e, "--eye")?, render::parse_vec3(t, "--target")?);
+                if e == t {
+                    bail!("--eye and --target are the same point ({e}): the camera would look nowhere");
+                }
+            }
+            (Some(e), None) => {
+                render::parse_vec3(e, "--eye")?;
+            }
+            (None, Some(_)) => bail!("--target needs --eye"),
+            (None, None) => {}
+        }
+        Ok(())
+    }
+
     /// Loads the scene and the probe (the built-in ones by default).
     pub fn load(
         &self,
         limits: &crate::image::Limits,
-        scene_limits: crate::scene::gltf_import::SceneLimits,
+        scene_limits: &SceneLimitArgs,
     ) -> anyhow::Result<(crate::scene::Scene, crate::probe::CubeMap)> {
         render::load_scene_and_probe(
             self.scene.as_deref(),
             self.probe.as_deref(),
             self.probe_mapping,
-            self.allow_outside_files,
+            scene_limits.allow_outside_files,
             limits,
-            scene_limits,
+            scene_limits.scene_limits(),
         )
     }
 
@@ -112,24 +157,64 @@ impl SceneArgs {
     }
 }
 
-/// Limits shared by all subcommands.
+/// Exposure and tonemap of PNG output, the same in every verb that writes one.
 #[derive(clap::Args, Debug, Clone)]
-pub struct LimitArgs {
+pub struct DisplayArgs {
+    /// Exposure in stops for PNG output (EXR, PFM and HDR stay linear).
+    #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true, help_heading = heading::OUTPUT)]
+    pub exposure: f32,
+    /// Tonemap for PNG output.
+    #[arg(long, value_enum, default_value_t = crate::image::tonemap::Tonemap::KhronosNeutral, help_heading = heading::OUTPUT)]
+    pub tonemap: crate::image::tonemap::Tonemap,
+}
+
+impl DisplayArgs {
+    /// Checks the exposure.
+    pub fn check(&self) -> anyhow::Result<()> {
+        check_range("--exposure", self.exposure as f64, -MAX_EV, MAX_EV)
+    }
+}
+
+/// The largest exposure change in stops any verb accepts (2^64 covers every real range).
+pub const MAX_EV: f64 = 64.0;
+
+/// The image size cap shared by every subcommand that reads an image.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ImageLimitArgs {
     /// Largest image (width × height) any input may claim, checked before allocating
     /// [default: 134217728, or RELIGHT_MAX_PIXELS].
-    #[arg(long, value_name = "PIXELS")]
+    #[arg(long, value_name = "PIXELS", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_pixels: Option<u64>,
+}
+
+impl ImageLimitArgs {
+    /// The limits in force.
+    pub fn limits(&self) -> crate::image::Limits {
+        let mut l = crate::image::Limits::from_env();
+        if let Some(m) = self.max_pixels {
+            l.max_pixels = m;
+        }
+        l
+    }
+}
+
+/// The scene caps of `render` and `compare`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SceneLimitArgs {
     /// Most triangles a scene may have, up to 134217728 (2^27, the BVH's ceiling)
     /// [default: 67108864, or RELIGHT_MAX_TRIANGLES].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_triangles: Option<u64>,
     /// Most memory the scene may need, in MiB, estimated at 110 B per triangle and 72 B per
     /// vertex before it is built [default: 16384, or RELIGHT_MAX_MEMORY_MB].
-    #[arg(long, value_name = "MIB")]
+    #[arg(long, value_name = "MIB", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_memory: Option<u64>,
+    /// Allow buffer and texture files outside the model's folder.
+    #[arg(long, help_heading = heading::LIMITS, hide_short_help = true)]
+    pub allow_outside_files: bool,
 }
 
-impl LimitArgs {
+impl SceneLimitArgs {
     /// The scene caps in force.
     pub fn scene_limits(&self) -> crate::scene::gltf_import::SceneLimits {
         let mut l = crate::scene::gltf_import::SceneLimits::from_env();
@@ -141,16 +226,37 @@ impl LimitArgs {
         }
         l
     }
-
-    /// The limits in force.
-    pub fn limits(&self) -> crate::image::Limits {
-        let mut l = crate::image::Limits::from_env();
-        if let Some(m) = self.max_pixels {
-            l.max_pixels = m;
-        }
-        l
-    }
 }
+
+/// Checks that a number given with `flag` is finite.
+pub(crate) fn check_finite(flag: &str, v: f64) -> anyhow::Result<()> {
+    if !v.is_finite() {
+        bail!("{flag} must be a finite number, not {v}");
+    }
+    Ok(())
+}
+
+/// Checks that a number given with `flag` is finite and within `lo..=hi`.
+pub(crate) fn check_range(flag: &str, v: f64, lo: f64, hi: f64) -> anyhow::Result<()> {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        bail!("{flag} must be a number from {lo} to {hi}, not {v}");
+    }
+    Ok(())
+}
+
+/// The worker-thread pool for `--threads` (all cores when `None`).
+pub(crate) fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    if let Some(n) = threads {
+        if n > MAX_THREADS {
+            bail!("--threads must be at most {MAX_THREADS} (0: all cores), not {n}");
+        }
+    }
+    use anyhow::Context as _;
+    rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().context("thread pool")
+}
+
+/// Most worker threads `--threads` accepts.
+pub const MAX_THREADS: usize = 1024;
 
 /// Prints a warning about sanitised values, if any.
 pub(crate) fn warn_sanitized(path: &std::path::Path, c: crate::image::SanitizeCounts) {
@@ -193,6 +299,7 @@ pub fn run() -> i32 {
         Command::Compare(a) => compare::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Info(a) => info::run(a),
+        Command::Tonemap(a) => tonemap::run(a),
     };
     match result {
         Ok(()) => 0,

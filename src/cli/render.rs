@@ -1,8 +1,7 @@
 //! `relight render`.
 
-use super::LimitArgs;
+use super::heading;
 use crate::image::io::{decode_image, write_image, WriteOptions};
-use crate::image::tonemap::Tonemap;
 use crate::integrator::{Background, Settings, Strategy};
 use crate::light::{EnvLight, EnvLightOptions, LightSelect};
 use crate::probe::load::probe_from_image;
@@ -15,109 +14,183 @@ use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 
-/// Render a glTF model lit by a light probe and by its emissive surfaces.
+/// Render a glTF model lit by a light probe (no arguments: the built-in demo)
 ///
-/// With no SCENE, renders the built-in demo (a row of spheres from rough dielectric to
-/// polished metal, a textured box and an emissive panel under a CC0 city probe with a strong
-/// sun) to relight.png.
+/// The probe and the model's emissive surfaces light it together. With no SCENE, renders
+/// the built-in demo (a row of spheres from rough dielectric to polished metal, a textured
+/// box and an emissive panel under a CC0 city probe with a strong sun) to relight.png.
+///
+/// Examples:
+///   relight render model.glb --probe place.exr -o model.png
+///   relight render model.glb --probe place.hdr --rotate-y 90 --spp 256 -o model.exr
+///   relight render model.glb --probe place.hdr --eye 2,1.5,3 --target 0,0.5,0 --fov 35
 #[derive(clap::Args, Debug)]
+#[command(
+    verbatim_doc_comment,
+    after_help = "Run `relight render --help` for every option, with details.",
+    after_long_help = "World space is glTF's: right-handed, metres, +Y up. Exit codes: 0 done, 1 error, \
+                       130 interrupted (the image so far and a checkpoint OUT.ckpt are saved)."
+)]
 pub struct RenderArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub input: super::SceneArgs,
-    /// What camera rays that miss the scene see: probe, black, or a colour R,G,B (lighting is unaffected).
-    #[arg(long, default_value = "probe")]
+    /// What camera rays that miss the scene see: probe, black, or a colour R,G,B.
+    ///
+    /// The lighting is the probe's either way.
+    #[arg(long, default_value = "probe", value_name = "probe|black|R,G,B", allow_hyphen_values = true, help_heading = heading::LIGHTING)]
     pub background: String,
-    /// Image size WxH.
-    #[arg(long, default_value = "960x540")]
-    pub size: String,
-    /// Output file (.png tonemapped sRGB, .exr/.pfm/.hdr linear).
-    #[arg(short, long, default_value = "relight.png")]
+    /// Output file: .png (tonemapped sRGB) or .exr, .pfm, .hdr (linear).
+    #[arg(short, long, default_value = "relight.png", value_name = "FILE", help_heading = heading::OUTPUT)]
     pub output: PathBuf,
+    /// Image size WxH in pixels.
+    #[arg(long, default_value = "960x540", value_name = "WxH", help_heading = heading::OUTPUT)]
+    pub size: String,
     /// Samples per pixel.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_name = "N", help_heading = heading::OUTPUT)]
     pub spp: u32,
-    /// Stop after the pass (of --pass-spp samples) that crosses this many seconds.
-    #[arg(long, value_name = "SECONDS")]
+    /// Stop after the pass that crosses this many seconds, keeping a checkpoint.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, help_heading = heading::OUTPUT)]
     pub time_limit: Option<f64>,
-    /// Samples per pixel per progressive pass.
-    #[arg(long, default_value_t = 4)]
-    pub pass_spp: u32,
-    /// Random seed.
-    #[arg(long, default_value_t = 0)]
+    /// Random seed: the same seed, scene and spp give the same image, bit for bit.
+    #[arg(long, default_value_t = 0, value_name = "N", help_heading = heading::OUTPUT)]
     pub seed: u64,
-    /// Maximum number of path segments, as Mitsuba 3's max_depth (1: emitters seen directly, 2: direct light).
-    #[arg(long, default_value_t = 16)]
-    pub max_depth: u32,
-    /// Paths per camera sample: each camera ray's first hit is shaded by N paths (N light
-    /// samples and N BSDF samples there, each path continued), so that one camera ray, its
-    /// traversal and its surface evaluation serve N paths. The lighting noise is that of N times
-    /// the samples, for less time (at 4, 1.2-1.4x less than 4x the samples on the refs scenes;
-    /// BENCHMARKS.md); --spp still counts camera samples (see --uniform-split for edge pixels).
-    #[arg(long, default_value_t = 4, value_name = "N")]
-    pub split: u32,
-    /// Split every pixel alike. By default a pixel whose corners see different things (a
-    /// silhouette against the background, another material, a crease, a texture edge, or on a
-    /// polished metal or clear glass mirror directions further apart than its glossy lobe) takes N
-    /// camera samples of one path per sample instead of one camera sample of N paths: there the
-    /// camera samples carry the noise (BENCHMARKS.md, sessions 11 and 14).
-    #[arg(long)]
-    pub uniform_split: bool,
-    /// Paths per camera sample at the first surface past polished metal or clear glass: a
-    /// path that reaches a rougher surface through sharp lobes only (GGX alpha below 0.1, as
-    /// --photons counts them) splits there into N paths, or N/--split where the camera's hit
-    /// already split, so that the ground seen in a mirror is lit by as many paths as the ground
-    /// seen directly. Its light noise (a caustic seen in a mirror) is what the camera samples
-    /// of a mirror's edge pixels cannot cut. Default: the --split count; 1 turns it off
-    /// (BENCHMARKS.md, session 19).
-    #[arg(long, value_name = "N")]
-    pub fork: Option<u32>,
-    /// Photons per pixel and sample for caustics traced from the light; 0 leaves them to the
-    /// path tracer. Environment light that a sharp glossy lobe (GGX alpha below 0.1: polished
-    /// metal, glossy plastic) reflects onto a rougher surface the camera sees is traced from
-    /// the light, and the path tracer leaves those paths out: the sun's reflection of a glossy
-    /// object on the ground arrives as a smooth caustic instead of rare fireflies. At most 64.
-    /// A pilot aims the photons at the glossy objects the camera's rougher surfaces see, and
-    /// traces none where under 3% of its photons reach the camera (BENCHMARKS.md, session 15).
-    #[arg(long, default_value_t = crate::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N")]
-    pub photons: f32,
-    /// Estimator. The default, mis-normal, is MIS whose environment distribution leaves the texels
-    /// dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at a surface
-    /// that only reflects, weights the rest by the cosine to the surface normal (on smooth metals,
-    /// for most samples, by cos^16 around the mirror direction; one distribution per bin of
-    /// directions, with 5% of samples from the whole sphere); mis-comp is the compensation alone,
-    /// mis the plain power distribution.
-    /// BENCHMARKS.md has the relative MSE of each.
-    #[arg(long, value_enum, default_value_t = Strategy::MisNormal)]
-    pub strategy: Strategy,
-    /// How light sampling chooses between the environment and the area lights.
-    #[arg(long, value_enum, default_value_t = LightSelect::Power)]
-    pub light_select: LightSelect,
-    /// Random numbers: Owen-scrambled Sobol for the 2D dimensions, or independent random.
-    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Sobol)]
-    pub sampler: crate::sampling::sobol::SamplerKind,
     /// Worker threads [default: all cores].
-    #[arg(long)]
+    ///
+    /// The image does not depend on it.
+    #[arg(long, value_name = "N", help_heading = heading::OUTPUT)]
     pub threads: Option<usize>,
-    /// Exposure in stops (PNG output).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub exposure: f32,
-    /// Tonemap (PNG output).
-    #[arg(long, value_enum, default_value_t = Tonemap::KhronosNeutral)]
-    pub tonemap: Tonemap,
-    /// Continue an interrupted render from its checkpoint (OUT.ckpt) up to --spp; the result
-    /// is bit-identical to an uninterrupted render. The other settings must be the same.
-    #[arg(long, value_name = "CHECKPOINT")]
-    pub resume: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
     #[command(flatten)]
     #[allow(missing_docs)]
-    pub limits: LimitArgs,
+    pub display: super::DisplayArgs,
+    /// Continue an interrupted render from its checkpoint (OUT.ckpt) up to --spp.
+    ///
+    /// The result is bit-identical to an uninterrupted render. The other settings must be
+    /// the same.
+    #[arg(long, value_name = "CHECKPOINT", help_heading = heading::OUTPUT)]
+    pub resume: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, help_heading = heading::OUTPUT)]
+    pub quiet: bool,
+    /// Estimator: mis-normal (default) is the least noisy; the others are for comparison.
+    ///
+    /// Every strategy is unbiased. mis-normal is MIS whose environment distribution leaves the
+    /// texels dimmer than the mean to BSDF sampling (MIS compensation, as pbrt-v4 does) and, at
+    /// a surface that only reflects, weights the rest by the cosine to the surface normal (on
+    /// smooth metals, by cos^16 around the mirror direction); mis-comp is the compensation
+    /// alone, mis the plain power distribution, env light sampling alone, bsdf BSDF sampling
+    /// alone, cosine and uniform hemisphere sampling. `relight compare` measures them.
+    #[arg(long, value_enum, default_value_t = Strategy::MisNormal, help_heading = heading::ADVANCED)]
+    pub strategy: Strategy,
+    /// Maximum number of path segments (1: emitters seen directly, 2: direct light).
+    ///
+    /// Counted as Mitsuba 3's max_depth is.
+    #[arg(long, default_value_t = 16, value_name = "N", help_heading = heading::ADVANCED)]
+    pub max_depth: u32,
+    /// How light sampling chooses between the environment and the area lights.
+    #[arg(long, value_enum, default_value_t = LightSelect::Power, help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub light_select: LightSelect,
+    /// Random numbers: Owen-scrambled Sobol for the 2D dimensions, or independent random.
+    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Sobol, help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub sampler: crate::sampling::sobol::SamplerKind,
+    /// Paths per camera sample (1 to 64).
+    ///
+    /// Each camera ray's first hit is shaded by N paths (N light samples and N BSDF samples
+    /// there, each path continued), so one camera ray, its traversal and its surface
+    /// evaluation serve N paths: the lighting noise of N times the samples, for less time.
+    /// --spp still counts camera samples. Edge pixels take camera samples instead (see
+    /// --uniform-split).
+    #[arg(long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub split: u32,
+    /// Split every pixel alike.
+    ///
+    /// By default a pixel whose corners see different things (a silhouette, another
+    /// material, a crease, a texture edge, or mirror directions further apart than a polished
+    /// lobe) takes N camera samples of one path instead of one camera sample of N paths: there
+    /// the camera samples carry the noise.
+    #[arg(long, help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub uniform_split: bool,
+    /// Paths at the first rough surface seen through polished metal or clear glass (1: off).
+    ///
+    /// A path that reaches a rougher surface through sharp lobes only (GGX alpha below 0.1)
+    /// splits there into N paths, or N/--split where the camera's hit already split, so the
+    /// ground seen in a mirror is lit by as many paths as the ground seen directly.
+    /// [default: the --split count]
+    #[arg(long, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub fork: Option<u32>,
+    /// Photons per pixel and sample for caustics off polished surfaces (0 to 64; 0: off).
+    ///
+    /// Environment light that a sharp glossy lobe (GGX alpha below 0.1: polished metal,
+    /// glossy plastic) reflects onto a rougher surface the camera sees is traced from the
+    /// light, and the path tracer leaves those paths out, so the sun's reflection on the
+    /// ground arrives as a smooth caustic instead of fireflies. A pilot aims the photons and
+    /// turns them off where under 3% of them reach the camera.
+    #[arg(long, default_value_t = crate::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N", allow_negative_numbers = true, help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub photons: f32,
+    /// Samples per pixel per progressive pass (checkpoints and time limits act between passes).
+    #[arg(long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub pass_spp: u32,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub limits: super::ImageLimitArgs,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub scene_limits: super::SceneLimitArgs,
 }
 
-fn parse_vec3(s: &str, what: &str) -> Result<Vec3> {
+impl RenderArgs {
+    /// Checks every flag that needs no file, and that the output can be written: a bad flag
+    /// or an unwritable output fails before anything is loaded or rendered.
+    fn check(&self) -> Result<(usize, usize)> {
+        let size = parse_size(&self.size)?;
+        self.input.check()?;
+        self.display.check()?;
+        if self.spp == 0 {
+            bail!("--spp must be at least 1");
+        }
+        if self.pass_spp == 0 {
+            bail!("--pass-spp must be at least 1");
+        }
+        if self.max_depth == 0 {
+            bail!("--max-depth must be at least 1");
+        }
+        if !(1..=MAX_SPLIT).contains(&self.split) {
+            bail!("--split must be 1 to {MAX_SPLIT}, not {}", self.split);
+        }
+        let fork = self.fork.unwrap_or(self.split);
+        if !(1..=MAX_SPLIT).contains(&fork) {
+            bail!("--fork must be 1 to {MAX_SPLIT}, not {fork}");
+        }
+        super::check_range("--photons", self.photons as f64, 0.0, MAX_PHOTONS as f64)?;
+        if let Some(t) = self.time_limit {
+            if !(0.0..=MAX_TIME_LIMIT).contains(&t) {
+                bail!("--time-limit must be 0 (one pass) to {MAX_TIME_LIMIT} seconds, not {t}");
+            }
+        }
+        parse_background(&self.background)?;
+        crate::image::io::check_output(&self.output)?;
+        Ok(size)
+    }
+}
+
+/// The longest `--time-limit`, in seconds (a year).
+const MAX_TIME_LIMIT: f64 = 365.0 * 86400.0;
+
+fn parse_background(s: &str) -> Result<Background> {
+    Ok(match s {
+        "probe" => Background::Probe,
+        "black" => Background::Color(Vec3::ZERO),
+        s => {
+            let c = parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?;
+            if c.min_element() < 0.0 {
+                bail!("--background {s}: a colour's channels must be 0 or more");
+            }
+            Background::Color(c)
+        }
+    })
+}
+
+pub(crate) fn parse_vec3(s: &str, what: &str) -> Result<Vec3> {
     let v: Vec<f32> = s
         .split(',')
         .map(|x| x.trim().parse::<f32>())
@@ -191,10 +264,19 @@ pub(crate) fn choose_camera(
                 .and_then(|i| scene.cameras.get(i))
                 .or_else(|| scene.cameras.iter().find(|k| k.name == c));
             found.cloned().with_context(|| {
+                if scene.cameras.is_empty() {
+                    return format!("--camera {c}: the scene has no camera");
+                }
+                let list: Vec<String> = scene
+                    .cameras
+                    .iter()
+                    .enumerate()
+                    .map(|(i, k)| if k.name.is_empty() { format!("{i}") } else { format!("{i} ({})", k.name) })
+                    .collect();
                 format!(
-                    "--camera {c}: the scene has {} camera(s): {}",
+                    "--camera {c}: the scene has {} camera(s), by index (name): {}",
                     scene.cameras.len(),
-                    scene.cameras.iter().map(|k| k.name.as_str()).collect::<Vec<_>>().join(", ")
+                    list.join(", ")
                 )
             })?
         }
@@ -211,9 +293,6 @@ pub(crate) fn choose_camera(
         bail!("--target needs --eye");
     }
     if let Some(f) = fov {
-        if !(f > 0.0 && f < 180.0) {
-            bail!("--fov must be between 0 and 180 degrees");
-        }
         cam.yfov = f.to_radians();
     }
     Ok(cam)
@@ -239,41 +318,16 @@ const MAX_PHOTONS: f32 = 64.0;
 
 /// Runs `relight render`.
 pub fn run(a: RenderArgs) -> Result<()> {
-    let (w, h) = parse_size(&a.size)?;
-    if a.spp == 0 {
-        bail!("--spp must be at least 1");
-    }
-    if a.max_depth == 0 {
-        bail!("--max-depth must be at least 1");
-    }
-    if !(1..=MAX_SPLIT).contains(&a.split) {
-        bail!("--split must be 1 to {MAX_SPLIT}, not {}", a.split);
-    }
+    let (w, h) = a.check()?;
     let fork = a.fork.unwrap_or(a.split);
-    if !(1..=MAX_SPLIT).contains(&fork) {
-        bail!("--fork must be 1 to {MAX_SPLIT}, not {fork}");
-    }
-    if !(0.0..=MAX_PHOTONS).contains(&a.photons) {
-        bail!("--photons must be 0 to {MAX_PHOTONS} per pixel and sample, not {}", a.photons);
-    }
+    let background = parse_background(&a.background)?;
+    let pool = super::thread_pool(a.threads)?;
     let limits = a.limits.limits();
-    let background = match a.background.as_str() {
-        "probe" => Background::Probe,
-        "black" => Background::Color(Vec3::ZERO),
-        s => Background::Color(parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?),
-    };
-    let (scene, cube) = a.input.load(&limits, a.limits.scene_limits())?;
+    let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
     let env_opts = EnvLightOptions {
-        compensated: matches!(a.strategy, Strategy::MisComp | Strategy::MisNormal),
-        normal_bins: a.strategy == Strategy::MisNormal,
-        // Inverse CDFs rather than alias tables: the alias method scrambles which random numbers
-        // go to which texel, so Sobol points lose their stratification over directions. The CDF
-        // had 0.72x (Lambert sphere) and 0.91x (rough metal) the relMSE of the alias tables with
-        // mis-comp at 16 spp, for 1% more instructions (BENCHMARKS.md, session 8), though the
-        // alias tables sample twice as fast on their own (benches/probe.rs).
-        alias: false,
         rotate_y_deg: a.input.rotate_y,
         intensity: a.input.probe_intensity,
+        ..a.strategy.env_light_options()
     };
     let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
@@ -283,7 +337,6 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let build = t0.elapsed();
     // The caustics' pilot is part of the render, as the edge mask is: its time counts there,
     // and it runs on the render's threads (`--threads`).
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads.unwrap_or(0)).build().context("thread pool")?;
     let t1 = std::time::Instant::now();
     if a.photons > 0.0 {
         pool.install(|| world.aim_caustics(&cam, w, h, a.seed));
@@ -308,7 +361,6 @@ pub fn run(a: RenderArgs) -> Result<()> {
         sampler: a.sampler,
         progress: !a.quiet,
     };
-    crate::image::atomic::check_parent(&a.output)?;
     // Everything that changes the image: a checkpoint only resumes the same render.
     let mut key = serde_json::json!({
         "scene": a.input.scene.as_ref().map(|p| p.display().to_string()), "probe": a.input.probe.as_ref().map(|p| p.display().to_string()),
@@ -318,17 +370,14 @@ pub fn run(a: RenderArgs) -> Result<()> {
         "sampler": format!("{:?}", a.sampler),
     });
     if a.split != 1 {
-        // Only when set, so that checkpoints from before the flag still resume.
+        // Only when set, so that the key of a render without splitting keeps its old form.
         key["split"] = a.split.into();
-        // Edge pixels take camera samples instead of paths since session 11: a checkpoint of
-        // a split render from before resumes only with --uniform-split.
         if !a.uniform_split {
             key["split_edges"] = true.into();
         }
     }
-    // What the same settings render changes between versions of relight (session 14: edge
-    // pixels on mirrors, the light choice's π; session 15: caustics from the light); a
-    // checkpoint resumes only in the relight that made it, or one that renders the same.
+    // The estimators' version: a checkpoint resumes only in a relight that renders the same
+    // settings the same way.
     key["estimator"] = crate::integrator::ESTIMATOR_VERSION.into();
     key["photons"] = a.photons.into();
     key["fork"] = fork.into();
@@ -355,7 +404,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     write_image(
         &a.output,
         &res.image,
-        &WriteOptions { exposure: a.exposure, tonemap: a.tonemap, ..Default::default() },
+        &WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() },
     )?;
     let ckpt = PathBuf::from(format!("{}.ckpt", a.output.display()));
     if res.stopped_early {

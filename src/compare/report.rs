@@ -40,12 +40,17 @@ const TILE_LABEL: usize = 28;
 
 /// The labelled grid: row 1 the reference and each strategy, row 2 the error maps
 /// (|x - r| / (r + 0.05), mean over channels, 0 → dark, ≥ 1 → yellow).
-pub fn grid_png(path: &Path, reference: &Image, images: &[(String, &Image, f64)], exposure: f32) -> Result<()> {
+pub fn grid_png(
+    path: &Path,
+    reference: &Image,
+    images: &[(String, &Image, f64)],
+    exposure: f32,
+    tm: Tonemap,
+) -> Result<()> {
     let (w, h) = (reference.width, reference.height);
     let cols = images.len() + 1;
     let cw = w.max(160);
     let mut c = Canvas::new(cols * (cw + 8) + 8, 2 * (h + TILE_LABEL) + 24, [255, 255, 255]);
-    let tm = Tonemap::KhronosNeutral;
     let put = |c: &mut Canvas, img: &Image, col: usize, row: usize| {
         let rgb = encode_srgb8(img, exposure, tm);
         c.blit(&rgb, w, h, 8 + col * (cw + 8), TILE_LABEL + row * (h + TILE_LABEL));

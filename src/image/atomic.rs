@@ -4,11 +4,20 @@
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The temporary path used while writing `path` (same folder, so the rename is atomic).
+/// A fresh temporary path beside `path` (same folder, so the rename is atomic). The name holds
+/// the process id, a counter and the clock's nanoseconds, so two writers never pick the same one
+/// and a name cannot be planted ahead; it is created with `create_new`, so an existing file or
+/// link there is never written through.
 fn temp_path(path: &Path) -> PathBuf {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = format!(".{name}.{}.tmp", std::process::id());
+    // Keep the temporary's name within the usual 255-byte limit of a file name.
+    let name: String = name.chars().take(160).collect();
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.subsec_nanos());
+    let k = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let tmp = format!(".{name}.{}.{k}.{nanos:09}.tmp", std::process::id());
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.join(tmp),
         _ => PathBuf::from(tmp),
@@ -25,6 +34,30 @@ pub fn check_parent(path: &Path) -> Result<()> {
     Ok(())
 }
 
+fn create_temp(path: &Path, tmp: &Path) -> Result<std::fs::File> {
+    std::fs::OpenOptions::new().write(true).create_new(true).open(tmp).map_err(|e| Error::io(path, e))
+}
+
+/// Checks, before any work, that `path` can be written the way [`write_atomic`] will write it:
+/// its folder exists, it is not a folder itself, and a temporary file can be created beside it
+/// (the temporary is removed again at once). A render that would fail only when it saves its
+/// image fails here instead, in well under a second.
+pub fn check_writable(path: &Path) -> Result<()> {
+    check_parent(path)?;
+    if path.is_dir() {
+        return Err(Error::format(path, "is a folder; give a file name for the output"));
+    }
+    let tmp = temp_path(path);
+    create_temp(path, &tmp).map_err(|e| match e {
+        Error::Io { err, .. } => {
+            let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            Error::format(path, format!("cannot create a file in {}: {err}", folder.display()))
+        }
+        e => e,
+    })?;
+    std::fs::remove_file(&tmp).map_err(|e| Error::io(&tmp, e))
+}
+
 /// Writes a file atomically: `write` fills a temporary file, which is renamed to `path`
 /// only once `write` succeeded and the data is flushed. On failure the temporary file
 /// is removed and `path` is untouched.
@@ -34,8 +67,8 @@ pub fn write_atomic(
 ) -> Result<()> {
     check_parent(path)?;
     let tmp = temp_path(path);
+    let file = create_temp(path, &tmp)?;
     let result = (|| {
-        let file = std::fs::File::create(&tmp).map_err(|e| Error::io(path, e))?;
         let mut w = std::io::BufWriter::new(file);
         write(&mut w)?;
         w.flush().map_err(|e| Error::io(path, e))?;

@@ -126,10 +126,28 @@ impl Default for WriteOptions {
     }
 }
 
+/// The format an output file will be written in, from its extension.
+fn output_format(path: &Path) -> Result<FileFormat> {
+    match FileFormat::from_extension(path) {
+        Some(FileFormat::Jpeg) => Err(Error::format(path, "JPEG output is not supported; use .png")),
+        Some(f) => Ok(f),
+        None => Err(Error::format(path, "unknown output extension (use .exr, .pfm, .hdr or .png)")),
+    }
+}
+
+/// Checks, before any work, that an image can be written to `path`: a known output extension,
+/// an existing folder, not a folder itself, and a temporary file can be created beside it.
+pub fn check_output(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::format(path, "is a folder; give a file name for the output"));
+    }
+    output_format(path)?;
+    super::atomic::check_writable(path)
+}
+
 /// Writes an image atomically, in the format given by `path`'s extension.
 pub fn write_image(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
-    let format = FileFormat::from_extension(path)
-        .ok_or_else(|| Error::format(path, "unknown output extension (use .exr, .pfm, .hdr or .png)"))?;
+    let format = output_format(path)?;
     if img.width == 0 || img.height == 0 {
         return Err(Error::format(path, "refusing to write an empty image"));
     }

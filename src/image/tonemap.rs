@@ -125,6 +125,29 @@ pub fn to_srgb8(c: Vec3, exposure_scale: f32, tonemap: Tonemap) -> [u8; 3] {
     d.to_array().map(|x| (srgb_encode(x) * 255.0 + 0.5) as u8)
 }
 
+/// The luminance a scene's log-average maps to under [`auto_exposure`]: middle grey.
+pub const MIDDLE_GREY: f32 = 0.18;
+
+/// The exposure in stops that brings an image's log-average luminance to [`MIDDLE_GREY`]
+/// (Reinhard et al. 2002, "Photographic tone reproduction": the key `exp(mean ln Y)`). Only
+/// pixels with a finite, positive luminance count, so a black background does not darken the
+/// estimate; an image with none gets 0. The result is clamped to ±64 stops.
+pub fn auto_exposure(pixels: &[Vec3]) -> f32 {
+    let (mut sum, mut n) = (0f64, 0u64);
+    for &p in pixels {
+        let y = super::luminance(p);
+        if y.is_finite() && y > 0.0 {
+            sum += (y as f64).ln();
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    let key = (sum / n as f64).exp();
+    ((MIDDLE_GREY as f64 / key).log2() as f32).clamp(-64.0, 64.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -83,6 +83,23 @@ impl Strategy {
     fn nee(self) -> bool {
         matches!(self, Strategy::Mis | Strategy::MisComp | Strategy::MisNormal | Strategy::Env)
     }
+
+    /// How the environment light is built for this strategy (no rotation, intensity 1): the
+    /// MIS-compensated distribution for `mis-comp` and `mis-normal`, the per-normal tables for
+    /// `mis-normal`.
+    ///
+    /// Inverse CDFs rather than alias tables: the alias method sends neighbouring random numbers
+    /// to unrelated texels, so Sobol points lose their stratification over directions. With
+    /// `mis-comp` at 16 spp the CDF had 0.72× (Lambert sphere) and 0.91× (rough metal) the
+    /// relMSE of alias tables, for 1% more instructions, though alias tables sample twice as
+    /// fast on their own (`benches/probe.rs`; docs/design.md).
+    pub fn env_light_options(self) -> crate::light::EnvLightOptions {
+        crate::light::EnvLightOptions {
+            compensated: matches!(self, Strategy::MisComp | Strategy::MisNormal),
+            normal_bins: self == Strategy::MisNormal,
+            ..crate::light::EnvLightOptions::new()
+        }
+    }
 }
 
 /// What camera rays that miss the scene see.

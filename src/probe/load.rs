@@ -2,12 +2,12 @@
 //! converting it to the in-memory cube map.
 
 use super::layout::{cross_to_cube, face_paths, has_face_suffix};
-use super::mapping::{HCROSS, VCROSS};
+use super::mapping::{CrossLayout, HCROSS, VCROSS};
 use super::resample::to_cube;
 use super::source::Source;
 use super::{CubeMap, InputMapping, Mapping};
 use crate::image::io::{read_image, EnvmapAttr, FileInfo};
-use crate::image::{Image, Limits, SanitizeCounts};
+use crate::image::{luminance, Image, Limits, SanitizeCounts};
 use crate::{Error, Result};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
@@ -28,10 +28,19 @@ pub struct RawStats {
 
 impl RawStats {
     fn of(images: &[&Image]) -> RawStats {
+        RawStats::of_domain(images, |_, _| true)
+    }
+
+    /// The statistics of the texels for which `inside(x, y)` holds: the map's own domain,
+    /// without the black outside an angular map's or a mirror ball's disk or a cross's faces.
+    fn of_domain(images: &[&Image], inside: impl Fn(usize, usize) -> bool) -> RawStats {
         let mut s = RawStats { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3], ..Default::default() };
         let mut n = [0u64; 3];
         for img in images {
-            for p in &img.pixels {
+            for (i, p) in img.pixels.iter().enumerate() {
+                if !inside(i % img.width.max(1), i / img.width.max(1)) {
+                    continue;
+                }
                 for c in 0..3 {
                     let v = p[c];
                     if v.is_nan() {
@@ -91,9 +100,9 @@ fn decide_mapping(path: &Path, img: &Image, info: &FileInfo) -> Result<Mapping> 
     if w == 2 * h {
         Ok(Mapping::Latlong)
     } else if 3 * w == 4 * h {
-        Ok(Mapping::Cross)
+        check_cross_cells(path, img, &HCROSS, "4:3", Mapping::Cross)
     } else if 4 * w == 3 * h {
-        Ok(Mapping::Vcross)
+        check_cross_cells(path, img, &VCROSS, "3:4", Mapping::Vcross)
     } else if h == 6 * w {
         Ok(Mapping::Strip)
     } else if w == h {
@@ -110,6 +119,48 @@ fn decide_mapping(path: &Path, img: &Image, info: &FileInfo) -> Result<Mapping> 
             ),
         ))
     }
+}
+
+/// Most of the image's luminance that the cells outside a cross may hold for the image to be
+/// taken for a cross by its shape alone: 0.1%, which lets the noise of a JPEG or a
+/// compressed EXR through but no picture.
+const CROSS_UNUSED_SHARE: f64 = 1e-3;
+
+/// `mapping` if the cells of `layout` that hold no face are black (or nearly: see
+/// [`CROSS_UNUSED_SHARE`]); otherwise an error asking for `--from`, since any 4:3 or 3:4
+/// image (a render, a photo) has a cross's shape.
+fn check_cross_cells(path: &Path, img: &Image, layout: &CrossLayout, shape: &str, mapping: Mapping) -> Result<Mapping> {
+    let n = img.width / layout.cols;
+    if n == 0 || n * layout.cols != img.width || n * layout.rows != img.height {
+        return Ok(mapping); // cross_to_cube names the size problem
+    }
+    let used = |cx: usize, cy: usize| layout.cells.iter().any(|&(c, r, _)| (c, r) == (cx, cy));
+    let (mut unused, mut total) = (0f64, 0f64);
+    for y in 0..img.height {
+        for x in 0..img.width {
+            let l = luminance(img.get(x, y));
+            // NaN, infinite and negative texels are sanitised later; they carry no light here.
+            let l = if l.is_finite() && l > 0.0 { l as f64 } else { 0.0 };
+            total += l;
+            if !used(x / n, y / n) {
+                unused += l;
+            }
+        }
+    }
+    if unused > CROSS_UNUSED_SHARE * total {
+        return Err(Error::format(
+            path,
+            format!(
+                "{}×{} has the {shape} shape of a cube cross, but the cells outside the cross are not black \
+                 ({:.1}% of its light), so it is not one; pass --from (convert, info) or --probe-mapping \
+                 (render, compare) to say what it is",
+                img.width,
+                img.height,
+                100.0 * unused / total
+            ),
+        ));
+    }
+    Ok(mapping)
 }
 
 /// How the user names a probe's mapping, in each command that reads one.
@@ -146,7 +197,7 @@ pub fn probe_from_image(path: &Path, mut img: Image, file: FileInfo, from: Input
         None => decide_mapping(path, &img, &file)?,
     };
     check_shape(path, mapping, &img)?;
-    let raw = RawStats::of(&[&img]);
+    let raw = RawStats::of_domain(&[&img], |x, y| in_domain(mapping, &img, x, y));
     img.sanitize();
     let cube = match mapping {
         Mapping::Cross => Some(cross_to_cube(&img, &HCROSS, path)?),
@@ -154,6 +205,26 @@ pub fn probe_from_image(path: &Path, mut img: Image, file: FileInfo, from: Input
         _ => None,
     };
     Ok(ProbeSource { path: path.to_path_buf(), mapping, file, raw, image: img, cube })
+}
+
+/// Whether pixel `(x, y)` of `img` is part of the map in `mapping`: inside the disk (pixel
+/// centre) for angular maps and mirror balls, on a face's cell for crosses; everywhere else.
+fn in_domain(mapping: Mapping, img: &Image, x: usize, y: usize) -> bool {
+    let (w, h) = (img.width, img.height);
+    let cell = |l: &CrossLayout| {
+        let n = (w / l.cols).max(1);
+        l.cells.iter().any(|&(c, r, _)| (c, r) == (x / n, y / n))
+    };
+    match mapping {
+        Mapping::Angular | Mapping::Sphere => {
+            let u = 2.0 * (x as f64 + 0.5) / w as f64 - 1.0;
+            let v = 2.0 * (y as f64 + 0.5) / h as f64 - 1.0;
+            u * u + v * v <= 1.0
+        }
+        Mapping::Cross => cell(&HCROSS),
+        Mapping::Vcross => cell(&VCROSS),
+        _ => true,
+    }
 }
 
 fn read_faces(path: &Path, limits: &Limits) -> Result<ProbeSource> {

@@ -141,8 +141,15 @@ pub struct ProbeInfo {
     pub inf_count: u64,
     /// Negative channel values (replaced by 0).
     pub negative_count: u64,
-    /// Dynamic range in stops: log2(max luminance / min positive luminance).
+    /// Dynamic range in stops, `log2(luminance_high / luminance_low)`.
     pub dynamic_range_stops: f64,
+    /// The 1st percentile of the luminance of the texels that are not black, weighted by solid
+    /// angle: the dark end of the range, robust to a few near-black texels.
+    pub luminance_low: f64,
+    /// The 99.999th percentile of the same: the bright end, robust to a few hot texels. The
+    /// brightest 0.001% of the sphere is 1.3e-4 sr, about twice the sun's disc, so a sun of
+    /// the real sun's size still sets it.
+    pub luminance_high: f64,
     /// `∫ L dω` over the sphere per channel (radiance units × sr).
     pub power: [f64; 3],
     /// Irradiance on an upward-facing surface, `∫ L max(0, d·Y) dω`, per channel.
@@ -157,13 +164,35 @@ pub struct ProbeInfo {
     pub sun_fraction: f64,
 }
 
+/// The percentile of the non-black texels' luminance that [`ProbeInfo::luminance_low`] reports.
+pub const LOW_PERCENTILE: f64 = 1.0;
+/// The percentile that [`ProbeInfo::luminance_high`] reports.
+pub const HIGH_PERCENTILE: f64 = 99.999;
+
+/// The `p`th percentile (0–100) of the positive luminances in `order` (luminance, solid angle;
+/// sorted brightest first), each weighted by its solid angle; 0 when no texel is positive.
+fn weighted_percentile(order: &[(f32, f64)], p: f64) -> f64 {
+    let positive = || order.iter().rev().filter(|(y, _)| *y > 0.0);
+    let total: f64 = positive().map(|(_, w)| w).sum();
+    let target = total * p / 100.0;
+    let mut acc = 0.0;
+    let mut last = 0.0;
+    for &(y, w) in positive() {
+        acc += w;
+        last = y as f64;
+        if acc >= target {
+            break;
+        }
+    }
+    last
+}
+
 /// Computes the report for a probe source.
 pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
     let t = TexelSet::of_source(src);
     let power = t.power();
     let mut irr = [0.0; 3];
     let mut best = (f32::NEG_INFINITY, Vec3::Y);
-    let (mut lmin, mut lmax) = (f64::INFINITY, 0.0f64);
     let mut order: Vec<(f32, f64)> = Vec::with_capacity(t.radiance.len());
     for ((l, d), w) in t.radiance.iter().zip(&t.dir).zip(&t.solid_angle) {
         let cos = d.y.max(0.0) as f64;
@@ -174,10 +203,6 @@ pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
         if y > best.0 {
             best = (y, *d);
         }
-        if y > 0.0 {
-            lmin = lmin.min(y as f64);
-            lmax = lmax.max(y as f64);
-        }
         order.push((y, *w));
     }
     // Brightest 1% of the sphere: sort by radiance, take texels until their solid angle
@@ -186,7 +211,7 @@ pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
     let total: f64 = order.iter().map(|(y, w)| *y as f64 * w).sum();
     let target = 4.0 * PI / 100.0;
     let (mut acc_w, mut acc_p) = (0.0, 0.0);
-    for (y, w) in order {
+    for &(y, w) in &order {
         let take = w.min(target - acc_w);
         if take <= 0.0 {
             break;
@@ -194,6 +219,7 @@ pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
         acc_w += take;
         acc_p += y as f64 * take;
     }
+    let (low, high) = (weighted_percentile(&order, LOW_PERCENTILE), weighted_percentile(&order, HIGH_PERCENTILE));
     let d = best.1;
     let az = (d.x as f64).atan2(-d.z as f64).to_degrees().rem_euclid(360.0);
     let el = (d.y as f64).clamp(-1.0, 1.0).asin().to_degrees();
@@ -211,7 +237,9 @@ pub fn probe_info(src: &ProbeSource) -> ProbeInfo {
         nan_count: src.raw.bad.nan,
         inf_count: src.raw.bad.inf,
         negative_count: src.raw.bad.negative,
-        dynamic_range_stops: if lmax > 0.0 { (lmax / lmin).log2() } else { 0.0 },
+        dynamic_range_stops: if low > 0.0 { (high / low).log2() } else { 0.0 },
+        luminance_low: low,
+        luminance_high: high,
         power,
         irradiance_up: irr,
         brightest_direction: d.to_array(),

@@ -5,7 +5,7 @@ use glam::{Vec2, Vec3};
 /// A perspective camera.
 #[derive(Clone, Debug)]
 pub struct Camera {
-    /// Name (glTF node or camera name).
+    /// Name (the glTF camera's, else its node's; empty when neither has one).
     pub name: String,
     /// Eye position.
     pub eye: Vec3,

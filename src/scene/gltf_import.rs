@@ -602,7 +602,7 @@ impl Importer<'_> {
             let up0 = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
             let right = fwd.cross(up0).normalize_or(Vec3::X);
             let up = right.cross(fwd);
-            let name = cam.name().or(node.name()).unwrap_or("camera").to_string();
+            let name = cam.name().or(node.name()).unwrap_or_default().to_string();
             let (yfov, ortho) = match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
                     (if p.yfov().is_finite() && p.yfov() > 0.0 { p.yfov() } else { 0.8 }, None)
