@@ -3,11 +3,12 @@
 #
 #   bash benches/embree.sh [THREADS]            # default 1
 #
-# Needs ../shared/refs (the Embree script and its ray recipe) and `pip install embreex numpy`.
+# Needs $RELIGHT_REFS (the reference scripts: the Embree script and its ray recipe) and
+# `pip install embreex numpy`.
 # Writes the displaced level-8 icosphere (1,310,720 triangles) with the script, runs Embree,
 # then examples/raybench on the same PLY, and prints both RESULT lines and the ratios (with
 # relight's rays also one by one, where raybench traces them in packets or streams).
-# Then the same for the demo scene and, when ../shared/data is there, its largest model
+# Then the same for the demo scene and, when $RELIGHT_DATA is set, its largest model
 # (FlightHelmet): raybench exports the scene's triangles and rays, benches/embree_scene.py
 # runs Embree on them. Last, a memory table: relight's BVH and mesh per triangle (raybench's
 # MEMORY line) against the bytes Embree itself reports holding after its build
@@ -15,7 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads=${1:-1}
-refs=$(cd ../shared/refs && pwd)
+refs=$(cd "${RELIGHT_REFS:?set RELIGHT_REFS to the reference scripts folder}" && pwd)
 work=$(mktemp -d /tmp/relight-embree.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 cp -r "$refs" "$work/refs"
@@ -52,7 +53,7 @@ for l in open(sys.argv[2]):
 PY
 }
 scenes=("icosphere:")
-for s in demo ../shared/data/models/FlightHelmet/FlightHelmet.gltf; do
+for s in demo "${RELIGHT_DATA:-/nonexistent}/models/FlightHelmet/FlightHelmet.gltf"; do
   if [ "$s" = demo ] || [ -f "$s" ]; then
     name=$(basename "$s" | sed 's/\..*//')
     ./target/release/examples/raybench "$s" --threads "$threads" --export "$work/$name" | tee "$work/$name.relight.txt"

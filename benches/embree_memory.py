@@ -3,7 +3,7 @@
 
     python3 benches/embree_memory.py MESH.ply[.gz] | DIR
 
-MESH is `../shared/refs/embree_bench.py`'s indexed PLY (the icosphere); DIR holds the
+MESH is `$RELIGHT_REFS/embree_bench.py`'s indexed PLY (the icosphere); DIR holds the
 `mesh.f32` that `examples/raybench.rs --export DIR` writes (9 floats per triangle), whose
 vertices are welded here so that Embree sees an indexed mesh, as it would from glTF.
 

@@ -2,11 +2,11 @@
 """Embree 4 (PyPI `embreex`) on the triangles and rays that `examples/raybench.rs --export DIR`
 wrote for a glTF scene or the demo:
 
-    python3 benches/embree_scene.py DIR [--threads N] [--refs ../shared/refs]
+    python3 benches/embree_scene.py DIR [--threads N] [--refs DIR]
 
 DIR holds `mesh.f32` (9 little-endian floats per triangle, world space) and one `NAME.f32` per
 ray set (origin and direction, 6 floats per ray). Timing and the binding-overhead baseline
-are those of `../shared/refs/embree_bench.py` (its `bench`, imported from there): best of 3
+are those of `$RELIGHT_REFS/embree_bench.py` (its `bench`, imported from there): best of 3
 of the intersect call, and the same rays against a one-triangle scene they all miss. Prints
 the same `RESULT` lines as that script, so `benches/embree.sh` builds one table from both.
 """
@@ -22,10 +22,12 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("dir")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--refs", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "../../shared/refs"))
+    ap.add_argument("--refs", default=os.environ.get("RELIGHT_REFS"))
     a = ap.parse_args()
+    if not a.refs:
+        sys.exit("the reference renderers' scripts are needed: set RELIGHT_REFS or pass --refs DIR")
     sys.path.insert(0, a.refs)
-    from embree_bench import bench  # noqa: E402  (../shared/refs)
+    from embree_bench import bench  # noqa: E402  ($RELIGHT_REFS)
     from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 

@@ -4,7 +4,7 @@
     python3 benches/mitsuba_demo.py --env ENV.exr --spp 64 --res 256x144 --out out.exr
         [--glb scenes/demo.glb] [--variant llvm_ad_rgb|scalar_rgb] [--threads 2] [--max-depth 8]
 
-The same command line and output line ("... render_s=..") as `../shared/refs/mitsuba_render.py`,
+The same command line and output line ("... render_s=..") as `$RELIGHT_REFS/mitsuba_render.py`,
 whose conventions it follows: the lat-long map is turned to glTF's orientation by
 to_world = rotate(+Y, 90°), the glTF camera becomes a Mitsuba sensor by M · diag(-1, 1, -1),
 and metallic-roughness materials become `principled` (specular 0.5, i.e. F0 = 0.04, no tint,

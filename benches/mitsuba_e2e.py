@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""End to end against Mitsuba 3 (issue 8): time to reach the same relative MSE.
+"""End to end against Mitsuba 3: time to reach the same relative MSE.
 
     python3 benches/mitsuba_e2e.py [--threads 1|all] [--variant llvm_ad_rgb|scalar_rgb]
                                    [--scenes a,b] [--spp 4,16,64] [--relight-spp 1,2,4] [--repeat 3]
@@ -8,10 +8,10 @@
                                    [--reuse-relight]
 
 Needs `pip install mitsuba==3.9.1 OpenEXR numpy` and Debian's `libllvm19` (for `llvm_ad_rgb`),
-`../shared/refs` (its scene definitions and Mitsuba driver) and `../shared/data` (the probe).
+`$RELIGHT_REFS` (its scene definitions and Mitsuba driver) and `$RELIGHT_DATA` (the probe).
 Builds nothing: run `cargo build --release` first.
 
-For each scene of `../shared/refs/scenes.py` (256x256, box filter, max depth 8, the forest
+For each scene of `$RELIGHT_REFS/scenes.py` (256x256, box filter, max depth 8, the forest
 probe with its DWAB-ringing negatives clamped by `prep_env.py`), and for relight's demo scene
 (`scenes/demo.glb` at 256x144, its own camera, rendered in Mitsuba by `benches/mitsuba_demo.py`
 with the same conventions):
@@ -29,7 +29,7 @@ with the same conventions):
    is a noisy number where a few fireflies carry much of it: on the plane-and-sphere and demo
    scenes, 0.1% of the pixels hold 20-40% of relight's error, and the demo's single-seed values
    range over 50x at relight's 1 spp and 22x at Mitsuba's 4 (sun caustics off its polished
-   copper sphere), hence its 48 seeds. Since session 12 a point of n spp averages
+   copper sphere), hence its 48 seeds. A point of n spp averages
    ceil(seeds * target spp / n) seeds (at most 8x): at relight's 1 spp the plane and sphere's
    mean over 4 seeds was 0.033 and over 200 seeds 0.036 +- 0.002 (one seed in 48 holds a
    single pixel worth 0.29), so means over equal numbers of paths, not of images, are compared.
@@ -37,7 +37,7 @@ with the same conventions):
    over seeds, which those rare paths do not move.
 3. Time to equal relative MSE: the target is Mitsuba's error at the middle of `--spp`; relight's
    spp for that error is interpolated (log-log) between the two of its points, `--relight-spp`,
-   that bracket it, and its time between theirs. Since session 10 relight reaches Mitsuba's
+   that bracket it, and its time between theirs. relight reaches Mitsuba's
    16-spp error at 1-2 spp, below the default list, so pass e.g. `--relight-spp 1,2,4,8`: when
    even relight's fewest spp beat the target, the time of that point bounds the ratio (marked
    "≤"); beyond its most spp the script extrapolates a log-log fit of its points ("*"). (A fit
@@ -45,7 +45,7 @@ with the same conventions):
    over 4-64 spp says.) Reported as the ratio relight time / Mitsuba time (below 1: relight is
    faster).
 
-Geometry: `../shared/refs/mitsuba_render.py` gives Mitsuba analytic spheres, while relight traces
+Geometry: `$RELIGHT_REFS/mitsuba_render.py` gives Mitsuba analytic spheres, while relight traces
 the GLB's 192x96 UV-sphere meshes (36,480 triangles each). `--mitsuba-geometry mesh` renders the
 refs scenes in Mitsuba through `benches/mitsuba_mesh.py` instead: the same scene dictionary with
 each sphere replaced by that same mesh, so both renderers intersect the same triangles (as the
@@ -90,8 +90,8 @@ def relmse(a, b, mask=None):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--relight", default=os.path.join(REPO, "target/release/relight"))
-    ap.add_argument("--refs", default=os.path.join(REPO, "../shared/refs"))
-    ap.add_argument("--data", default=os.path.join(REPO, "../shared/data"))
+    ap.add_argument("--refs", default=os.environ.get("RELIGHT_REFS"))
+    ap.add_argument("--data", default=os.environ.get("RELIGHT_DATA"))
     ap.add_argument("--threads", default="1", help="1 (one core) or all")
     ap.add_argument("--scenes", default="sphere_diffuse,sphere_rough_metal,plane_and_sphere,demo")
     ap.add_argument("--spp", default="4,16,64", help="Mitsuba's spp; the middle one sets the target error")
@@ -121,6 +121,10 @@ def main():
     ap.add_argument("--variant", default="llvm_ad_rgb",
                     help="Mitsuba variant timed (llvm_ad_rgb or scalar_rgb); the reference is always llvm_ad_rgb")
     a = ap.parse_args()
+    if not a.refs:
+        sys.exit("the reference renderers' scripts are needed: set RELIGHT_REFS or pass --refs DIR")
+    if not a.data:
+        sys.exit("the real-data probes are needed: set RELIGHT_DATA or pass --data DIR")
     for need in (a.relight, a.refs, os.path.join(a.data, "probes/latlong/forest_half_zip.exr")):
         if not os.path.exists(need):
             sys.exit("missing: %s" % need)
@@ -135,7 +139,7 @@ def main():
     out = os.path.join(refs, "out")
     os.makedirs(out, exist_ok=True)
     sys.path.insert(0, refs)
-    import exrio  # noqa: E402  (from ../shared/refs)
+    import exrio  # noqa: E402  (from $RELIGHT_REFS)
 
     # What made each point's later-seed images (--reuse-relight): an entry "SCENE.rlN" ->
     # ["BINARY_SHA:SCENE_SHA:PROBE_SHA", seeds] (SHA-256 of the relight binary, the scene's GLB

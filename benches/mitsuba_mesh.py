@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""The refs scenes (`../shared/refs/scenes.py`) rendered by Mitsuba 3 on the same triangles that
+"""The refs scenes (`$RELIGHT_REFS/scenes.py`) rendered by Mitsuba 3 on the same triangles that
 relight traces, for `benches/mitsuba_e2e.py --mitsuba-geometry mesh`:
 
     python3 benches/mitsuba_mesh.py --scene sphere_diffuse --env ENV.exr --spp 64 --res 256x256
-        --out out.exr [--refs ../shared/refs] [--variant llvm_ad_rgb|scalar_rgb] [--threads 2]
+        --out out.exr [--refs DIR] [--variant llvm_ad_rgb|scalar_rgb] [--threads 2]
         [--max-depth 8] [--seed 0]
 
-`../shared/refs/mitsuba_render.py` gives Mitsuba its analytic `sphere` shape, while the GLB that
+`$RELIGHT_REFS/mitsuba_render.py` gives Mitsuba its analytic `sphere` shape, while the GLB that
 relight renders holds the scripts' 192x96 UV-sphere mesh. This driver builds the scene exactly as
 `mitsuba_render.py` does (its own `build_scene_dict`: camera, environment, materials) and then
 swaps each analytic sphere for a `ply` shape of that same mesh (`scenes.uv_sphere_mesh`, translated
@@ -46,12 +46,14 @@ def main():
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--res", default="256x256")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--refs", default=os.path.join(HERE, "../../shared/refs"))
+    ap.add_argument("--refs", default=os.environ.get("RELIGHT_REFS"))
     ap.add_argument("--max-depth", type=int, default=8)
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
+    if not a.refs:
+        sys.exit("the reference renderers' scripts are needed: set RELIGHT_REFS or pass --refs DIR")
     for need in (a.env, os.path.join(a.refs, "mitsuba_render.py")):
         if not os.path.exists(need):
             sys.exit("missing: %s" % need)

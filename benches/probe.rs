@@ -1,4 +1,4 @@
-//! Probe conversion and environment-sampling benchmarks (issues 2 and 3).
+//! Probe conversion and environment-sampling benchmarks.
 //! `cargo bench --bench probe` prints best-of-N times and, because these machines are shared
 //! and noisy, ratios against a baseline measured in the same run (uniform-sphere sampling).
 

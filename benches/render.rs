@@ -1,4 +1,4 @@
-//! Renderer benchmarks (issue 4): primary, secondary and shadow rays per second, and samples
+//! Renderer benchmarks: primary, secondary and shadow rays per second, and samples
 //! per second of the full integrator, on the demo scene and (with RELIGHT_DATA set) the
 //! largest shared model, FlightHelmet. `cargo bench --bench render`. Figures are best of 3,
 //! one thread unless stated, with ratios against the demo's primary-ray rate in the same run.
@@ -144,7 +144,7 @@ fn main() {
             );
         }
         Err(_) => {
-            println!("FlightHelmet: skipped (set RELIGHT_DATA=../shared/data to include the largest shared model)")
+            println!("FlightHelmet: skipped (set RELIGHT_DATA=DIR to include the largest shared model)")
         }
     }
 }

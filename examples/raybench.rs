@@ -1,4 +1,4 @@
-//! Ray-kernel benchmark on exactly the mesh and rays of `../shared/refs/embree_bench.py`, so
+//! Ray-kernel benchmark on exactly the mesh and rays of `$RELIGHT_REFS/embree_bench.py`, so
 //! that relight's BVH and Embree 4 are measured side by side (`bash benches/embree.sh` runs
 //! both and prints the ratios):
 //!

@@ -1,4 +1,4 @@
-//! Ray–triangle and BVH robustness (issue 8): the watertight triangle test lets no ray through
+//! Ray–triangle and BVH robustness: the watertight triangle test lets no ray through
 //! the edges and vertices of a closed mesh, and surfaces very close to the ray origin are
 //! still found (the box test has no minimum entry distance, unlike obvhs's own traversal,
 //! which clamps it to 1e-4).

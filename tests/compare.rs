@@ -1,4 +1,4 @@
-//! The noise comparison (issue 6).
+//! The noise comparison.
 
 mod common;
 

@@ -1,4 +1,4 @@
-//! Environment importance sampling (issue 3): chi-square goodness of fit, normalisation,
+//! Environment importance sampling: chi-square goodness of fit, normalisation,
 //! sample/pdf agreement, unbiasedness and variance, degenerate probes.
 
 mod common;

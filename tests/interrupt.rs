@@ -1,4 +1,4 @@
-//! Interruption and resumption (issue 7): a real SIGINT to a child render, then --resume;
+//! Interruption and resumption: a real SIGINT to a child render, then --resume;
 //! the result is bit-identical to an uninterrupted render. And the NaN guard.
 
 mod common;

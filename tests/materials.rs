@@ -1,4 +1,4 @@
-//! The PBR-next material extensions (issue 5): every lobe's sampling routine against its pdf
+//! The PBR-next material extensions: every lobe's sampling routine against its pdf
 //! (chi-square), sampled values against `eval`/`pdf`, reciprocity, white-furnace energy
 //! bounds, Beer–Lambert absorption through a slab, unlit surfaces, and the import of every
 //! extension's values (and of unknown extensions) from glTF.

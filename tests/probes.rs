@@ -1,4 +1,4 @@
-//! Probe mappings, layouts, conversions and bad input (issue 2). Synthetic probes only; the
+//! Probe mappings, layouts, conversions and bad input. Synthetic probes only; the
 //! real probes are exercised in `real_data.rs`.
 
 mod common;

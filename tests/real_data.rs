@@ -1,7 +1,7 @@
 #![allow(clippy::approx_constant)] // the MANIFEST figures are quoted as printed there
-//! The real-data suite: runs on `../shared/data` (set `RELIGHT_DATA`), with
-//! `RELIGHT_DATA=../shared/data cargo test --release -- --ignored`. Every test panics loudly
-//! when the data folder is not given.
+//! The real-data suite: runs on the folder `RELIGHT_DATA` names (the probes and models its
+//! `MANIFEST.md` lists), with `RELIGHT_DATA=DIR cargo test --release -- --ignored`. Every
+//! test panics loudly when the data folder is not given.
 
 mod common;
 
@@ -74,7 +74,7 @@ fn every_real_probe_loads_with_its_mapping() {
         let info = probe_info(&src);
         assert!(info.power.iter().all(|&x| x > 0.0 && x.is_finite()), "{p}: {:?}", info.power);
     }
-    // Details the issue names: DWAB decodes; tiled, mip-mapped files give level 0.
+    // What OpenEXR files carry in practice: DWAB decodes; tiled, mip-mapped files give level 0.
     let city = read_probe_source(&data.join("probes/latlong/city_dwab.exr"), InputMapping::Auto, &limits()).unwrap();
     assert_eq!(city.file.compression, "dwab");
     let stage =

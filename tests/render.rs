@@ -1,4 +1,4 @@
-//! Rendering (issue 4): furnace tests, closed forms, unbiased strategies, BSDF sampling,
+//! Rendering: furnace tests, closed forms, unbiased strategies, BSDF sampling,
 //! determinism, bad input.
 
 mod common;
@@ -386,7 +386,7 @@ fn chi2_bsdf_sampling_and_pdf_agreement() {
 /// drawn from the half-and-half mixture of the two lobes, so the noise of each ratio mostly
 /// cancels (the defensive mixture keeps `(f cos)²/(pdf_p q)` bounded); `M` is flat near its
 /// minimum (a 0.05 step in `p` changes it by < 2.5%), so the margin is not eaten by the grid.
-/// Since session 12 the probability has a floor, `MIN_P_SPEC` = 0.3, for the sake of MIS (the
+/// The probability has a floor, `MIN_P_SPEC` = 0.3, for the sake of MIS (the
 /// light samples cover the diffuse lobe's direct light; see `LobeSelect`): at θo ≤ 60°, where
 /// this plastic's weights give 0.14, the floor decides, and this test bounds what it may cost
 /// the albedo estimate (measured: 1.088× the best at roughness 0.2, 1.027× at 0.45; a floor of

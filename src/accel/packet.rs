@@ -6,7 +6,7 @@
 //! eight rays; a leaf's triangles are tested one at a time against the eight rays. So the
 //! node fetches, the traversal's bookkeeping and the triangle loads are shared by the eight
 //! rays instead of repeated for each; a single ray pays them alone for 7 nodes and 2
-//! triangle blocks on average (`BENCHMARKS.md`, sessions 21 and 22).
+//! triangle blocks on average (`docs/design.md`, "The ray kernel").
 //!
 //! Each ray gets the same answer as when traced alone ([`Bvh::closest`]): every box test and
 //! triangle test computes, in its lane, the same IEEE operations on the same numbers as the

@@ -17,7 +17,7 @@ use glam::Vec3A;
 
 /// Rays in flight in a stream. Random rays on the 1.3 M-triangle icosphere (one core, AVX2,
 /// 15.5 MB of nodes and 47 MB of triangles against 8 MB of L3): one by one 0.86 s; 4 in
-/// flight 0.63 s, 8 0.59 s, 12 0.58 s, 16 0.62 s (`BENCHMARKS.md`, session 23).
+/// flight 0.63 s, 8 0.59 s, 12 0.58 s, 16 0.62 s (`docs/design.md`, "The ray kernel").
 pub const STREAM: usize = 8;
 
 /// The ray an idle slot is built with before its first real ray.

@@ -75,7 +75,7 @@ pub struct Bsdf {
 /// ([`Bsdf::p_spec`]). Measured over 200 seeds at 1 spp (relMSE, mean): the plane and sphere
 /// 0.0363 / 0.0344 / 0.0330 / 0.0330 / 0.0329 with floors 0.1 / 0.2 / 0.3 / 0.4 / 0.5, the
 /// demo 0.124 → 0.098 from 0.1 to 0.3 (its caustic fireflies), for the same time
-/// (BENCHMARKS.md, session 12).
+/// (`docs/design.md`, "BSDF sampling").
 pub const MIN_P_SPEC: f32 = 0.3;
 
 /// The lobe-selection weights of the core BSDF: the GGX lobe is sampled with probability

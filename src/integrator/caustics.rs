@@ -93,10 +93,10 @@ pub struct Casters {
 /// pixels on smaller images (48 at 256 × 144), at least 16.
 pub const PILOT_RAYS: usize = 64;
 
-/// BSDF samples per pilot camera ray. One aims as 4 did (session 15): the same images to the
-/// bit on the refs plane and sphere (40 seeds), the demo at 256 × 144 (80 seeds), 256² and
-/// 960 × 540, the materials scene, the Cornell box, ClearCoatTest, DamagedHelmet and
-/// FlightHelmet, for a quarter of the pilot's BSDF rays (BENCHMARKS.md, session 16). Fewer
+/// BSDF samples per pilot camera ray. One aims as 4 do: the same images to the bit on the
+/// refs plane and sphere (40 seeds), the demo at 256 × 144 (80 seeds), 256² and 960 × 540,
+/// the materials scene, the Cornell box, ClearCoatTest, DamagedHelmet and FlightHelmet, for a
+/// quarter of the pilot's BSDF rays (`docs/design.md`, "Caustics from the light"). Fewer
 /// camera rays do not: at one per 8 × 8 pixels a caster can get so few points that their
 /// sphere replaces its material's (demo seed 28: 4 points instead of 26).
 pub const PILOT_PATHS: u32 = 1;
@@ -111,7 +111,7 @@ const PILOT_BLOCK: u32 = 128;
 /// The least share of the pilot's photons that must reach the camera for a render to trace
 /// photons. Measured (8192 pilot photons under the forest probe): the refs plane and sphere
 /// 18.7%, the demo 16.5%, DamagedHelmet 0.8% (where photons cost 17% more time for the same
-/// error, BENCHMARKS.md, session 15).
+/// error; `docs/design.md`, "Caustics from the light").
 pub const MIN_YIELD: f32 = 0.03;
 
 impl Casters {

@@ -37,8 +37,8 @@ pub const METAL_LOBE_SHARE: f32 = 0.85;
 /// The share of a metal's environment light samples drawn from the lobe set, by GGX `α`
 /// (roughness `r = √α`): [`METAL_LOBE_SHARE`] up to `r = 0.3`, falling smoothly to 0 at
 /// `r = 0.7`, where the BSDF lobe is as wide as the cosine set's. Measured on metal spheres
-/// under the forest probe (relMSE at 16 spp over 4 seeds, lobe power 16; BENCHMARKS.md,
-/// session 9), the best shares were about 0.9 at `r = 0.1`, 0.8 at `r = 0.3` and 0.15 at
+/// under the forest probe (relMSE at 16 spp over 4 seeds, lobe power 16; `docs/design.md`,
+/// "Environment sampling"), the best shares were about 0.9 at `r = 0.1`, 0.8 at `r = 0.3` and 0.15 at
 /// `r = 0.6`: a fixed share of 0.8 had 3.3× the error of 0.15 at `r = 0.6`.
 #[inline]
 pub fn metal_lobe_share(alpha: f32) -> f32 {
@@ -141,10 +141,9 @@ pub struct World {
 /// The version of what relight's estimators compute: raised whenever the same scene, settings
 /// and seed give another image, so that a render's checkpoint resumes only in a relight that
 /// continues it to the same image (`relight render --resume`). 14: the mirror rule for edge
-/// pixels and the light choice's factor π (session 14); checkpoints from before have none.
-/// 15: caustics traced from the light ([`caustics`], session 15); 16: light sampling at their
-/// casters for the diffuse lobe alone; 17: paths fork past sharp chains (`Settings::fork`,
-/// session 19).
+/// pixels and the light choice's factor π; a key without a version is older. 15: caustics
+/// traced from the light ([`caustics`]); 16: light sampling at their casters for the diffuse
+/// lobe alone; 17: paths fork past sharp chains (`Settings::fork`).
 pub const ESTIMATOR_VERSION: u32 = 17;
 
 /// What a camera ray sees first (from [`World::appearance`]).
@@ -218,8 +217,8 @@ pub struct Settings {
     /// `split`: its light noise (the sun's caustic off the mirror itself, `camera → mirror →
     /// ground → mirror → sun`) is what the camera samples of a mirror's edge pixels cannot
     /// cut. 1 (no fork) here; `relight render` takes `--split` (`--fork`). On the demo at 4
-    /// spp, 128 seeds paired: relMSE 0.0153 → 0.0102 for 10% more time (BENCHMARKS.md,
-    /// session 19).
+    /// spp, 128 seeds paired: relMSE 0.0153 → 0.0102 for 10% more time (`docs/design.md`,
+    /// "Forks past mirrors").
     pub fork: u32,
 }
 
@@ -611,7 +610,7 @@ impl World {
             // its numbers in the same order as when it draws them itself, so the image is the
             // same to the bit. One core, min (median) of 8 rounds: plane and sphere 1.54 (1.57) →
             // 1.45 (1.54) s, rough metal 1.26 (1.28) → 1.20 (1.24) s, demo 1.55 (1.64) → 1.51
-            // (1.61) s (BENCHMARKS.md, session 13).
+            // (1.61) s.
             let facing = self.facing_at(sf, wo, st.strategy, None);
             let mut rngs: [Option<Sampler>; MAX_STAGED] = std::array::from_fn(|_| None);
             let mut first = [FirstNee { u_sel: 0.0, u: Vec2::ZERO, env: None, facing }; MAX_STAGED];
@@ -705,17 +704,18 @@ impl World {
         // Metals (a BSDF that samples only its glossy lobe) draw from the lobe set around the
         // mirror direction mixed with the cosine set of the normal, by roughness
         // (`metal_lobe_share`). On the rough-metal sphere: 0.73× the relMSE of the cosine set
-        // with the lobe set alone (session 8), 0.53× with the mixture (session 9).
+        // with the lobe set alone, 0.53× with the mixture.
         //
         // Dielectrics with a glossy and a diffuse lobe use the cosine set where the camera sees
-        // them: mixing in the lobe set there made the plane and sphere and the demo worse
-        // (sessions 8, 9, 12). At secondary vertices they mix it in with weight
+        // them: mixing in the lobe set there made the plane and sphere and the demo worse.
+        // At secondary vertices they mix it in with weight
         // `p_spec(cos θo) · metal_lobe_share(α)`. Those are the glints seen from a diffuse
         // surface (ground → glossy sphere → sun), where the cosine set gives a sun near the
         // sphere's horizon little probability while its Fresnel reflection is strongest.
         // Plane and sphere, 1 spp, 200 seeds, paired: relMSE 0.0330 → 0.0312 (difference
         // −0.0018 ± 0.0008), the part in pixels over 100 0.0067 → 0.0049, median unchanged; the
-        // demo 0.0975 → 0.0945 (± 0.0028); time +0–3% (BENCHMARKS.md, session 13).
+        // demo 0.0975 → 0.0945 (± 0.0028); time +0–3% (`docs/design.md`, "Environment
+        // sampling").
         let w = match secondary {
             _ if sf.bsdf.only_glossy() => metal_lobe_share(sf.bsdf.alpha),
             Some(cos_o) => sf.bsdf.p_spec(cos_o) * metal_lobe_share(sf.bsdf.alpha),
@@ -800,11 +800,9 @@ impl World {
         let strategy = st.strategy;
         let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
         let occluded = |org: Vec3, dir: Vec3, tmax: f32| self.accel.occluded(org, dir, 0.0, tmax, accept);
-        // A bounce's light-sample numbers, drawn where they are used. (Until session 9 they were
-        // drawn before the surface evaluation, so that an alias-table light's bin would be on
-        // its way from memory meanwhile; `relight render` builds inverse CDFs, for which
-        // `prefetch_sample` is a no-op, and the first hit's surface is now evaluated once for
-        // all the paths that share it.)
+        // A bounce's light-sample numbers, drawn where they are used: `relight render` builds
+        // inverse CDFs, for which `prefetch_sample` is a no-op, so nothing is gained by drawing
+        // them ahead of the surface evaluation.
         let draw_nee = |rng: &mut Sampler| strategy.nee().then(|| self.light_numbers(rng));
         let (mut o, mut d);
         let (mut wo, mut wo_l) = (wo, wo_l);

@@ -19,8 +19,8 @@
 //!   around the mirror direction rather than a cosine around the normal. The integrator mixes
 //!   it with the normal's cosine bin (a share that falls with roughness), which covers what a
 //!   lobe aimed at a bin centre several degrees off misses: alone, powers above 4 were worse
-//!   (7² bins, session 8); mixed, 16 was best (4 / 8 / 12 / 16 / 24 on the rough-metal sphere,
-//!   BENCHMARKS.md).
+//!   (7² bins); mixed, 16 was best (4 / 8 / 12 / 16 / 24 on the rough-metal sphere,
+//!   `docs/design.md`, "Environment sampling").
 //! - A defensive share [`DEFENSIVE`] of the samples comes from the light's own distribution
 //!   over the whole sphere (Hesterberg 1995, "Weighted average importance sampling and
 //!   defensive mixture distributions"): every texel that distribution can pick keeps at least
@@ -36,9 +36,9 @@
 //! Both stages (cell, then texel) are inverse CDFs of the same two numbers (marginal row,
 //! conditional column), which keeps stratified (Sobol) numbers stratified over directions.
 //! Alias tables would not: measured with the compensated distribution, they had 1.4× the
-//! relMSE of inverse CDFs on a Lambertian sphere (BENCHMARKS.md, session 8).
+//! relMSE of inverse CDFs on a Lambertian sphere.
 //!
-//! Measured (16 spp, four seeds, BENCHMARKS.md): with MIS compensation these bins cut the
+//! Measured (16 spp, four seeds, `docs/design.md`): with MIS compensation these bins cut the
 //! relMSE of the Lambert sphere 2.4× against compensation alone, of the rough-metal sphere
 //! 2.2× (its cosine bin mixed with the lobe set by roughness; the cosine set alone 1.15×), of
 //! the plane and sphere 1.15×.
@@ -52,7 +52,7 @@ use glam::{Vec2, Vec3};
 pub const CELLS: usize = 8;
 /// Normal bins per cube-face edge (odd, so that the axes, the normals of floors and walls,
 /// are bin centres): `6 · BINS²` bins. 9 against 7: 1–3% less relMSE on every refs scene at
-/// the same render time, the build 2–3 ms longer (BENCHMARKS.md, session 9).
+/// the same render time, the build 2–3 ms longer.
 pub const BINS: usize = 9;
 /// The lobe set's kernel: `max(0, r_b · ω)^LOBE_POWER` around a mirror direction `r_b`.
 pub const LOBE_POWER: i32 = 16;

@@ -32,13 +32,13 @@ pub const MIN_SHARE: f32 = 0.05;
 /// `π R²` faces every direction, `Φ_env = π R² · luminance(∫ L dω)`; the area lights'
 /// `Σ π A luminance(Le)` (twice for two-sided ones). Each keeps at least [`MIN_SHARE`].
 ///
-/// Until session 14 the environment's flux lacked the factor π, which gave the area lights
-/// π times their share. With it, at equal spp (the same seeds with and without, relMSE
-/// against 2048-spp references): the demo (its emissive panel under the forest probe, 256×144,
-/// 1 spp × 4 paths, 64 seeds) p_env 0.88 → 0.95, relMSE 0.0729 → 0.0666 (difference −0.0063 ±
-/// 0.0002), the same time; the Cornell box of `../shared/data` (under the same probe, 128²,
-/// 4 spp) p_env 0.155 → 0.366, 0.0292 → 0.0213 (−0.0079 ± 0.0001) for 10% more time, where 0.55
-/// gave the same error for 16% more time (BENCHMARKS.md, session 14).
+/// Without the factor π in the environment's flux the area lights would get π times their
+/// share. With it, at equal spp (the same seeds with and without, relMSE against 2048-spp
+/// references): the demo (its emissive panel under the forest probe, 256×144, 1 spp × 4
+/// paths, 64 seeds) p_env 0.88 → 0.95, relMSE 0.0729 → 0.0666 (difference −0.0063 ± 0.0002),
+/// the same time; the real-data Cornell box (under the same probe, 128², 4 spp) p_env 0.155 →
+/// 0.366, 0.0292 → 0.0213 (−0.0079 ± 0.0001) for 10% more time, where 0.55 gave the same error
+/// for 16% more time (`docs/design.md`, "Light selection").
 pub fn env_probability(select: LightSelect, env_power_lum: f64, area_power: f64, scene_radius: f32) -> f32 {
     let has_env = env_power_lum > 0.0;
     let has_area = area_power > 0.0;

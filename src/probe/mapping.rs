@@ -1,6 +1,7 @@
 //! Every environment-map mapping of the project, in one place: direction ↔ image
-//! coordinates and the Jacobians dω/(du dv). The formulas are those of
-//! `shared/docs/conventions.md`; the tests at the bottom pin them.
+//! coordinates and the Jacobians dω/(du dv). The formulas are the project's conventions
+//! (`docs/conventions.md`, which match Blender after a glTF import); the tests at the bottom
+//! pin them.
 //!
 //! Directions point from the scene towards the environment, in glTF world space
 //! (right-handed, +Y up). Image coordinates `(u, v)` are in [0, 1]², `u` to the right,

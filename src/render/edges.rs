@@ -54,7 +54,8 @@ pub const COLOR_CHANGE: f32 = 0.1;
 /// demo at 1 spp (polished copper, α = 0.0025, and brushed steel, α = 0.0625): its pixels'
 /// relMSE, each clipped at 100, 0.0653 → 0.0577 over 32 seeds, the copper sphere's upper half
 /// 2.8× less, for 3% more edge pixels; 2, 4 and 8 gave the same within 1%. DamagedHelmet at 1
-/// spp: relMSE 0.0506 → 0.0349 (32 seeds, paired) for 9% more time (BENCHMARKS.md, session 14).
+/// spp: relMSE 0.0506 → 0.0349 (32 seeds, paired) for 9% more time (`docs/design.md`, "Edge
+/// pixels").
 pub const LOBE_FOOTPRINT: f32 = 4.0;
 
 /// The smallest α the mirror rule uses: a flat mirror's corners reflect directions about one

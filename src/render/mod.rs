@@ -226,8 +226,8 @@ pub fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
 
 /// Photons traced per rayon task. Splats are added chunk after chunk, each in photon order,
 /// so the film gets the same additions in the same order whatever the thread count and
-/// whatever this size. 256 rather than 1024 since session 17: a 1-spp demo at 256×144 traces
-/// 9,216 photons, 9 chunks of 1024 for 2 threads to share.
+/// whatever this size. 256 rather than 1024: a 1-spp demo at 256×144 traces 9,216 photons,
+/// only 9 chunks of 1024 for 2 threads to share.
 const PHOTON_CHUNK: u32 = 256;
 
 /// Photon chunks traced before their splats are added to the film: bounds the splats held at

@@ -180,7 +180,7 @@ impl Sampler {
     /// draw the same pair (a fork past a sharp chain of one bounce and a path still on a
     /// longer one): each is uniform, so the estimate stays unbiased, and scrambling the
     /// forks apart (the pixel seed salted) measured no better, +1.7% ± 1.9% relMSE on the
-    /// demo at 4 spp (BENCHMARKS.md, session 19).
+    /// demo at 4 spp.
     #[inline]
     pub fn fork(&self, j: u32, k: u32) -> Sampler {
         let index = self.rindex.reverse_bits().wrapping_mul(k).wrapping_add(j);

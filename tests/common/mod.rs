@@ -6,7 +6,7 @@ use relight::image::Image;
 use std::path::PathBuf;
 use std::process::Command;
 
-/// The colour of the dominant axis of `d`, as in `shared/refs/make_test_env.py`:
+/// The colour of the dominant axis of `d`, as in the reference scripts' `make_test_env.py`:
 /// +X red, -X cyan, +Y green, -Y magenta, +Z blue, -Z yellow.
 pub fn axis_colour(d: Vec3) -> Vec3 {
     let a = d.abs();
@@ -73,7 +73,7 @@ pub fn rel_rmse(a: &Image, b: &Image) -> f64 {
 /// the real-data suite can never pass silently without its data.
 pub fn data_dir() -> PathBuf {
     let d = std::env::var("RELIGHT_DATA").unwrap_or_else(|_| {
-        panic!("RELIGHT_DATA is not set: the real-data suite needs it, e.g. RELIGHT_DATA=../shared/data cargo test --release -- --ignored")
+        panic!("RELIGHT_DATA is not set: the real-data suite needs it, e.g. RELIGHT_DATA=DIR cargo test --release -- --ignored")
     });
     let p = PathBuf::from(d);
     assert!(p.join("MANIFEST.md").is_file(), "RELIGHT_DATA={} has no MANIFEST.md", p.display());
