@@ -39,11 +39,64 @@ fn render_short_help_is_short_and_grouped() {
     for verb in ["render", "compare", "convert", "info", "tonemap"] {
         let r = relight(&[verb, "-h"]);
         assert_eq!(r.0, 0, "{verb} -h: {}", r.2);
-        assert!(!r.1.to_lowercase().contains("session"), "{verb} -h speaks of sessions");
         let l = relight(&[verb, "--help"]);
-        assert!(!l.1.to_lowercase().contains("session"), "{verb} --help speaks of sessions");
-        assert!(!l.1.contains("BENCHMARKS.md, "), "{verb} --help cites a journal entry");
+        for text in [&r.1, &l.1] {
+            assert_eq!(process_words(text), None, "`{verb}` help");
+            assert!(!text.contains("BENCHMARKS.md"), "`{verb}` help cites the benchmark tables");
+        }
     }
+}
+
+/// The first word or path in `text` that speaks of how the project was made rather than of what
+/// it does: a work period, a tracker's numbered item, a folder outside the repository. (The
+/// words are assembled here so that this file does not hold them itself.)
+fn process_words(text: &str) -> Option<String> {
+    let lower = text.to_lowercase();
+    let period = ["ses", "sion"].concat();
+    if let Some(i) = lower.find(&period) {
+        return Some(lower[i..].chars().take(40).collect());
+    }
+    let outside = ["../", "shared/"].concat();
+    if let Some(i) = lower.find(&outside) {
+        return Some(lower[i..].chars().take(40).collect());
+    }
+    for item in [["iss", "ue "].concat(), ["iss", "ues "].concat(), ["iss", "ue #"].concat()] {
+        for (i, _) in lower.match_indices(&item) {
+            let rest = &lower[i + item.len()..];
+            if rest.starts_with(|c: char| c.is_ascii_digit()) {
+                return Some(lower[i..].chars().take(40).collect());
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn no_file_speaks_of_how_the_project_was_made() {
+    // Every text file of the repository: sources, tests, docs, scripts. `.ci/` is left out: CI
+    // runs the real-data suite from the folder beside its checkout, by construction.
+    fn walk(dir: &Path, found: &mut Vec<String>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if p.is_dir() {
+                if !["target", ".git", ".ci", "corpus", "artifacts", "coverage"].contains(&name.as_str()) {
+                    walk(&p, found);
+                }
+            } else if let Ok(text) = std::fs::read_to_string(&p) {
+                if let Some(w) = process_words(&text) {
+                    found.push(format!("{}: {w:?}", p.display()));
+                }
+            }
+        }
+    }
+    let mut found = Vec::new();
+    walk(Path::new(env!("CARGO_MANIFEST_DIR")), &mut found);
+    assert!(found.is_empty(), "files that speak of the process:\n{}", found.join("\n"));
+    // The check can fail.
+    assert!(process_words(&["see ", "iss", "ue 12"].concat()).is_some());
+    assert!(process_words(&["Ses", "sion 4 measured"].concat()).is_some());
+    assert!(process_words("issued a prefetch; the shared mesh").is_none());
 }
 
 #[test]

@@ -32,7 +32,7 @@ pub struct CompareArgs {
     #[allow(missing_docs)]
     pub input: super::SceneArgs,
     /// Samples per pixel per strategy (equal sample count).
-    #[arg(long, default_value_t = 32, value_name = "N", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 32, value_name = "N", help_heading = heading::OUTPUT)]
     pub spp: u32,
     /// Give every strategy this many seconds instead of equal spp.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, help_heading = heading::OUTPUT)]
@@ -41,7 +41,7 @@ pub struct CompareArgs {
     #[arg(long, value_name = "FILE.exr", conflicts_with = "reference_spp", help_heading = heading::OUTPUT)]
     pub reference: Option<PathBuf>,
     /// Samples per pixel of the rendered reference [default: 16 × --spp].
-    #[arg(long, value_name = "M", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, value_name = "M", help_heading = heading::OUTPUT)]
     pub reference_spp: Option<u32>,
     /// Image size WxH in pixels.
     #[arg(long, default_value = "256x256", value_name = "WxH", help_heading = heading::OUTPUT)]
@@ -50,12 +50,12 @@ pub struct CompareArgs {
     #[arg(short, long, value_name = "DIR", default_value = "compare", help_heading = heading::OUTPUT)]
     pub output: PathBuf,
     /// Random seed.
-    #[arg(long, default_value_t = 0, value_name = "N", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0, value_name = "N", help_heading = heading::OUTPUT)]
     pub seed: u64,
     /// Worker threads [default: all cores].
     ///
     /// Equal-sample figures do not depend on it; times and efficiencies do.
-    #[arg(long, value_name = "N", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::OUTPUT)]
     pub threads: Option<usize>,
     #[command(flatten)]
     #[allow(missing_docs)]
@@ -67,7 +67,7 @@ pub struct CompareArgs {
     #[arg(long, value_enum, value_delimiter = ',', default_value = "uniform,cosine,bsdf,env,mis,mis-normal", help_heading = heading::ADVANCED)]
     pub strategies: Vec<Strategy>,
     /// Maximum number of path segments, as in `relight render`.
-    #[arg(long, default_value_t = 16, value_name = "N", help_heading = heading::ADVANCED)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 16, value_name = "N", help_heading = heading::ADVANCED)]
     pub max_depth: u32,
     /// Random numbers: independent (random) or Owen-scrambled Sobol.
     ///

@@ -47,7 +47,7 @@ pub struct ConvertArgs {
     /// Output sizes follow: latlong 4N×2N,
     /// angular/sphere 4N×4N, cross 4N×3N, vcross 3N×4N, strip N×6N) [default: keeps the input's
     /// texel density, e.g. lat-long width / 4].
-    #[arg(long, value_name = "N")]
+    #[arg(allow_negative_numbers = true, long, value_name = "N")]
     pub size: Option<usize>,
     /// Rotate the environment about +Y by DEG degrees, counter-clockwise seen from above.
     ///

@@ -183,7 +183,7 @@ pub const MAX_EV: f64 = 64.0;
 pub struct ImageLimitArgs {
     /// Largest image (width × height) any input may claim, checked before allocating
     /// [default: 134217728, or RELIGHT_MAX_PIXELS].
-    #[arg(long, value_name = "PIXELS", help_heading = heading::LIMITS, hide_short_help = true)]
+    #[arg(allow_negative_numbers = true, long, value_name = "PIXELS", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_pixels: Option<u64>,
 }
 
@@ -203,11 +203,11 @@ impl ImageLimitArgs {
 pub struct SceneLimitArgs {
     /// Most triangles a scene may have, up to 134217728 (2^27, the BVH's ceiling)
     /// [default: 67108864, or RELIGHT_MAX_TRIANGLES].
-    #[arg(long, value_name = "N", help_heading = heading::LIMITS, hide_short_help = true)]
+    #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_triangles: Option<u64>,
     /// Most memory the scene may need, in MiB, estimated at 110 B per triangle and 72 B per
     /// vertex before it is built [default: 16384, or RELIGHT_MAX_MEMORY_MB].
-    #[arg(long, value_name = "MIB", help_heading = heading::LIMITS, hide_short_help = true)]
+    #[arg(allow_negative_numbers = true, long, value_name = "MIB", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_memory: Option<u64>,
     /// Allow buffer and texture files outside the model's folder.
     #[arg(long, help_heading = heading::LIMITS, hide_short_help = true)]

@@ -47,18 +47,18 @@ pub struct RenderArgs {
     #[arg(long, default_value = "960x540", value_name = "WxH", help_heading = heading::OUTPUT)]
     pub size: String,
     /// Samples per pixel.
-    #[arg(long, default_value_t = 16, value_name = "N", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 16, value_name = "N", help_heading = heading::OUTPUT)]
     pub spp: u32,
     /// Stop after the pass that crosses this many seconds, keeping a checkpoint.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, help_heading = heading::OUTPUT)]
     pub time_limit: Option<f64>,
     /// Random seed: the same seed, scene and spp give the same image, bit for bit.
-    #[arg(long, default_value_t = 0, value_name = "N", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 0, value_name = "N", help_heading = heading::OUTPUT)]
     pub seed: u64,
     /// Worker threads [default: all cores].
     ///
     /// The image does not depend on it.
-    #[arg(long, value_name = "N", help_heading = heading::OUTPUT)]
+    #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::OUTPUT)]
     pub threads: Option<usize>,
     #[command(flatten)]
     #[allow(missing_docs)]
@@ -85,7 +85,7 @@ pub struct RenderArgs {
     /// Maximum number of path segments (1: emitters seen directly, 2: direct light).
     ///
     /// Counted as Mitsuba 3's max_depth is.
-    #[arg(long, default_value_t = 16, value_name = "N", help_heading = heading::ADVANCED)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 16, value_name = "N", help_heading = heading::ADVANCED)]
     pub max_depth: u32,
     /// How light sampling chooses between the environment and the area lights.
     #[arg(long, value_enum, default_value_t = LightSelect::Power, help_heading = heading::ADVANCED, hide_short_help = true)]
@@ -100,7 +100,7 @@ pub struct RenderArgs {
     /// evaluation serve N paths: the lighting noise of N times the samples, for less time.
     /// --spp still counts camera samples. Edge pixels take camera samples instead (see
     /// --uniform-split).
-    #[arg(long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
     pub split: u32,
     /// Split every pixel alike.
     ///
@@ -116,7 +116,7 @@ pub struct RenderArgs {
     /// splits there into N paths, or N/--split where the camera's hit already split, so the
     /// ground seen in a mirror is lit by as many paths as the ground seen directly.
     /// [default: the --split count]
-    #[arg(long, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
+    #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
     pub fork: Option<u32>,
     /// Photons per pixel and sample for caustics off polished surfaces (0 to 64; 0: off).
     ///
@@ -128,7 +128,7 @@ pub struct RenderArgs {
     #[arg(long, default_value_t = crate::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N", allow_negative_numbers = true, help_heading = heading::ADVANCED, hide_short_help = true)]
     pub photons: f32,
     /// Samples per pixel per progressive pass (checkpoints and time limits act between passes).
-    #[arg(long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
     pub pass_spp: u32,
     #[command(flatten)]
     #[allow(missing_docs)]
