@@ -4,9 +4,10 @@
 //! one thread unless stated, with ratios against the demo's primary-ray rate in the same run.
 
 use glam::{Vec2, Vec3};
+use relight::integrator::World;
 use relight::integrator::{Background, Settings, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
-use relight::render::{build_world, render, RenderOptions};
+use relight::render::{render, RenderOptions};
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::{cosine_hemisphere, orthonormal_basis};
 use relight::scene::{Camera, Scene};
@@ -38,7 +39,7 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
         std::sync::Arc::new(env.clone()),
         EnvLightOptions { alias: true, ..EnvLightOptions::new() },
     );
-    let world = build_world(scene, light.clone(), LightSelect::Power, Background::Probe);
+    let world = World::build(scene, light.clone(), LightSelect::Power, Background::Probe);
     let scene_bytes = world.scene.mesh.memory_bytes();
     let accel_bytes = world.accel.memory_bytes();
     println!(

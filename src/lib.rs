@@ -15,6 +15,7 @@ pub mod accel;
 pub mod bsdf;
 pub mod cli;
 pub mod compare;
+pub mod cube;
 pub mod intdiv;
 pub mod integrator;
 pub mod light;

@@ -11,7 +11,7 @@ use relight::integrator::caustics::Casters;
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
-use relight::render::{build_world, render};
+use relight::render::render;
 use relight::sampling::rng::Rng;
 use relight::sampling::sobol::{PixelSampler, SamplerKind};
 use relight::sampling::warp::uniform_sphere;
@@ -102,7 +102,7 @@ fn film_points_invert_camera_rays_and_the_importance_integrates_to_one() {
 /// `scene` under a sky with a sun, its photons aimed for a 64² view from `eye` at the origin.
 fn aimed(scene: Scene, eye: Vec3) -> (World, Camera) {
     let env = EnvLight::new(&tiny_sun(16), EnvLightOptions::new());
-    let mut world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let mut world = World::build(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam = Camera::look_at("c", eye, Vec3::ZERO, 0.9);
     world.aim_caustics(&cam, 64, 64, 1);
     (world, cam)
@@ -137,7 +137,7 @@ fn photons_are_aimed_only_where_receivers_see_casters() {
         let d = CubeMap::constant(16, Vec3::ZERO).texel_dir(f, x, y);
         Vec3::splat(if d.y < -0.5 { 5.0 } else { 0.0 })
     });
-    let mut dark = build_world(
+    let mut dark = World::build(
         ground_and_sphere(material(0.9, 1.0, 0.2)),
         EnvLight::new(&below, EnvLightOptions::new()),
         LightSelect::Power,
@@ -177,7 +177,7 @@ fn caustic_scene(dome: bool) -> (World, Camera) {
         sky + Vec3::splat(40.0 * d.dot(sun).max(0.0).powi(64))
     });
     let opts = EnvLightOptions { compensated: true, normal_bins: true, ..EnvLightOptions::new() };
-    let mut world = build_world(scene, EnvLight::new(&cube, opts), LightSelect::Power, Background::Color(Vec3::ZERO));
+    let mut world = World::build(scene, EnvLight::new(&cube, opts), LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.6, 1.5), Vec3::new(0.0, 2.0, 0.0), 0.8);
     world.aim_caustics(&cam, 24, 24, 0);
     if dome {

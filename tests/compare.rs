@@ -7,10 +7,10 @@ use glam::{Vec3, Vec4};
 use relight::compare::{errors, report_strategy, run_strategy, Budget};
 use relight::image::io::read_image;
 use relight::image::Limits;
-use relight::integrator::{Background, Settings, Strategy};
+use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::{read_probe_source, CubeMap, InputMapping};
-use relight::render::{build_world, render, RenderOptions};
+use relight::render::{render, RenderOptions};
 use relight::scene::demo::{quad, sphere};
 use relight::scene::{Camera, Material, Scene};
 
@@ -75,7 +75,7 @@ fn compare(
     let cam = Camera::look_at("c", Vec3::new(0.0, 1.2, 2.6), Vec3::new(0.0, 0.4, 0.0), 0.8);
     let world_for = |compensated: bool, normal_bins: bool| {
         let env = EnvLight::new(cube, EnvLightOptions { compensated, normal_bins, ..EnvLightOptions::new() });
-        build_world(diffuse_scene(), env, LightSelect::Power, Background::Probe)
+        World::build(diffuse_scene(), env, LightSelect::Power, Background::Probe)
     };
     let (plain, comp, normal) = (world_for(false, false), world_for(true, false), world_for(true, true));
     let b = base(w, spp);

@@ -137,9 +137,9 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
 
 #[test]
 fn nan_radiance_is_dropped_and_counted() {
-    use relight::integrator::{Background, Settings, Strategy};
+    use relight::integrator::{Background, Settings, Strategy, World};
     use relight::light::{EnvLight, EnvLightOptions, LightSelect};
-    use relight::render::{build_world, render, RenderOptions};
+    use relight::render::{render, RenderOptions};
     // A material whose emission is NaN (bypassing the importer's sanitising; a NaN base
     // colour is already clamped away by the BSDF) poisons every path that sees it: those
     // samples are dropped, counted, and the image stays finite.
@@ -152,7 +152,7 @@ fn nan_radiance_is_dropped_and_counted() {
     });
     relight::scene::demo::sphere(Vec3::ZERO, 1.0, 16, 8).add_to(&mut scene, 0);
     let env = EnvLight::new(&relight::probe::CubeMap::constant(4, Vec3::ONE), EnvLightOptions::new());
-    let world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let world = World::build(scene, env, LightSelect::Power, Background::Probe);
     let cam = relight::scene::Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
     let o = RenderOptions {
         width: 16,

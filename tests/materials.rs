@@ -9,10 +9,10 @@ use common::*;
 use glam::{Vec2, Vec3, Vec4};
 use relight::bsdf::{fresnel, microfacet, sheen, Bsdf, Layers};
 use relight::image::Image;
-use relight::integrator::{Background, Strategy};
+use relight::integrator::{Background, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
-use relight::render::{build_world, render};
+use relight::render::render;
 use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::{uniform_sphere, UNIFORM_SPHERE_PDF};
@@ -346,7 +346,7 @@ fn glass_sphere_in_a_white_furnace() {
         scene.materials.push(glass(rough, if thin { 0.0 } else { 1.0 }));
         sphere(Vec3::ZERO, 1.0, 48, 24).add_to(&mut scene, 0);
         let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), EnvLightOptions::new());
-        let world = build_world(scene, env, LightSelect::Power, Background::Probe);
+        let world = World::build(scene, env, LightSelect::Power, Background::Probe);
         let (m, se) = mean_se(6, |seed| render(&world, &cam, &opts(16, 16, 32, seed, Strategy::Mis, 64)).image);
         println!("glass sphere r={rough} thin={thin}: furnace mean {:.4} ± {:.4}", m.x, se.x);
         if rough == 0.0 {
@@ -376,7 +376,7 @@ fn glass_slab_transmits_the_beer_lambert_fraction() {
     let mut cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.5);
     cam.ortho = Some((0.5, 0.5));
     let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), EnvLightOptions::new());
-    let world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let world = World::build(scene, env, LightSelect::Power, Background::Probe);
     let (m, se) = mean_se(4, |seed| render(&world, &cam, &opts(8, 8, 64, seed, Strategy::Mis, 32)).image);
     let f = ((1.5f32 - 1.0) / 2.5).powi(2);
     for ch in 0..3 {
@@ -404,7 +404,7 @@ fn unlit_surfaces_show_their_base_colour_in_every_strategy() {
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.5);
     for s in [Strategy::Mis, Strategy::Env, Strategy::Bsdf, Strategy::Uniform] {
         let env = EnvLight::new(&CubeMap::constant(8, Vec3::splat(10.0)), EnvLightOptions::new());
-        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
+        let world = World::build(scene.clone(), env, LightSelect::Power, Background::Probe);
         let img = render(&world, &cam, &opts(8, 8, 4, 1, s, 8)).image;
         for p in &img.pixels {
             assert!((*p - col).abs().max_element() < 1e-6, "{}: {p}", s.name());
@@ -421,7 +421,7 @@ fn unlit_surfaces_show_their_base_colour_in_every_strategy() {
     let cam = Camera::look_at("c", Vec3::new(0.0, 3.0, 0.01), Vec3::ZERO, 0.3);
     for s in [Strategy::Mis, Strategy::Bsdf, Strategy::Cosine] {
         let env = EnvLight::new(&CubeMap::constant(8, Vec3::ZERO), EnvLightOptions::new());
-        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
+        let world = World::build(scene.clone(), env, LightSelect::Power, Background::Probe);
         let (m, se) = mean_se(4, |seed| render(&world, &cam, &opts(8, 8, 16, seed, s, 2)).image);
         assert!((m.x - 1.0).abs() < 4.0 * se.x + 1e-3, "{}: floor {} ± {}", s.name(), m.x, se.x);
     }
@@ -514,7 +514,7 @@ fn every_extension_is_imported_with_its_values_and_textures() {
     assert_eq!(m.emissive, Vec3::splat(2.0));
     // It renders: finite, non-negative.
     let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), EnvLightOptions::new());
-    let world = build_world(s, env, LightSelect::Power, Background::Probe);
+    let world = World::build(s, env, LightSelect::Power, Background::Probe);
     let cam = Camera::look_at("c", Vec3::new(0.5, 0.5, 2.0), Vec3::new(0.5, 0.5, 0.0), 0.6);
     let img = render(&world, &cam, &opts(8, 8, 8, 1, Strategy::Mis, 8)).image;
     assert!(img.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0));

@@ -12,7 +12,7 @@ use relight::integrator::{Background, Strategy};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::CubeMap;
 use relight::render::edges::pixel_is_edge;
-use relight::render::{build_world, render, EdgeMask, RenderOptions};
+use relight::render::{render, EdgeMask, RenderOptions};
 use relight::sampling::chi2::{Chi2Test, SIGNIFICANCE};
 use relight::scene::demo::{quad, sphere};
 use relight::scene::{Camera, Material, Scene};
@@ -53,7 +53,7 @@ fn white_furnace_every_strategy() {
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.9);
     for s in ALL {
         let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), env_opts(s));
-        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
+        let world = World::build(scene.clone(), env, LightSelect::Power, Background::Probe);
         let img = render(&world, &cam, &opts(16, 16, 64, 1, s, 16)).image;
         let m = mean(&img);
         // 256 pixels × 64 samples; per-sample std ≤ ~1 for these estimators, so the image mean
@@ -69,7 +69,7 @@ fn white_furnace_every_strategy() {
     scene.materials.push(Material { base_color: Vec4::ONE, metallic: 1.0, roughness: 0.5, ..Material::default() });
     sphere(Vec3::ZERO, 1.0, 32, 16).add_to(&mut scene, 0);
     let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), EnvLightOptions::new());
-    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let world = World::build(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.5);
     let img = render(&world, &cam, &opts(16, 16, 64, 2, Strategy::Mis, 16)).image;
     let centre = img.get(8, 8).x;
@@ -93,7 +93,7 @@ fn lambertian_plane_under_a_constant_sky_matches_the_closed_form() {
     let cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
     for s in ALL {
         let env = EnvLight::new(&cube, env_opts(s));
-        let world = build_world(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
+        let world = World::build(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
         let (m, se) = mean_se(6, |seed| render(&world, &cam, &opts(8, 8, 32, seed, s, 2)).image);
         assert!((m - 1.0).abs() < 4.0 * se.max(1e-4), "{}: {m} ± {se} vs 1", s.name());
     }
@@ -129,7 +129,7 @@ fn alpha_mask_and_blend_occluders_let_the_right_share_of_light_through() {
             .add_to(&mut scene, 1);
         for s in [Strategy::MisNormal, Strategy::Bsdf] {
             let env = EnvLight::new(&cube, env_opts(s));
-            let world = build_world(scene.clone(), env, LightSelect::Power, Background::Probe);
+            let world = World::build(scene.clone(), env, LightSelect::Power, Background::Probe);
             assert!(!world.opaque, "a scene with alpha counted as opaque");
             let (m, se) = mean_se(4, |seed| render(&world, &cam, &opts(8, 8, 64, seed, s, 2)).image);
             let tol = 4.0 * se.max(1e-4) + 0.02 * expected;
@@ -157,11 +157,11 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
     let sky_cam = Camera::look_at("c", Vec3::new(0.0, 5.0, 0.01), Vec3::ZERO, 0.3);
     for s in [Strategy::MisNormal, Strategy::Bsdf, Strategy::Env] {
         let env = EnvLight::new(&CubeMap::constant(8, Vec3::ONE), env_opts(s));
-        let world = build_world(furnace.clone(), env, LightSelect::Power, Background::Probe);
+        let world = World::build(furnace.clone(), env, LightSelect::Power, Background::Probe);
         let m = mean(&render(&world, &cam, &split_opts(16, 16, 16, 1, s, 16, 3)).image);
         assert!((m - 1.0).abs() < 0.03, "{}: furnace mean {m} with 3 paths per sample", s.name());
         let env = EnvLight::new(&upper_sky(2.0), env_opts(s));
-        let world = build_world(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
+        let world = World::build(plane_scene(0.5), env, LightSelect::Power, Background::Probe);
         let (m, se) = mean_se(6, |seed| render(&world, &sky_cam, &split_opts(8, 8, 8, seed, s, 2, 3)).image);
         assert!((m - 1.0).abs() < 4.0 * se.max(1e-4), "{}: sky plane {m} ± {se} with 3 paths per sample", s.name());
     }
@@ -176,7 +176,7 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
         intensity: Vec3::splat(8.0),
     });
     let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
-    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let world = World::build(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam_p = Camera::look_at("c", Vec3::new(0.0, 0.6, 3.0), Vec3::ZERO, 0.002);
     let m = mean(&render(&world, &cam_p, &split_opts(2, 2, 4, 0, Strategy::MisNormal, 2, 4)).image) as f32;
     let expected = 0.5 / std::f32::consts::PI * 8.0 / 4.0;
@@ -185,7 +185,7 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
     scene.materials.push(Material { emissive: Vec3::splat(2.0), ..lambert(0.0) });
     quad(Vec3::new(-1.0, -1.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 2.0, 0.0), 1.0).add_to(&mut scene, 0);
     let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
-    let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let world = World::build(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
     let cam_e = Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.2);
     let img = render(&world, &cam_e, &split_opts(4, 4, 4, 0, Strategy::MisNormal, 8, 4)).image;
     assert!(img.pixels.iter().all(|p| (p.x - 2.0).abs() < 1e-5), "emitter seen directly: {:?}", img.pixels[0]);
@@ -195,7 +195,7 @@ fn split_paths_count_the_first_hit_once_and_keep_the_closed_forms() {
 /// against a black background, for strategy `s`, and a camera 3 m away that frames it.
 fn sky_sphere(s: Strategy) -> (World, Camera) {
     let env = EnvLight::new(&upper_sky(1.0), env_opts(s));
-    let world = build_world(lambert_sphere(0.8), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let world = World::build(lambert_sphere(0.8), env, LightSelect::Power, Background::Color(Vec3::ZERO));
     (world, Camera::look_at("c", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, 0.8))
 }
 
@@ -251,7 +251,7 @@ fn lambertian_plane_under_a_square_panel_matches_the_form_factor() {
     let cam = Camera::look_at("c", Vec3::new(3.0, 0.6, 0.0), Vec3::ZERO, 0.004);
     for s in [Strategy::Mis, Strategy::Env, Strategy::Bsdf, Strategy::Cosine] {
         let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
-        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let world = World::build(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
         let (m, se) = mean_se(6, |seed| render(&world, &cam, &opts(4, 4, 64, seed, s, 2)).image);
         assert!((m - expected).abs() < 4.0 * se.max(1e-4), "{}: {m} ± {se} vs form factor {expected}", s.name());
     }
@@ -288,7 +288,7 @@ fn every_strategy_converges_to_the_same_image() {
     let mut results = Vec::new();
     for s in ALL {
         let env = EnvLight::new(&cube, env_opts(s));
-        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let world = World::build(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
         let spp =
             if matches!(s, Strategy::Mis | Strategy::MisComp | Strategy::MisNormal | Strategy::Env) { 4 } else { 16 };
         results.push((s, mean_se(12, |seed| render(&world, &cam, &opts(24, 14, spp, seed, s, 4)).image)));
@@ -327,7 +327,7 @@ fn glossy_reflections_seen_from_the_ground_agree_across_strategies() {
     let cam = Camera::look_at("c", Vec3::new(-1.5, 2.5, 3.0), Vec3::new(0.6, 0.0, -0.6), 0.8);
     let run = |s: Strategy| {
         let env = EnvLight::new(&cube, env_opts(s));
-        let world = build_world(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let world = World::build(scene.clone(), env, LightSelect::Power, Background::Color(Vec3::ZERO));
         let spp = if s == Strategy::Bsdf { 32 } else { 8 };
         mean_se(12, |seed| render(&world, &cam, &split_opts(16, 16, spp, seed, s, 3, 4)).image)
     };
@@ -504,7 +504,7 @@ fn demo_world() -> (World, Camera) {
     let probe = relight::probe::load::probe_from_image(path, img, info, relight::probe::InputMapping::Latlong).unwrap();
     let env = EnvLight::new(&probe.to_cube(Some(64), 0.0), EnvLightOptions::new());
     let cam = scene.cameras[0].clone();
-    (build_world(scene, env, LightSelect::Power, Background::Probe), cam)
+    (World::build(scene, env, LightSelect::Power, Background::Probe), cam)
 }
 
 /// Pixel `i`'s mean over `imgs` (its channels summed) and its sample variance.
@@ -678,7 +678,7 @@ fn paths_fork_past_polished_metal_keeping_the_mean_and_cutting_the_noise() {
         Vec3::new(0.4, 0.5, 0.8) * (0.5 + 0.5 * d.y.max(0.0)) + Vec3::splat(2000.0 * d.dot(sun).max(0.0).powi(400))
     });
     let env = EnvLight::new(&sky, env_opts(Strategy::MisNormal));
-    let world = build_world(demo.scene.clone(), env, LightSelect::Power, Background::Probe);
+    let world = World::build(demo.scene.clone(), env, LightSelect::Power, Background::Probe);
     let (w, h) = (97, 55);
     let c = every_corner(&world, &cam, w, h);
     let copper = world.scene.materials.iter().position(|m| m.name == "polished_copper").unwrap() as u32;
@@ -727,7 +727,7 @@ fn paths_fork_past_polished_metal_keeping_the_mean_and_cutting_the_noise() {
     });
     sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 32, 16).add_to(&mut scene, 1);
     let env = EnvLight::new(&tiny_sun(16), env_opts(Strategy::MisNormal));
-    let world = build_world(scene, env, LightSelect::Power, Background::Probe);
+    let world = World::build(scene, env, LightSelect::Power, Background::Probe);
     let cam = Camera::look_at("c", Vec3::new(0.0, 1.5, 4.0), Vec3::new(0.0, 0.8, 0.0), 0.8);
     let img = |fork: u32| {
         let mut o = split_opts(32, 24, 2, 5, Strategy::MisNormal, 8, 1);
@@ -912,7 +912,7 @@ fn punctual_lights_match_the_closed_forms_in_every_strategy() {
             let mut scene = plane_scene(rho);
             scene.lights.push(light);
             let env = EnvLight::new(&CubeMap::constant(4, Vec3::ZERO), EnvLightOptions::new());
-            let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+            let world = World::build(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
             let m = mean(&render(&world, &cam, &opts(2, 2, 4, 0, s, 2)).image) as f32;
             // Delta lights are sampled exactly: the only error is the pixel footprint (~1e-3 m).
             assert!((m - expected).abs() < 2e-3 * expected, "{:?} {}: {m} vs {expected}", light.kind, s.name());
@@ -977,7 +977,7 @@ fn sobol_samples_beat_random_at_equal_spp() {
     ];
     for (name, scene, cube, cam, depth, w, h, bound) in cases {
         let env = EnvLight::new(&cube, EnvLightOptions::new());
-        let world = build_world(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+        let world = World::build(scene, env, LightSelect::Power, Background::Color(Vec3::ZERO));
         let run = |spp: u32, seed: u64, sampler: SamplerKind| {
             let mut o = opts(w, h, spp, seed, Strategy::Mis, depth);
             o.sampler = sampler;
@@ -1080,8 +1080,8 @@ fn node_hierarchy_renders_like_the_same_model_with_transforms_baked_in() {
     // And the renders agree.
     let cam = Camera::look_at("c", Vec3::new(0.5, 2.5, 3.0), Vec3::ZERO, 0.9);
     let env = EnvLight::new(&CubeMap::constant(4, Vec3::ONE), EnvLightOptions::new());
-    let w1 = build_world(tree, env.clone(), LightSelect::Power, Background::Color(Vec3::ZERO));
-    let w2 = build_world(flat, env, LightSelect::Power, Background::Color(Vec3::ZERO));
+    let w1 = World::build(tree, env.clone(), LightSelect::Power, Background::Color(Vec3::ZERO));
+    let w2 = World::build(flat, env, LightSelect::Power, Background::Color(Vec3::ZERO));
     let i1 = render(&w1, &cam, &opts(32, 32, 8, 0, Strategy::Mis, 4)).image;
     let i2 = render(&w2, &cam, &opts(32, 32, 8, 0, Strategy::Mis, 4)).image;
     let worst = i1.pixels.iter().zip(&i2.pixels).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0f32, f32::max);

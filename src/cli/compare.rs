@@ -5,9 +5,9 @@ use super::render::parse_size;
 use crate::compare::report::{convergence_plots, grid_png, markdown, Report};
 use crate::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
 use crate::image::io::{read_image, write_image, WriteOptions};
-use crate::integrator::{Background, Settings, Strategy};
+use crate::integrator::{Background, Settings, Strategy, World};
 use crate::light::{EnvLight, EnvLightOptions, LightSelect};
-use crate::render::{build_world, render, RenderOptions};
+use crate::render::{render, RenderOptions};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -142,9 +142,11 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
             },
         )
     };
-    let world = build_world(scene.clone(), env_for(Strategy::Mis), LightSelect::Power, Background::Probe);
+    let world = World::build(scene.clone(), env_for(Strategy::Mis), LightSelect::Power, Background::Probe);
     let world_for = |s: Strategy| {
-        a.strategies.contains(&s).then(|| build_world(scene.clone(), env_for(s), LightSelect::Power, Background::Probe))
+        a.strategies
+            .contains(&s)
+            .then(|| World::build(scene.clone(), env_for(s), LightSelect::Power, Background::Probe))
     };
     let (world_comp, world_normal) = (world_for(Strategy::MisComp), world_for(Strategy::MisNormal));
     let base = RenderOptions {

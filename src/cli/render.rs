@@ -2,11 +2,11 @@
 
 use super::heading;
 use crate::image::io::{decode_image, write_image, WriteOptions};
-use crate::integrator::{Background, Settings, Strategy};
+use crate::integrator::{Background, Settings, Strategy, World};
 use crate::light::{EnvLight, EnvLightOptions, LightSelect};
 use crate::probe::load::probe_from_image;
 use crate::probe::{read_probe_source, InputMapping};
-use crate::render::{build_world, RenderOptions};
+use crate::render::RenderOptions;
 use crate::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
 use crate::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
 use crate::scene::Camera;
@@ -333,7 +333,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     let ntris = scene.mesh.len();
     let t0 = std::time::Instant::now();
-    let mut world = build_world(scene, env, a.light_select, background);
+    let mut world = World::build(scene, env, a.light_select, background);
     let build = t0.elapsed();
     // The caustics' pilot is part of the render, as the edge mask is: its time counts there,
     // and it runs on the render's threads (`--threads`).

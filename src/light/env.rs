@@ -25,9 +25,10 @@
 //! Rotation about +Y and an intensity scale are applied on the fly, without rebuilding.
 
 use super::env_bins::{normal_bin, NormalBins, DEFENSIVE, NORMAL_BINS};
+use crate::cube::{cube_dir_to_face, cube_face_to_dir, texel_coord, texel_pdf_factor};
 use crate::image::luminance;
 use crate::intdiv::DivU32;
-use crate::probe::mapping::{cube_dir_to_face, cube_face_to_dir, rotate_y};
+use crate::probe::mapping::rotate_y;
 use crate::probe::CubeMap;
 use crate::sampling::alias::AliasTable;
 use crate::sampling::distrib::Distribution2D;
@@ -447,11 +448,8 @@ impl EnvLight {
     #[inline(always)]
     fn texel_of(&self, d: Vec3) -> (usize, usize, usize, f32) {
         let (face, a, b) = cube_dir_to_face(d);
-        let nf = self.n as f32;
-        let x = (((a + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let y = (((b + 1.0) * 0.5 * nf) as usize).min(self.n - 1);
-        let q = 1.0 + a * a + b * b;
-        (face, x, y, 0.25 * nf * nf * q * q.sqrt())
+        let (x, y) = (texel_coord(a, self.n), texel_coord(b, self.n));
+        (face, x, y, texel_pdf_factor(self.n as f32, a, b))
     }
 
     /// Bilinearly filtered radiance from `d`, for display (camera rays that miss); lighting
@@ -521,8 +519,7 @@ impl EnvLight {
         // n = 4096), so the direction's texel is the sampled one and (a, b) are exact enough.
         let inside = |t: f32| (1e-3..=1.0 - 1e-3).contains(&t);
         let (jac, pmf, rgb) = if self.rot_deg == 0.0 && inside(r.x) && inside(r.y) {
-            let q = 1.0 + a * a + b * b;
-            (0.25 * nf * nf * q * q.sqrt(), pmf, self.cube.texel(face, x, y))
+            (texel_pdf_factor(nf, a, b), pmf, self.cube.texel(face, x, y))
         } else {
             let (f2, x2, y2, jac) = self.texel_of(self.to_local(dir));
             if (f2, x2, y2) == (face, x, y) {

@@ -2,7 +2,7 @@
 //! [`super::mapping::FACES`], with exact texel solid angles and bilinear lookups that are
 //! continuous across face edges (each face keeps a one-texel border copied from its neighbours).
 
-use super::mapping::{cube_dir_to_face, cube_face_to_dir};
+use crate::cube::{cube_dir_to_face, cube_face_to_dir, texel_coord};
 
 /// The exact solid angle of every texel of an `n × n` face, from the `(n + 1)²` corner values
 /// of `F(a, b) = atan2(a b, sqrt(a² + b² + 1))`: texel `(x, y)` subtends
@@ -118,10 +118,7 @@ impl CubeMap {
     #[inline]
     pub fn texel_of(&self, d: Vec3) -> (usize, usize, usize) {
         let (f, a, b) = cube_dir_to_face(d);
-        let n = self.n as f32;
-        let x = (((a + 1.0) * 0.5 * n) as usize).min(self.n - 1);
-        let y = (((b + 1.0) * 0.5 * n) as usize).min(self.n - 1);
-        (f, x, y)
+        (f, texel_coord(a, self.n), texel_coord(b, self.n))
     }
 
     /// The value of the texel containing `d` (piecewise-constant reconstruction).

@@ -4,13 +4,11 @@
 //! bit-identical whatever the thread count or scheduling. Non-finite samples are dropped and
 //! counted.
 
-use crate::accel::{Accel, PACKET};
+use crate::accel::PACKET;
 use crate::image::Image;
-use crate::integrator::{Background, Settings, World};
-use crate::light::area::AreaLights;
-use crate::light::{env_probability, EnvLight, LightSelect};
+use crate::integrator::{Settings, World};
 use crate::sampling::sobol::{PixelSampler, SamplerKind};
-use crate::scene::{Camera, Scene};
+use crate::scene::Camera;
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -18,25 +16,6 @@ use std::time::{Duration, Instant};
 
 pub mod edges;
 pub use edges::EdgeMask;
-
-/// Builds the world: BVH, area lights, light-selection probability. No caustics are traced
-/// until [`World::aim_caustics`] aims them at a camera.
-pub fn build_world(mut scene: Scene, env: EnvLight, select: LightSelect, background: Background) -> World {
-    let (accel, order) = Accel::build(&scene.mesh.triangles().collect::<Vec<_>>());
-    // The BVH's triangle order becomes the scene's, so that hit indices need no mapping.
-    scene.mesh.reorder_tris(&order);
-    let area = AreaLights::new(&scene);
-    let bounds = scene.bounds();
-    let (radius, size) = match bounds {
-        Some((lo, hi)) => (0.5 * (hi - lo).length(), (hi - lo).abs().max_element()),
-        None => (1.0, 1.0),
-    };
-    let p_env = env_probability(select, crate::image::luminance(env.power()) as f64, area.power, radius);
-    let opaque = scene.materials.iter().all(|m| m.alpha == crate::scene::AlphaMode::Opaque);
-    let casters = None;
-    let eps = 1e-5 * size.max(1e-3) / (1.0 + size) + 1e-6;
-    World { scene, accel, env, area, p_env, background, eps, opaque, casters, bounds }
-}
 
 /// Render settings.
 #[derive(Clone, Debug)]

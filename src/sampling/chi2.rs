@@ -204,9 +204,8 @@ impl Chi2Test {
                 ti * phi + pi_
             }
             Grid::Cube { res } => {
-                let (f, a, b) = crate::probe::mapping::cube_dir_to_face(d);
-                let i = (((a + 1.0) * 0.5 * res as f32) as usize).min(res - 1);
-                let j = (((b + 1.0) * 0.5 * res as f32) as usize).min(res - 1);
+                let (f, a, b) = crate::cube::cube_dir_to_face(d);
+                let (i, j) = (crate::cube::texel_coord(a, res), crate::cube::texel_coord(b, res));
                 (f * res + j) * res + i
             }
         }
@@ -248,8 +247,8 @@ impl Chi2Test {
                         for i in 0..q {
                             let a = -1.0 + ((ci * q + i) as f64 + 0.5) * h;
                             let b = -1.0 + ((cj * q + j) as f64 + 0.5) * h;
-                            let d = crate::probe::mapping::cube_face_to_dir(f, a as f32, b as f32).normalize();
-                            let jac = 1.0 / (1.0 + a * a + b * b).powf(1.5);
+                            let d = crate::cube::cube_face_to_dir(f, a as f32, b as f32).normalize();
+                            let jac = crate::cube::cube_jacobian_f64(a, b);
                             acc += pdf(d) as f64 * jac;
                         }
                     }
