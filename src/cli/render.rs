@@ -362,26 +362,27 @@ pub fn run(a: RenderArgs) -> Result<()> {
         progress: !a.quiet,
     };
     // Everything that changes the image: a checkpoint only resumes the same render.
-    let mut key = serde_json::json!({
-        "scene": a.input.scene.as_ref().map(|p| p.display().to_string()), "probe": a.input.probe.as_ref().map(|p| p.display().to_string()),
-        "probe_mapping": format!("{:?}", a.input.probe_mapping), "rotate_y": a.input.rotate_y, "probe_intensity": a.input.probe_intensity,
-        "background": a.background, "camera": [&a.input.camera, &a.input.eye, &a.input.target], "fov": a.input.fov, "size": [w, h], "seed": a.seed,
-        "max_depth": a.max_depth, "strategy": a.strategy.name(), "light_select": format!("{:?}", a.light_select),
-        "sampler": format!("{:?}", a.sampler),
-    });
-    if a.split != 1 {
-        // Only when set, so that the key of a render without splitting keeps its old form.
-        key["split"] = a.split.into();
-        if !a.uniform_split {
-            key["split_edges"] = true.into();
-        }
+    let key = crate::render::checkpoint::RenderKey {
+        scene: a.input.scene.as_deref(),
+        probe: a.input.probe.as_deref(),
+        probe_mapping: a.input.probe_mapping,
+        rotate_y: a.input.rotate_y,
+        probe_intensity: a.input.probe_intensity,
+        background: &a.background,
+        camera: [a.input.camera.as_deref(), a.input.eye.as_deref(), a.input.target.as_deref()],
+        fov: a.input.fov,
+        size: (w, h),
+        seed: a.seed,
+        max_depth: a.max_depth,
+        strategy: a.strategy,
+        light_select: a.light_select,
+        sampler: a.sampler,
+        split: a.split,
+        split_edges: !a.uniform_split,
+        photons: a.photons,
+        fork,
     }
-    // The estimators' version: a checkpoint resumes only in a relight that renders the same
-    // settings the same way.
-    key["estimator"] = crate::integrator::ESTIMATOR_VERSION.into();
-    key["photons"] = a.photons.into();
-    key["fork"] = fork.into();
-    let key = key.to_string();
+    .to_key_string();
     let film = match &a.resume {
         Some(p) => {
             let (film, k) = crate::render::checkpoint::load(p)?;

@@ -3,7 +3,7 @@
 //! decodes (none, RLE, ZIP, PIZ, PXR24, B44, B44A, DWAA, DWAB). HTJ2K and deep data are
 //! refused with a message naming the reason.
 
-use super::io::{EnvmapAttr, FileFormat, FileInfo, WriteOptions};
+use super::types::{EnvmapAttr, FileFormat, FileInfo, WriteOptions};
 use super::{atomic, Image, Limits};
 use crate::{Error, Result};
 use exr::meta::attribute::EnvironmentMap;

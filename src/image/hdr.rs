@@ -1,6 +1,6 @@
 //! Radiance RGBE `.hdr` files (Greg Ward's format), through the `image` crate's codec.
 
-use super::io::{FileFormat, FileInfo};
+use super::types::{FileFormat, FileInfo};
 use super::{atomic, Image, Limits};
 use crate::{Error, Result};
 use glam::Vec3;

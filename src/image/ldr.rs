@@ -1,7 +1,7 @@
 //! 8/16-bit images: PNG and JPEG in (sRGB decoded to linear), PNG out (tonemapped, sRGB encoded).
 
-use super::io::{FileFormat, FileInfo};
 use super::tonemap::{srgb_decode, to_srgb8, Tonemap};
+use super::types::{FileFormat, FileInfo};
 use super::{atomic, Image, Limits};
 use crate::{Error, Result};
 use glam::Vec3;

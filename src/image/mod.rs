@@ -8,6 +8,7 @@ pub mod io;
 pub mod ldr;
 pub mod pfm;
 pub mod tonemap;
+pub mod types;
 
 use glam::Vec3;
 

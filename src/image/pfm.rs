@@ -2,7 +2,7 @@
 //! whose sign gives the byte order (negative: little-endian), then raw f32 rows stored
 //! bottom-to-top. (Paul Debevec's PFM description.)
 
-use super::io::{FileFormat, FileInfo};
+use super::types::{FileFormat, FileInfo};
 use super::{atomic, Image, Limits};
 use crate::{Error, Result};
 use glam::Vec3;

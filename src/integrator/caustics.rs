@@ -131,7 +131,7 @@ impl Casters {
     /// of `u`). Returns `q` and the line's density per unit area of the plane across `dir`,
     /// [`Self::line_density`].
     pub fn sample_line(&self, dir: Vec3, u_k: f32, u: Vec2) -> (Vec3, f32) {
-        let (k, _, _) = self.choice.sample_discrete(u_k);
+        let k = self.choice.sample_discrete(u_k).index;
         let (c, r) = self.spheres[k];
         let (e1, e2) = orthonormal_basis(dir);
         let disk = concentric_disk(u) * r;

@@ -148,7 +148,7 @@ impl World {
     pub(super) fn punctual(&self, sf: &Surface, wo_l: Vec3, sigma: Vec3, rays: &mut u64) -> Vec3 {
         let mut sum = Vec3::ZERO;
         for pl in &self.scene.lights {
-            let (wi, dist, li) = pl.incident(sf.p);
+            let crate::light::punctual::Incident { wi, dist, li } = pl.incident(sf.p);
             let wi_l = sf.to_local(wi);
             if li == Vec3::ZERO || !sf.side_ok(wi, wi_l) {
                 continue;

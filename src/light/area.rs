@@ -78,7 +78,7 @@ impl AreaLights {
     #[inline]
     pub fn sample(&self, scene: &Scene, u_sel: f32, u: Vec2) -> Option<AreaSample> {
         let table = self.table.as_ref()?;
-        let (li, pmf, _) = table.sample(u_sel);
+        let crate::sampling::distrib::DiscreteSample { index: li, pmf, .. } = table.sample(u_sel);
         let tri = self.tris[li];
         let p = scene.mesh.positions(tri);
         let b = uniform_triangle(u);

@@ -172,7 +172,7 @@ impl FlatAlias {
     /// [`Self::sample`] reads first.
     #[inline(always)]
     fn first_bin(&self, u: Vec2) -> (usize, f32, usize, f32) {
-        let (row, _, ry) = self.rows.sample(u.y);
+        let crate::sampling::distrib::DiscreteSample { index: row, u_remapped: ry, .. } = self.rows.sample(u.y);
         let x = u.x * self.n as f32;
         let col = (x as usize).min(self.n - 1);
         (row, ry, col, x - col as f32)
@@ -489,7 +489,10 @@ impl EnvLight {
             }
             _ => {
                 let (x, row, plain, r) = match &self.sampler {
-                    TexelSampler::Cdf(d) => d.sample_discrete(u),
+                    TexelSampler::Cdf(d) => {
+                        let s = d.sample_discrete(u);
+                        (s.col, s.row, s.pmf, s.u_remapped)
+                    }
                     TexelSampler::Alias(a) => {
                         let (x, row, b, r) = a.sample(u);
                         (x, row, b.pmf, r)

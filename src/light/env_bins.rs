@@ -235,8 +235,10 @@ impl NormalBins {
     #[inline]
     pub fn sample(&self, bin: u32, u: Vec2) -> (usize, usize, usize, Vec2) {
         let c = self.c;
-        let (cx, row, r) = self.per_bin[bin as usize].sample_cell(u);
-        let (tx, ty, r) = self.in_cell[row * c + cx].sample_cell(r);
+        let cell = self.per_bin[bin as usize].sample_cell(u);
+        let (cx, row) = (cell.col, cell.row);
+        let texel = self.in_cell[row * c + cx].sample_cell(cell.u_remapped);
+        let (tx, ty, r) = (texel.col, texel.row, texel.u_remapped);
         let (face, cy) = self.c_div.div_rem(row as u32);
         let (face, cy) = (face as usize, cy as usize);
         (face, self.edge[cx] as usize + tx, self.edge[cy] as usize + ty, r)

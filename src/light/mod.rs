@@ -4,6 +4,7 @@
 pub mod area;
 pub mod env;
 pub mod env_bins;
+pub mod punctual;
 
 pub use env::{EnvLight, EnvLightOptions, EnvSample, Facing};
 

@@ -1,8 +1,8 @@
 //! Alias tables (Walker 1977; Vose 1991, "A linear algorithm for generating random numbers
 //! with a given distribution"): O(1) discrete sampling, 1D and 2D (marginal × conditional).
 
+use super::distrib::DiscreteSample;
 use super::rng::ONE_MINUS_EPSILON;
-use glam::Vec2;
 
 #[derive(Clone, Copy, Debug, Default)]
 struct Bin {
@@ -88,62 +88,21 @@ impl AliasTable {
         self.bins[i].pmf
     }
 
-    /// Chooses a bin: returns `(i, pmf, u_remapped)`.
+    /// Chooses a bin with probability `pmf(i)`.
     #[inline]
-    pub fn sample(&self, u: f32) -> (usize, f32, f32) {
+    pub fn sample(&self, u: f32) -> DiscreteSample {
         let n = self.bins.len();
         let x = u * n as f32;
         let i = (x as usize).min(n - 1);
         let f = (x - i as f32).clamp(0.0, ONE_MINUS_EPSILON);
         let b = self.bins[i];
         if f < b.q {
-            (i, b.pmf, (f / b.q).min(ONE_MINUS_EPSILON))
+            DiscreteSample { index: i, pmf: b.pmf, u_remapped: (f / b.q).min(ONE_MINUS_EPSILON) }
         } else {
             let a = b.alias as usize;
-            (a, self.bins[a].pmf, ((f - b.q) / (1.0 - b.q)).clamp(0.0, ONE_MINUS_EPSILON))
+            let u_remapped = ((f - b.q) / (1.0 - b.q)).clamp(0.0, ONE_MINUS_EPSILON);
+            DiscreteSample { index: a, pmf: self.bins[a].pmf, u_remapped }
         }
-    }
-}
-
-/// A 2D discrete distribution on an `nu × nv` grid: an alias table over rows, one per row.
-#[derive(Clone, Debug)]
-pub struct AliasTable2D {
-    nu: usize,
-    marginal: AliasTable,
-    rows: Vec<AliasTable>,
-}
-
-impl AliasTable2D {
-    /// Builds from `weights[row * nu + col]`.
-    pub fn new(weights: &[f32], nu: usize, nv: usize) -> Self {
-        assert!(nu > 0 && nv > 0 && weights.len() == nu * nv, "AliasTable2D: bad shape");
-        let rows: Vec<AliasTable> = weights.chunks_exact(nu).map(AliasTable::new).collect();
-        let sums: Vec<f32> = rows.iter().map(|r| r.sum() as f32).collect();
-        AliasTable2D { nu, marginal: AliasTable::new(&sums), rows }
-    }
-
-    /// True when every weight is 0.
-    pub fn is_zero(&self) -> bool {
-        self.marginal.is_zero()
-    }
-
-    /// Probability of cell `(col, row)`.
-    #[inline]
-    pub fn pmf(&self, col: usize, row: usize) -> f32 {
-        self.marginal.pmf(row) * self.rows[row].pmf(col)
-    }
-
-    /// Chooses a cell: returns `(col, row, pmf, u_remapped)`.
-    #[inline]
-    pub fn sample_discrete(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
-        let (row, pr, ry) = self.marginal.sample(u.y);
-        let (col, pc, rx) = self.rows[row].sample(u.x);
-        (col, row, pr * pc, Vec2::new(rx, ry))
-    }
-
-    /// Grid width.
-    pub fn nu(&self) -> usize {
-        self.nu
     }
 }
 
@@ -163,29 +122,12 @@ mod tests {
         let mut rem = vec![0u64; 8];
         let mut rng = Rng::new(9);
         for _ in 0..500_000 {
-            let (i, p, r) = t.sample(rng.next_f32());
+            let DiscreteSample { index: i, pmf: p, u_remapped: r } = t.sample(rng.next_f32());
             assert!((p as f64 - probs[i]).abs() < 1e-6 && p > 0.0);
             counts[i] += 1;
             rem[(r * 8.0) as usize] += 1;
         }
         assert!(chi2_discrete(&counts, &probs).p_value > 0.01);
         assert!(chi2_discrete(&rem, &[0.125; 8]).p_value > 0.01, "remapped u not uniform");
-    }
-
-    #[test]
-    fn alias_2d_matches_weights() {
-        let (nu, nv) = (6, 3);
-        let w: Vec<f32> = (0..nu * nv).map(|i| ((i * 5) % 7) as f32).collect();
-        let t = AliasTable2D::new(&w, nu, nv);
-        let total: f32 = w.iter().sum();
-        let probs: Vec<f64> = w.iter().map(|&x| (x / total) as f64).collect();
-        let mut counts = vec![0u64; nu * nv];
-        let mut rng = Rng::new(10);
-        for _ in 0..300_000 {
-            let (c, r, p, _) = t.sample_discrete(rng.next_vec2());
-            assert!((p - t.pmf(c, r)).abs() < 1e-7);
-            counts[r * nu + c] += 1;
-        }
-        assert!(chi2_discrete(&counts, &probs).p_value > 0.01);
     }
 }

@@ -190,19 +190,19 @@ impl Distribution1D {
         self.func[i]
     }
 
-    /// Chooses an interval with probability `pmf(i)`: returns `(i, pmf, u_remapped)`.
+    /// Chooses an interval with probability `pmf(i)`.
     #[inline]
-    pub fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
-        let (i, r) = sample_cdf_guided(&self.cdf, &self.guide, u);
-        (i, self.pmf(i), r)
+    pub fn sample_discrete(&self, u: f32) -> DiscreteSample {
+        let (index, u_remapped) = sample_cdf_guided(&self.cdf, &self.guide, u);
+        DiscreteSample { index, pmf: self.pmf(index), u_remapped }
     }
 
-    /// Samples `x` in [0, 1) with density `pdf(x) = n · pmf(⌊x n⌋)`: returns `(x, pdf, i)`.
+    /// Samples `x` in [0, 1) with density `pdf(x) = n · pmf(⌊x n⌋)`.
     #[inline]
-    pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
+    pub fn sample_continuous(&self, u: f32) -> ContinuousSample {
         let (i, r) = sample_cdf_guided(&self.cdf, &self.guide, u);
         let n = self.len() as f32;
-        (((i as f32 + r) / n).min(ONE_MINUS_EPSILON), self.pmf(i) * n, i)
+        ContinuousSample { x: ((i as f32 + r) / n).min(ONE_MINUS_EPSILON), pdf: self.pmf(i) * n, index: i }
     }
 
     /// Density of [`Self::sample_continuous`] at `x`.
@@ -301,17 +301,17 @@ impl Distribution2D {
         crate::mem::prefetch(self.pmf.as_ptr().wrapping_add(row * self.nu + col));
     }
 
-    /// Chooses a cell: returns `(col, row, pmf, u_remapped)`.
+    /// Chooses a cell with probability `pmf(col, row)`.
     #[inline]
-    pub fn sample_discrete(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
-        let (col, row, r) = self.sample_cell(u);
-        (col, row, self.pmf(col, row), r)
+    pub fn sample_discrete(&self, u: Vec2) -> CellSample {
+        let c = self.sample_cell(u);
+        CellSample { col: c.col, row: c.row, pmf: self.pmf(c.col, c.row), u_remapped: c.u_remapped }
     }
 
     /// [`Self::sample_discrete`] without reading the cell's pmf (a cache miss on large grids,
-    /// wasted when the caller does not need it): `(col, row, u_remapped)`.
+    /// wasted when the caller does not need it).
     #[inline]
-    pub fn sample_cell(&self, u: Vec2) -> (usize, usize, Vec2) {
+    pub fn sample_cell(&self, u: Vec2) -> Cell {
         let (row, ry) = sample_cdf_guided(&self.marginal.cdf, &self.marginal.guide, u.y);
         let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
         let g = self.row_guide + 1;
@@ -320,15 +320,16 @@ impl Distribution2D {
         // never picks (`sample_cdf`), unless every weight is 0: only then is the conditional
         // CDF of the chosen row that of no function.
         let (col, rx) = if self.is_zero() { (0, u.x) } else { sample_cdf_guided(cdf, guide, u.x) };
-        (col, row, Vec2::new(rx, ry))
+        Cell { col, row, u_remapped: Vec2::new(rx, ry) }
     }
 
-    /// Samples a point of [0, 1)² with density `nu · nv · pmf` of its cell: `(uv, pdf)`.
+    /// Samples a point of [0, 1)² with density `nu · nv · pmf` of its cell.
     #[inline]
-    pub fn sample_continuous(&self, u: Vec2) -> (Vec2, f32) {
-        let (c, r, pmf, rem) = self.sample_discrete(u);
+    pub fn sample_continuous(&self, u: Vec2) -> PointSample {
+        let s = self.sample_discrete(u);
+        let (c, r, rem) = (s.col, s.row, s.u_remapped);
         let uv = Vec2::new((c as f32 + rem.x) / self.nu as f32, (r as f32 + rem.y) / self.nv as f32);
-        (uv.min(Vec2::splat(ONE_MINUS_EPSILON)), pmf * (self.nu * self.nv) as f32)
+        PointSample { uv: uv.min(Vec2::splat(ONE_MINUS_EPSILON)), pdf: s.pmf * (self.nu * self.nv) as f32 }
     }
 
     /// Density of [`Self::sample_continuous`] at `uv`.
@@ -338,6 +339,61 @@ impl Distribution2D {
         let r = ((uv.y * self.nv as f32) as usize).min(self.nv - 1);
         self.pmf(c, r) * (self.nu * self.nv) as f32
     }
+}
+
+/// An interval chosen from a 1D distribution (or a bin from an alias table).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DiscreteSample {
+    /// The interval.
+    pub index: usize,
+    /// Its probability.
+    pub pmf: f32,
+    /// The random number, rescaled to [0, 1) within the interval: free for another use.
+    pub u_remapped: f32,
+}
+
+/// A point of [0, 1) from a 1D distribution's piecewise-constant density.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContinuousSample {
+    /// The point.
+    pub x: f32,
+    /// Its density.
+    pub pdf: f32,
+    /// The interval it lies in.
+    pub index: usize,
+}
+
+/// A cell chosen from a 2D distribution, without its probability ([`Distribution2D::sample_cell`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cell {
+    /// Column.
+    pub col: usize,
+    /// Row.
+    pub row: usize,
+    /// The random numbers, rescaled to [0, 1)² within the cell.
+    pub u_remapped: Vec2,
+}
+
+/// A cell chosen from a 2D distribution, with its probability.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CellSample {
+    /// Column.
+    pub col: usize,
+    /// Row.
+    pub row: usize,
+    /// Its probability.
+    pub pmf: f32,
+    /// The random numbers, rescaled to [0, 1)² within the cell.
+    pub u_remapped: Vec2,
+}
+
+/// A point of [0, 1)² from a 2D distribution's piecewise-constant density.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointSample {
+    /// The point.
+    pub uv: Vec2,
+    /// Its density.
+    pub pdf: f32,
 }
 
 #[cfg(test)]
@@ -354,7 +410,7 @@ mod tests {
         let total: f64 = (0..w.len()).map(|i| d.pmf(i) as f64).sum();
         assert!((0..w.len()).all(|i| d.pmf(i).is_finite()), "{:?}", (0..w.len()).map(|i| d.pmf(i)).collect::<Vec<_>>());
         assert!((total - 1.0).abs() < 1e-3, "Σ pmf = {total}");
-        let (i, p, _) = d.sample_discrete(0.5);
+        let DiscreteSample { index: i, pmf: p, .. } = d.sample_discrete(0.5);
         assert!(i == 1 && p.is_finite() && p > 0.0, "{i} {p}");
     }
 
@@ -416,7 +472,7 @@ mod tests {
             let u = rng.next_vec2();
             let (row, ry) = sample_cdf(&d.marginal.cdf, u.y);
             let (col, rx) = sample_cdf(&d.cond_cdf[row * (nu + 1)..(row + 1) * (nu + 1)], u.x);
-            let (c, r, rem) = d.sample_cell(u);
+            let Cell { col: c, row: r, u_remapped: rem } = d.sample_cell(u);
             assert_eq!((c, r, rem.x.to_bits(), rem.y.to_bits()), (col, row, rx.to_bits(), ry.to_bits()));
         }
     }
@@ -432,7 +488,7 @@ mod tests {
         let mut rng = Rng::new(1);
         let mut counts = vec![0u64; w.len()];
         for _ in 0..500_000 {
-            let (i, p, r) = d.sample_discrete(rng.next_f32());
+            let DiscreteSample { index: i, pmf: p, u_remapped: r } = d.sample_discrete(rng.next_f32());
             assert!(p > 0.0 && (0.0..1.0).contains(&r));
             counts[i] += 1;
         }
@@ -446,9 +502,9 @@ mod tests {
         let mut rng = Rng::new(2);
         let mut rem = vec![0u64; 10];
         for _ in 0..100_000 {
-            let (x, pdf, _) = d.sample_continuous(rng.next_f32());
+            let ContinuousSample { x, pdf, .. } = d.sample_continuous(rng.next_f32());
             assert!((pdf - d.pdf_continuous(x)).abs() < 1e-6);
-            let (_, _, r) = d.sample_discrete(rng.next_f32());
+            let r = d.sample_discrete(rng.next_f32()).u_remapped;
             rem[(r * 10.0) as usize] += 1;
         }
         let res = chi2_discrete(&rem, &[0.1; 10]);
@@ -477,7 +533,7 @@ mod tests {
         let mut us: Vec<f32> = d.marginal.cdf.iter().copied().filter(|&c| c < 1.0).collect();
         us.extend((0..20_000).map(|_| rng.next_f32()));
         for (k, uy) in us.into_iter().enumerate() {
-            let (c, r, _) = d.sample_cell(Vec2::new(rng.next_f32(), uy));
+            let Cell { col: c, row: r, .. } = d.sample_cell(Vec2::new(rng.next_f32(), uy));
             assert!(d.pmf(c, r) > 0.0, "sample {k}: u.y = {uy} chose ({c}, {r})");
         }
     }
@@ -492,7 +548,7 @@ mod tests {
         let mut counts = vec![0u64; nu * nv];
         let mut rng = Rng::new(3);
         for _ in 0..500_000 {
-            let (c, r, p, _) = d.sample_discrete(rng.next_vec2());
+            let CellSample { col: c, row: r, pmf: p, .. } = d.sample_discrete(rng.next_vec2());
             assert!((p - d.pmf(c, r)).abs() < 1e-7 && p > 0.0);
             counts[r * nu + c] += 1;
         }
