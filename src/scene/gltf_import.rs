@@ -107,32 +107,19 @@ fn fmt_err(path: &Path, m: impl std::fmt::Display) -> Error {
     Error::format(path, m.to_string())
 }
 
-/// Decodes standard base64 (for `data:` URIs).
+/// Decodes the base64 of a `data:` URI (RFC 4648, the standard alphabet or the URL-safe one,
+/// padding optional, white space ignored), with the `base64` crate.
 fn base64_decode(s: &str) -> Option<Vec<u8>> {
-    let val = |c: u8| -> Option<u32> {
-        Some(match c {
-            b'A'..=b'Z' => (c - b'A') as u32,
-            b'a'..=b'z' => (c - b'a' + 26) as u32,
-            b'0'..=b'9' => (c - b'0' + 52) as u32,
-            b'+' | b'-' => 62,
-            b'/' | b'_' => 63,
-            _ => return None,
-        })
-    };
-    let mut out = Vec::with_capacity(s.len() * 3 / 4);
-    let (mut acc, mut bits) = (0u32, 0);
-    for &c in s.as_bytes() {
-        if c == b'=' || c.is_ascii_whitespace() {
-            continue;
-        }
-        acc = (acc << 6) | val(c)?;
-        bits += 6;
-        if bits >= 8 {
-            bits -= 8;
-            out.push((acc >> bits) as u8);
-        }
-    }
-    Some(out)
+    use base64::engine::{DecodePaddingMode, GeneralPurpose, GeneralPurposeConfig};
+    use base64::Engine as _;
+    let lenient = GeneralPurposeConfig::new()
+        .with_decode_padding_mode(DecodePaddingMode::Indifferent)
+        .with_decode_allow_trailing_bits(true);
+    let clean: String = s.chars().filter(|c| !c.is_ascii_whitespace()).collect();
+    GeneralPurpose::new(&base64::alphabet::STANDARD, lenient)
+        .decode(&clean)
+        .or_else(|_| GeneralPurpose::new(&base64::alphabet::URL_SAFE, lenient).decode(&clean))
+        .ok()
 }
 
 /// Resolves a URI to bytes: `data:` URIs, or a file relative to the model's folder. Refuses
@@ -159,22 +146,10 @@ fn load_uri(uri: &str, base: &Path, path: &Path, opts: &ImportOptions) -> Result
     std::fs::read(&full).map_err(|e| Error::io(full, e))
 }
 
+/// A URI's percent-encoded bytes decoded (RFC 3986; an invalid escape is kept as it is),
+/// as text.
 fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%' && i + 2 < b.len() {
-            if let Ok(v) = u8::from_str_radix(std::str::from_utf8(&b[i + 1..i + 3]).unwrap_or("zz"), 16) {
-                out.push(v);
-                i += 3;
-                continue;
-            }
-        }
-        out.push(b[i]);
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
+    percent_encoding::percent_decode_str(s).decode_utf8_lossy().into_owned()
 }
 
 /// Parses the glTF document, checking `extensionsRequired`: extensions we do not support are
@@ -997,6 +972,23 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn data_uris_and_percent_escapes_decode() {
+        let bytes: Vec<u8> = (0u8..=255).collect();
+        use base64::Engine as _;
+        let std = base64::engine::general_purpose::STANDARD.encode(&bytes);
+        let url = base64::engine::general_purpose::URL_SAFE_NO_PAD.encode(&bytes);
+        assert_eq!(base64_decode(&std).as_deref(), Some(&bytes[..]));
+        assert_eq!(base64_decode(&url).as_deref(), Some(&bytes[..]), "URL-safe, unpadded");
+        let wrapped: String =
+            std.as_bytes().chunks(76).map(|c| std::str::from_utf8(c).unwrap()).collect::<Vec<_>>().join("\r\n");
+        assert_eq!(base64_decode(&wrapped).as_deref(), Some(&bytes[..]), "line breaks");
+        assert_eq!(base64_decode("AAEC").as_deref(), Some(&[0u8, 1, 2][..]));
+        assert_eq!(base64_decode("A*EC"), None);
+        assert_eq!(percent_decode("my%20model/tex%C3%A9.png"), "my model/texé.png");
+        assert_eq!(percent_decode("100%zz%2"), "100%zz%2", "invalid escapes stay as they are");
+    }
+
     use super::*;
 
     /// A texture made from the image's bytes holds, texel by texel, the bits of the f32 path

@@ -6,6 +6,8 @@ use relight::image::Image;
 use std::path::PathBuf;
 use std::process::Command;
 
+pub mod render;
+
 /// The colour of the dominant axis of `d`, as in the reference scripts' `make_test_env.py`:
 /// +X red, -X cyan, +Y green, -Y magenta, +Z blue, -Z yellow.
 pub fn axis_colour(d: Vec3) -> Vec3 {
