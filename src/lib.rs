@@ -1,11 +1,13 @@
 //! relight: a CPU path tracer for image-based lighting.
 //!
-//! The library does the work; the `relight` binary (see `cli`) parses arguments and reports.
+//! The library does the work; the `relight` binary (`src/main.rs`, `src/cli/`) parses
+//! arguments and reports.
 //! Data flow: probe file → [`image`] → [`probe`] (cube map) → [`light`] (environment light with
 //! importance sampling over every texel) → integrator.
 
 // Index loops over colour channels and CDF entries read better than iterator chains here.
 #![allow(clippy::needless_range_loop)]
+#![warn(missing_docs)]
 
 pub mod error;
 pub mod image;
@@ -13,7 +15,6 @@ pub mod image;
 pub use error::{Error, Result};
 pub mod accel;
 pub mod bsdf;
-pub mod cli;
 pub mod compare;
 pub mod cube;
 pub mod intdiv;

@@ -2,12 +2,12 @@
 
 use super::heading;
 use super::render::parse_size;
-use crate::compare::report::{convergence_plots, grid_png, markdown, Report};
-use crate::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
-use crate::image::io::{read_image, write_image, WriteOptions};
-use crate::integrator::{Background, Settings, Strategy, World};
-use crate::light::{EnvLight, EnvLightOptions, LightSelect};
-use crate::render::{render, RenderOptions};
+use relight::compare::report::{convergence_plots, grid_png, markdown, Report};
+use relight::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
+use relight::image::io::{read_image, write_image, WriteOptions};
+use relight::integrator::{Background, Settings, Strategy, World};
+use relight::light::{EnvLight, EnvLightOptions, LightSelect};
+use relight::render::{render, RenderOptions};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -74,8 +74,8 @@ pub struct CompareArgs {
     /// Independent random numbers by default, so that the fitted slopes measure each
     /// strategy's Monte Carlo rate (-1); Owen-scrambled Sobol converges faster than -1 on
     /// smooth integrands.
-    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Random, help_heading = heading::ADVANCED)]
-    pub sampler: crate::sampling::sobol::SamplerKind,
+    #[arg(long, value_enum, default_value_t = relight::sampling::sobol::SamplerKind::Random, help_heading = heading::ADVANCED)]
+    pub sampler: relight::sampling::sobol::SamplerKind,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub limits: super::ImageLimitArgs,
@@ -107,7 +107,7 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
-    crate::image::io::check_output(&a.output.join("grid.png"))
+    relight::image::io::check_output(&a.output.join("grid.png"))
         .with_context(|| format!("{}: cannot write in the output folder", a.output.display()))?;
     let limits = a.limits.limits();
     let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
@@ -203,7 +203,7 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
                     let r = render(&world, &cam, &o);
                     bar.inc(ref_spp as u64);
                     write_image(&ref_path, &r.image, &WriteOptions::default())?;
-                    crate::image::atomic::write_bytes_atomic(
+                    relight::image::atomic::write_bytes_atomic(
                         &key_path,
                         serde_json::to_string_pretty(&key)?.as_bytes(),
                     )?;
@@ -230,7 +230,7 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
         reports.push(rep);
     }
     bar.finish_and_clear();
-    let refs: Vec<(String, &crate::image::Image, f64)> =
+    let refs: Vec<(String, &relight::image::Image, f64)> =
         images.iter().zip(&reports).map(|((n, i), r)| (n.clone(), i, r.errors.rel_mse)).collect();
     grid_png(&a.output.join("grid.png"), &reference, &refs, a.display.exposure, a.display.tonemap)?;
     convergence_plots(&a.output.join("convergence.png"), &a.output.join("convergence.svg"), &reports)?;
@@ -251,7 +251,7 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
     } else {
         report
     };
-    crate::image::atomic::write_bytes_atomic(
+    relight::image::atomic::write_bytes_atomic(
         &a.output.join("report.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;

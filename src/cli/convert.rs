@@ -1,13 +1,13 @@
 //! `relight convert`.
 
 use super::warn_sanitized;
-use crate::image::io::{write_image, EnvmapAttr, WriteOptions};
-use crate::image::tonemap::Tonemap;
-use crate::probe::layout::{cube_to_cross, face_image, face_paths};
-use crate::probe::mapping::{HCROSS, VCROSS};
-use crate::probe::resample::{cube_to_image, cube_to_strip, to_cube};
-use crate::probe::source::Source;
-use crate::probe::{read_probe_source, CubeMap, InputMapping, Mapping};
+use relight::image::io::{write_image, EnvmapAttr, WriteOptions};
+use relight::image::tonemap::Tonemap;
+use relight::probe::layout::{cube_to_cross, face_image, face_paths};
+use relight::probe::mapping::{HCROSS, VCROSS};
+use relight::probe::resample::{cube_to_image, cube_to_strip, to_cube};
+use relight::probe::source::Source;
+use relight::probe::{read_probe_source, CubeMap, InputMapping, Mapping};
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
@@ -69,7 +69,7 @@ pub struct ConvertArgs {
 }
 
 /// Writes `cube` to `out` in mapping `to` (already rotated and scaled).
-pub fn write_probe(cube: &CubeMap, to: Mapping, out: &Path, tonemap: Tonemap) -> crate::Result<Vec<PathBuf>> {
+pub fn write_probe(cube: &CubeMap, to: Mapping, out: &Path, tonemap: Tonemap) -> relight::Result<Vec<PathBuf>> {
     let n = cube.size();
     let opts = WriteOptions { tonemap, ..Default::default() };
     match to {
@@ -119,7 +119,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         _ => vec![a.output.clone()],
     };
     for o in &outputs {
-        crate::image::io::check_output(o)?;
+        relight::image::io::check_output(o)?;
     }
     let src = read_probe_source(&a.input, a.from, &limits)?;
     warn_sanitized(&src.path, src.raw.bad);

@@ -1,8 +1,8 @@
 //! `relight info`.
 
 use super::warn_sanitized;
-use crate::probe::stats::probe_info;
-use crate::probe::{read_probe_source, InputMapping};
+use relight::probe::stats::probe_info;
+use relight::probe::{read_probe_source, InputMapping};
 use anyhow::Result;
 use std::path::PathBuf;
 

@@ -89,8 +89,8 @@ pub struct SceneArgs {
     #[arg(long, value_name = "FILE", help_heading = heading::LIGHTING)]
     pub probe: Option<std::path::PathBuf>,
     /// The probe's mapping (see `relight convert --help`).
-    #[arg(long, value_enum, value_name = "MAPPING", default_value_t = crate::probe::InputMapping::Auto, help_heading = heading::LIGHTING)]
-    pub probe_mapping: crate::probe::InputMapping,
+    #[arg(long, value_enum, value_name = "MAPPING", default_value_t = relight::probe::InputMapping::Auto, help_heading = heading::LIGHTING)]
+    pub probe_mapping: relight::probe::InputMapping,
     /// Rotate the probe about +Y by DEG degrees (counter-clockwise seen from above).
     #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_negative_numbers = true, help_heading = heading::LIGHTING)]
     pub rotate_y: f32,
@@ -131,9 +131,9 @@ impl SceneArgs {
     /// Loads the scene and the probe (the built-in ones by default).
     pub fn load(
         &self,
-        limits: &crate::image::Limits,
+        limits: &relight::image::Limits,
         scene_limits: &SceneLimitArgs,
-    ) -> anyhow::Result<(crate::scene::Scene, crate::probe::CubeMap)> {
+    ) -> anyhow::Result<(relight::scene::Scene, relight::probe::CubeMap)> {
         render::load_scene_and_probe(
             self.scene.as_deref(),
             self.probe.as_deref(),
@@ -145,7 +145,7 @@ impl SceneArgs {
     }
 
     /// The camera these flags choose for `scene` at image aspect `aspect`.
-    pub fn camera(&self, scene: &crate::scene::Scene, aspect: f32) -> anyhow::Result<crate::scene::Camera> {
+    pub fn camera(&self, scene: &relight::scene::Scene, aspect: f32) -> anyhow::Result<relight::scene::Camera> {
         render::choose_camera(
             scene,
             self.camera.as_deref(),
@@ -164,8 +164,8 @@ pub struct DisplayArgs {
     #[arg(long, value_name = "EV", default_value_t = 0.0, allow_negative_numbers = true, help_heading = heading::OUTPUT)]
     pub exposure: f32,
     /// Tonemap for PNG output.
-    #[arg(long, value_enum, default_value_t = crate::image::tonemap::Tonemap::KhronosNeutral, help_heading = heading::OUTPUT)]
-    pub tonemap: crate::image::tonemap::Tonemap,
+    #[arg(long, value_enum, default_value_t = relight::image::tonemap::Tonemap::KhronosNeutral, help_heading = heading::OUTPUT)]
+    pub tonemap: relight::image::tonemap::Tonemap,
 }
 
 impl DisplayArgs {
@@ -189,8 +189,8 @@ pub struct ImageLimitArgs {
 
 impl ImageLimitArgs {
     /// The limits in force.
-    pub fn limits(&self) -> crate::image::Limits {
-        let mut l = crate::image::Limits::from_env();
+    pub fn limits(&self) -> relight::image::Limits {
+        let mut l = relight::image::Limits::from_env();
         if let Some(m) = self.max_pixels {
             l.max_pixels = m;
         }
@@ -216,8 +216,8 @@ pub struct SceneLimitArgs {
 
 impl SceneLimitArgs {
     /// The scene caps in force.
-    pub fn scene_limits(&self) -> crate::scene::gltf_import::SceneLimits {
-        let mut l = crate::scene::gltf_import::SceneLimits::from_env();
+    pub fn scene_limits(&self) -> relight::scene::gltf_import::SceneLimits {
+        let mut l = relight::scene::gltf_import::SceneLimits::from_env();
         if let Some(t) = self.max_triangles {
             l.max_triangles = t;
         }
@@ -259,7 +259,7 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::Threa
 pub const MAX_THREADS: usize = 1024;
 
 /// Prints a warning about sanitised values, if any.
-pub(crate) fn warn_sanitized(path: &std::path::Path, c: crate::image::SanitizeCounts) {
+pub(crate) fn warn_sanitized(path: &std::path::Path, c: relight::image::SanitizeCounts) {
     if c.total() > 0 {
         note!(
             "warning: {}: replaced {} NaN, {} infinite and {} negative channel values by 0",

@@ -1,15 +1,15 @@
 //! `relight render`.
 
 use super::heading;
-use crate::image::io::{decode_image, write_image, WriteOptions};
-use crate::integrator::{Background, Settings, Strategy, World};
-use crate::light::{EnvLight, EnvLightOptions, LightSelect};
-use crate::probe::load::probe_from_image;
-use crate::probe::{read_probe_source, InputMapping};
-use crate::render::RenderOptions;
-use crate::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
-use crate::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
-use crate::scene::Camera;
+use relight::image::io::{decode_image, write_image, WriteOptions};
+use relight::integrator::{Background, Settings, Strategy, World};
+use relight::light::{EnvLight, EnvLightOptions, LightSelect};
+use relight::probe::load::probe_from_image;
+use relight::probe::{read_probe_source, InputMapping};
+use relight::render::RenderOptions;
+use relight::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
+use relight::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
+use relight::scene::Camera;
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
 use std::path::{Path, PathBuf};
@@ -91,8 +91,8 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = LightSelect::Power, help_heading = heading::ADVANCED, hide_short_help = true)]
     pub light_select: LightSelect,
     /// Random numbers: Owen-scrambled Sobol for the 2D dimensions, or independent random.
-    #[arg(long, value_enum, default_value_t = crate::sampling::sobol::SamplerKind::Sobol, help_heading = heading::ADVANCED, hide_short_help = true)]
-    pub sampler: crate::sampling::sobol::SamplerKind,
+    #[arg(long, value_enum, default_value_t = relight::sampling::sobol::SamplerKind::Sobol, help_heading = heading::ADVANCED, hide_short_help = true)]
+    pub sampler: relight::sampling::sobol::SamplerKind,
     /// Paths per camera sample (1 to 64).
     ///
     /// Each camera ray's first hit is shaded by N paths (N light samples and N BSDF samples
@@ -125,7 +125,7 @@ pub struct RenderArgs {
     /// light, and the path tracer leaves those paths out, so the sun's reflection on the
     /// ground arrives as a smooth caustic instead of fireflies. A pilot aims the photons and
     /// turns them off where under 3% of them reach the camera.
-    #[arg(long, default_value_t = crate::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N", allow_negative_numbers = true, help_heading = heading::ADVANCED, hide_short_help = true)]
+    #[arg(long, default_value_t = relight::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N", allow_negative_numbers = true, help_heading = heading::ADVANCED, hide_short_help = true)]
     pub photons: f32,
     /// Samples per pixel per progressive pass (checkpoints and time limits act between passes).
     #[arg(allow_negative_numbers = true, long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
@@ -168,7 +168,7 @@ impl RenderArgs {
             }
         }
         parse_background(&self.background)?;
-        crate::image::io::check_output(&self.output)?;
+        relight::image::io::check_output(&self.output)?;
         Ok(size)
     }
 }
@@ -219,9 +219,9 @@ pub(crate) fn load_scene_and_probe(
     probe: Option<&Path>,
     mapping: InputMapping,
     allow_outside: bool,
-    limits: &crate::image::Limits,
-    scene_limits: crate::scene::gltf_import::SceneLimits,
-) -> Result<(crate::scene::Scene, crate::probe::CubeMap)> {
+    limits: &relight::image::Limits,
+    scene_limits: relight::scene::gltf_import::SceneLimits,
+) -> Result<(relight::scene::Scene, relight::probe::CubeMap)> {
     let opts = ImportOptions { allow_outside, limits: Some(scene_limits) };
     let scene = match scene {
         Some(p) => import_gltf(p, &opts)?,
@@ -245,7 +245,7 @@ pub(crate) fn load_scene_and_probe(
 /// The camera: `--camera` by index or name, else the scene's first, else one that frames the
 /// model; then `--eye/--target` and `--fov` overrides.
 pub(crate) fn choose_camera(
-    scene: &crate::scene::Scene,
+    scene: &relight::scene::Scene,
     camera: Option<&str>,
     eye: Option<&str>,
     target: Option<&str>,
@@ -362,7 +362,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         progress: !a.quiet,
     };
     // Everything that changes the image: a checkpoint only resumes the same render.
-    let key = crate::render::checkpoint::RenderKey {
+    let key = relight::render::checkpoint::RenderKey {
         scene: a.input.scene.as_deref(),
         probe: a.input.probe.as_deref(),
         probe_mapping: a.input.probe_mapping,
@@ -385,23 +385,23 @@ pub fn run(a: RenderArgs) -> Result<()> {
     .to_key_string();
     let film = match &a.resume {
         Some(p) => {
-            let (film, k) = crate::render::checkpoint::load(p)?;
+            let (film, k) = relight::render::checkpoint::load(p)?;
             if k != key {
                 bail!("{}: the checkpoint was made with other settings, or by a relight that renders them differently; resume with the same scene, probe and flags as the interrupted render, and the same relight (it has {k})", p.display());
             }
             note!("resuming {} at {} spp", p.display(), film.spp);
             film
         }
-        None => crate::render::Film::new(w, h),
+        None => relight::render::Film::new(w, h),
     };
-    let stop: crate::render::StopFlag = Default::default();
+    let stop: relight::render::StopFlag = Default::default();
     {
         let stop = stop.clone();
         if let Err(e) = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst)) {
             note!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
         }
     }
-    let res = pool.install(|| crate::render::render_from(&world, &cam, &ropts, film, Some(&stop)));
+    let res = pool.install(|| relight::render::render_from(&world, &cam, &ropts, film, Some(&stop)));
     write_image(
         &a.output,
         &res.image,
@@ -409,7 +409,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     )?;
     let ckpt = PathBuf::from(format!("{}.ckpt", a.output.display()));
     if res.stopped_early {
-        crate::render::checkpoint::save(&ckpt, &res.film, &key)?;
+        relight::render::checkpoint::save(&ckpt, &res.film, &key)?;
     } else if a.resume.as_deref() == Some(ckpt.as_path()) {
         let _ = std::fs::remove_file(&ckpt);
     }

@@ -1,8 +1,8 @@
 //! `relight tonemap`.
 
 use super::heading;
-use crate::image::io::{read_image, write_image, WriteOptions};
-use crate::image::tonemap::auto_exposure;
+use relight::image::io::{read_image, write_image, WriteOptions};
+use relight::image::tonemap::auto_exposure;
 use anyhow::{bail, Result};
 use std::path::PathBuf;
 
@@ -45,7 +45,7 @@ pub fn run(a: TonemapArgs) -> Result<()> {
     if !is_png {
         bail!("{}: relight tonemap writes PNG; for a linear format use `relight convert`", a.output.display());
     }
-    crate::image::io::check_output(&a.output)?;
+    relight::image::io::check_output(&a.output)?;
     let (mut img, _) = read_image(&a.input, &a.limits.limits())?;
     super::warn_sanitized(&a.input, img.sanitize());
     let auto = if a.auto_exposure { auto_exposure(&img.pixels) } else { 0.0 };
