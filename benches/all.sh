@@ -32,8 +32,9 @@ cargo build --release -q
 # 1. Ray kernel and memory against Embree 4 (one core, then two threads).
 step bash benches/embree.sh 1
 step bash benches/embree.sh 2
-# 2. Environment sampling and probe conversion.
+# 2. Environment sampling and probe conversion; the Sobol sampler against sobol_burley.
 step cargo bench --bench probe
+step cargo bench --bench sampler
 # 3. Renderer throughput (demo and FlightHelmet).
 step cargo bench --bench render
 # 4. End to end against Mitsuba 3, the same triangles, at three error levels, one core and

@@ -2,13 +2,13 @@
 
 use super::heading;
 use super::render::parse_size;
+use anyhow::{bail, Context, Result};
 use relight::compare::report::{convergence_plots, grid_png, markdown, Report};
 use relight::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
 use relight::image::io::{read_image, write_image, WriteOptions};
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::render::{render, RenderOptions};
-use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -1,6 +1,7 @@
 //! `relight convert`.
 
 use super::warn_sanitized;
+use anyhow::Result;
 use relight::image::io::{write_image, EnvmapAttr, WriteOptions};
 use relight::image::tonemap::Tonemap;
 use relight::probe::layout::{cube_to_cross, face_image, face_paths};
@@ -8,7 +9,6 @@ use relight::probe::mapping::{HCROSS, VCROSS};
 use relight::probe::resample::{cube_to_image, cube_to_strip, to_cube};
 use relight::probe::source::Source;
 use relight::probe::{read_probe_source, CubeMap, InputMapping, Mapping};
-use anyhow::Result;
 use std::path::{Path, PathBuf};
 
 /// Convert a light probe between mappings and file formats

@@ -1,9 +1,9 @@
 //! `relight info`.
 
 use super::warn_sanitized;
+use anyhow::Result;
 use relight::probe::stats::probe_info;
 use relight::probe::{read_probe_source, InputMapping};
-use anyhow::Result;
 use std::path::PathBuf;
 
 /// Print facts about a light probe: size, mapping, range, power, brightest direction.

@@ -1,6 +1,8 @@
 //! `relight render`.
 
 use super::heading;
+use anyhow::{bail, Context, Result};
+use glam::Vec3;
 use relight::image::io::{decode_image, write_image, WriteOptions};
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
@@ -10,8 +12,6 @@ use relight::render::RenderOptions;
 use relight::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
 use relight::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
 use relight::scene::Camera;
-use anyhow::{bail, Context, Result};
-use glam::Vec3;
 use std::path::{Path, PathBuf};
 
 /// Render a glTF model lit by a light probe (no arguments: the built-in demo)

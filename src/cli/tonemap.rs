@@ -1,9 +1,9 @@
 //! `relight tonemap`.
 
 use super::heading;
+use anyhow::{bail, Result};
 use relight::image::io::{read_image, write_image, WriteOptions};
 use relight::image::tonemap::auto_exposure;
-use anyhow::{bail, Result};
 use std::path::PathBuf;
 
 /// Turn a linear image (a render's EXR, PFM or HDR) into a viewable PNG
