@@ -200,10 +200,7 @@ impl World {
                     ps.beta /= fork as f32;
                     *rng = rng.fork(0, fork);
                 }
-                let cut = st.caustics
-                    && ps.depth == 2
-                    && sf.bsdf.caster_alpha().is_some_and(|a| start.sf.bsdf.receives_from(a))
-                    && self.casters.as_ref().is_some_and(|c| c.contains(sf.p));
+                let cut = st.caustics && ps.depth == 2 && self.photons_carry_lobe(sf, start.sf);
                 // At the surface of segment `depth`, its emission and punctual lights counted.
                 // Next-event estimation.
                 let staged = first.filter(|_| ps.depth == 1);
@@ -230,22 +227,14 @@ impl World {
                 if !sf.side_ok(wi, s.wi_l) {
                     break;
                 }
-                escape = cut.then(|| {
-                    let d = sf.bsdf.eval_diffuse(ps.wo_l, s.wi_l);
-                    let share = |f: f32, d: f32| if f > 0.0 { (d / f).min(1.0) } else { 0.0 };
-                    Vec3::new(share(s.f.x, d.x), share(s.f.y, d.y), share(s.f.z, d.z))
-                });
+                escape = cut.then(|| escape_share(sf, ps.wo_l, &s));
                 ps.beta *= s.f * (s.wi_l.z.abs() / s.pdf);
                 if ps.beta == Vec3::ZERO || !ps.beta.is_finite() {
                     break;
                 }
                 sharp = FORKS && sharp && sf.bsdf.only_glossy() && sf.bsdf.caster_alpha().is_some();
-                if ps.depth + 1 >= st.rr_depth {
-                    let q = ps.beta.max_element().min(0.95);
-                    if rng.next_1d() >= q {
-                        break;
-                    }
-                    ps.beta /= q;
+                if ps.depth + 1 >= st.rr_depth && !survives_roulette(&mut ps.beta, rng) {
+                    break;
                 }
                 ps.sigma = sf.medium_after(wi, ps.sigma);
                 ps.prev_pdf = s.pdf;
@@ -270,10 +259,7 @@ impl World {
                 owned = self.surface(hit.tri, hit.uv, ps.wo);
                 sf = &owned;
                 if sf.emission != Vec3::ZERO {
-                    // Emitters that light sampling cannot pick (unlit surfaces) always count in full.
-                    let pl = self.area_pdf_solid(hit.tri, ps.prev_p, sf.p, sf.ng);
-                    let w = if pl <= 0.0 { 1.0 } else { mis_weight(strategy, Technique::Bsdf, ps.prev_pdf, pl) };
-                    l += ps.beta * sf.emission * w;
+                    l += self.emission_found(hit.tri, sf, &ps, strategy);
                 }
                 if ps.depth >= st.max_depth || sf.unlit {
                     break;
@@ -296,6 +282,25 @@ impl World {
         l
     }
 
+    /// Whether the photons carry the light that caster `sf`'s glossy lobe reflects onto the
+    /// camera ray's hit `receiver` ([`super::caustics`]): then light sampling at `sf` is for
+    /// its other lobes, and a ray that leaves it brings back only their share.
+    #[inline]
+    fn photons_carry_lobe(&self, sf: &Surface, receiver: &Surface) -> bool {
+        sf.bsdf.caster_alpha().is_some_and(|a| receiver.bsdf.receives_from(a))
+            && self.casters.as_ref().is_some_and(|c| c.contains(sf.p))
+    }
+
+    /// The emission of the surface `sf` a BSDF sample's ray hit (triangle `tri`), with the
+    /// path's throughput and its MIS weight against light sampling. Emitters that light sampling
+    /// cannot pick (unlit surfaces) always count in full.
+    #[inline(always)]
+    fn emission_found(&self, tri: u32, sf: &Surface, ps: &PathState, strategy: super::Strategy) -> Vec3 {
+        let pl = self.area_pdf_solid(tri, ps.prev_p, sf.p, sf.ng);
+        let w = if pl <= 0.0 { 1.0 } else { mis_weight(strategy, Technique::Bsdf, ps.prev_pdf, pl) };
+        ps.beta * sf.emission * w
+    }
+
     /// What a path's ray that escapes along `d` brings back, before the caustics' `escape`
     /// share: the environment's radiance with the path's throughput (after absorption over an
     /// infinite path, from inside an open volume), weighted by MIS against light sampling.
@@ -312,4 +317,26 @@ impl World {
             Vec3::ZERO
         }
     }
+}
+
+/// Russian roulette: the path goes on with probability `q = min(max(β), 0.95)` and its
+/// throughput is divided by `q`; `false` ends it.
+#[inline(always)]
+fn survives_roulette(beta: &mut Vec3, rng: &mut Sampler) -> bool {
+    let q = beta.max_element().min(0.95);
+    if rng.next_1d() >= q {
+        return false;
+    }
+    *beta /= q;
+    true
+}
+
+/// The share of BSDF sample `s`'s throughput at a caster that its lobes other than the glossy
+/// one carry, per channel: what a ray leaving the caster brings back where the photons carry
+/// the glossy lobe's caustic.
+#[inline]
+fn escape_share(sf: &Surface, wo_l: Vec3, s: &super::direct::DirectionSample) -> Vec3 {
+    let d = sf.bsdf.eval_diffuse(wo_l, s.wi_l);
+    let share = |f: f32, d: f32| if f > 0.0 { (d / f).min(1.0) } else { 0.0 };
+    Vec3::new(share(s.f.x, d.x), share(s.f.y, d.y), share(s.f.z, d.z))
 }

@@ -91,71 +91,7 @@ impl Importer<'_> {
         mat: u32,
         mesh_name: &str,
     ) {
-        // Caps, from the accessors' counts, before any vertex data is read.
-        let claim = match prim.indices() {
-            Some(i) => i.count() as u64 / 3,
-            None => prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64 / 3),
-        };
-        self.claimed = self.claimed.saturating_add(claim);
-        let vertices = prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64);
-        self.claimed_vertices = self.claimed_vertices.saturating_add(vertices);
-        let bytes = self
-            .claimed
-            .saturating_mul(BYTES_PER_TRIANGLE)
-            .saturating_add(self.claimed_vertices.saturating_mul(BYTES_PER_VERTEX));
-        // The BVH's own ceiling holds whatever the caps say.
-        let ceiling = crate::accel::MAX_TRIANGLES as u64;
-        let max_triangles = self.caps.max_triangles.min(ceiling);
-        if self.claimed > max_triangles || bytes > self.caps.max_bytes {
-            if self.error.is_none() && self.claimed > ceiling && self.caps.max_triangles >= ceiling {
-                self.error = Some(fmt_err(
-                    self.path,
-                    format!(
-                        "the scene has at least {} triangles, more than the {ceiling} (2^27) relight's BVH can hold",
-                        self.claimed
-                    ),
-                ));
-            }
-            if self.error.is_none() {
-                let (msg, limit, flag) = if self.claimed > max_triangles {
-                    (
-                        format!("the scene has at least {} triangles", self.claimed),
-                        max_triangles,
-                        "--max-triangles or RELIGHT_MAX_TRIANGLES",
-                    )
-                } else {
-                    (
-                        format!(
-                            "the scene needs at least {:.1} MiB ({} triangles × {BYTES_PER_TRIANGLE} B + {} vertices × {BYTES_PER_VERTEX} B)",
-                            bytes as f64 / (1u64 << 20) as f64,
-                            self.claimed,
-                            self.claimed_vertices
-                        ),
-                        self.caps.max_bytes >> 20,
-                        "--max-memory (MiB) or RELIGHT_MAX_MEMORY_MB",
-                    )
-                };
-                self.error = Some(Error::Limit { path: self.path.to_path_buf(), msg, limit, flag });
-            }
-            return;
-        }
-        // Component types and shapes the spec allows, checked before the crate reads them
-        // (it reaches `unreachable!()` on others; found by fuzzing).
-        use gltf::accessor::{DataType as T, Dimensions as D};
-        let ok = |a: Option<gltf::Accessor>, types: &[T], dims: &[D]| {
-            a.is_none_or(|a| types.contains(&a.data_type()) && dims.contains(&a.dimensions()))
-        };
-        let checks = [
-            ("indices", ok(prim.indices(), &[T::U8, T::U16, T::U32], &[D::Scalar])),
-            ("POSITION", ok(prim.get(&gltf::Semantic::Positions), &[T::F32], &[D::Vec3])),
-            ("NORMAL", ok(prim.get(&gltf::Semantic::Normals), &[T::F32], &[D::Vec3])),
-            ("TANGENT", ok(prim.get(&gltf::Semantic::Tangents), &[T::F32], &[D::Vec4])),
-            ("TEXCOORD_0", ok(prim.get(&gltf::Semantic::TexCoords(0)), &[T::F32, T::U8, T::U16], &[D::Vec2])),
-            ("TEXCOORD_1", ok(prim.get(&gltf::Semantic::TexCoords(1)), &[T::F32, T::U8, T::U16], &[D::Vec2])),
-            ("COLOR_0", ok(prim.get(&gltf::Semantic::Colors(0)), &[T::F32, T::U8, T::U16], &[D::Vec3, D::Vec4])),
-        ];
-        if let Some((name, _)) = checks.iter().find(|c| !c.1) {
-            self.warn(format!("mesh {mesh_name:?}: the {name} accessor has a component type or shape glTF does not allow; primitive skipped"));
+        if !self.claim(prim) || !self.accessors_allowed(prim, mesh_name) {
             return;
         }
         let buffers = &self.buffers;
@@ -246,5 +182,83 @@ impl Importer<'_> {
                 ));
             }
         }
+    }
+
+    /// Adds the primitive's triangles and vertices, from its accessors' counts, to what the
+    /// scene claims, before any vertex data is read; `false` (with the import's error set)
+    /// when the claim passes the caps.
+    fn claim(&mut self, prim: &gltf::Primitive) -> bool {
+        let claim = match prim.indices() {
+            Some(i) => i.count() as u64 / 3,
+            None => prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64 / 3),
+        };
+        self.claimed = self.claimed.saturating_add(claim);
+        let vertices = prim.get(&gltf::Semantic::Positions).map_or(0, |a| a.count() as u64);
+        self.claimed_vertices = self.claimed_vertices.saturating_add(vertices);
+        let bytes = self
+            .claimed
+            .saturating_mul(BYTES_PER_TRIANGLE)
+            .saturating_add(self.claimed_vertices.saturating_mul(BYTES_PER_VERTEX));
+        // The BVH's own ceiling holds whatever the caps say.
+        let ceiling = crate::accel::MAX_TRIANGLES as u64;
+        let max_triangles = self.caps.max_triangles.min(ceiling);
+        if self.claimed > max_triangles || bytes > self.caps.max_bytes {
+            if self.error.is_none() && self.claimed > ceiling && self.caps.max_triangles >= ceiling {
+                self.error = Some(fmt_err(
+                    self.path,
+                    format!(
+                        "the scene has at least {} triangles, more than the {ceiling} (2^27) relight's BVH can hold",
+                        self.claimed
+                    ),
+                ));
+            }
+            if self.error.is_none() {
+                let (msg, limit, flag) = if self.claimed > max_triangles {
+                    (
+                        format!("the scene has at least {} triangles", self.claimed),
+                        max_triangles,
+                        "--max-triangles or RELIGHT_MAX_TRIANGLES",
+                    )
+                } else {
+                    (
+                        format!(
+                            "the scene needs at least {:.1} MiB ({} triangles × {BYTES_PER_TRIANGLE} B + {} vertices × {BYTES_PER_VERTEX} B)",
+                            bytes as f64 / (1u64 << 20) as f64,
+                            self.claimed,
+                            self.claimed_vertices
+                        ),
+                        self.caps.max_bytes >> 20,
+                        "--max-memory (MiB) or RELIGHT_MAX_MEMORY_MB",
+                    )
+                };
+                self.error = Some(Error::Limit { path: self.path.to_path_buf(), msg, limit, flag });
+            }
+            return false;
+        }
+        true
+    }
+
+    /// Whether the primitive's accessors have component types and shapes the spec allows,
+    /// checked before the crate reads them (it reaches `unreachable!()` on others; found by
+    /// fuzzing); a warning and `false` otherwise.
+    fn accessors_allowed(&mut self, prim: &gltf::Primitive, mesh_name: &str) -> bool {
+        use gltf::accessor::{DataType as T, Dimensions as D};
+        let ok = |a: Option<gltf::Accessor>, types: &[T], dims: &[D]| {
+            a.is_none_or(|a| types.contains(&a.data_type()) && dims.contains(&a.dimensions()))
+        };
+        let checks = [
+            ("indices", ok(prim.indices(), &[T::U8, T::U16, T::U32], &[D::Scalar])),
+            ("POSITION", ok(prim.get(&gltf::Semantic::Positions), &[T::F32], &[D::Vec3])),
+            ("NORMAL", ok(prim.get(&gltf::Semantic::Normals), &[T::F32], &[D::Vec3])),
+            ("TANGENT", ok(prim.get(&gltf::Semantic::Tangents), &[T::F32], &[D::Vec4])),
+            ("TEXCOORD_0", ok(prim.get(&gltf::Semantic::TexCoords(0)), &[T::F32, T::U8, T::U16], &[D::Vec2])),
+            ("TEXCOORD_1", ok(prim.get(&gltf::Semantic::TexCoords(1)), &[T::F32, T::U8, T::U16], &[D::Vec2])),
+            ("COLOR_0", ok(prim.get(&gltf::Semantic::Colors(0)), &[T::F32, T::U8, T::U16], &[D::Vec3, D::Vec4])),
+        ];
+        if let Some((name, _)) = checks.iter().find(|c| !c.1) {
+            self.warn(format!("mesh {mesh_name:?}: the {name} accessor has a component type or shape glTF does not allow; primitive skipped"));
+            return false;
+        }
+        true
     }
 }
