@@ -30,6 +30,7 @@
 //! reflection or refraction by `k̂F`), and [`Bsdf::pdf`] is the exact mixture pdf, so MIS
 //! weights are right.
 
+mod coat;
 pub mod fresnel;
 pub mod microfacet;
 pub mod sheen;
@@ -48,9 +49,6 @@ pub const CAUSTIC_ALPHA: f32 = 0.1;
 
 /// How many times wider than a caster's lobe a receiver's must be ([`Bsdf::receives_from`]).
 pub const CAUSTIC_RATIO: f32 = 4.0;
-
-/// Coat Fresnel at normal incidence: ior 1.5 (KHR_materials_clearcoat).
-const COAT_F0: f32 = 0.04;
 
 /// An evaluated material at a shading point.
 #[derive(Clone, Copy, Debug)]
@@ -169,9 +167,7 @@ struct LayerData {
     /// Dielectric interface specular tint `k` and its maximum.
     k: Vec3,
     kmax: f32,
-    coat: f32,
-    coat_alpha: f32,
-    coat_frame: [Vec3; 3],
+    coat: coat::Coat,
     sheen: Vec3,
     sheen_max: f32,
     sheen_alpha: f32,
@@ -289,9 +285,7 @@ impl Bsdf {
             eta,
             k,
             kmax: max3(k),
-            coat,
-            coat_alpha: (cr * cr).max(MIN_ALPHA),
-            coat_frame: [ct, cb, nc],
+            coat: coat::Coat { weight: coat, alpha: (cr * cr).max(MIN_ALPHA), frame: [ct, cb, nc] },
             sheen,
             sheen_max,
             sheen_alpha: l.sheen_roughness.clamp(sheen::MIN_ROUGHNESS, 1.0),
@@ -539,20 +533,8 @@ impl Bsdf {
                 f += l.sheen * sheen::eval(l.sheen_alpha, wo, wi);
             }
         }
-        if l.coat > 0.0 {
-            let [ct, cb, nc] = l.coat_frame;
-            let (co, ci) = (wo.dot(nc), wi.dot(nc));
-            let fc = fresnel::schlick1(COAT_F0, co.abs()).max(fresnel::schlick1(COAT_F0, ci.abs()));
-            f *= 1.0 - l.coat * fc;
-            if co > 0.0 && ci > 0.0 && up {
-                let to = Vec3::new(wo.dot(ct), wo.dot(cb), co);
-                let ti = Vec3::new(wi.dot(ct), wi.dot(cb), ci);
-                let h = (to + ti).normalize();
-                let fh = fresnel::schlick1(COAT_F0, to.dot(h));
-                f += Vec3::splat(
-                    l.coat * fh * microfacet::d(l.coat_alpha, h.z) * microfacet::vis(l.coat_alpha, ti.z, to.z),
-                );
-            }
+        if l.coat.weight > 0.0 {
+            f = l.coat.eval_over(f, wo, wi, up);
         }
         f
     }
@@ -571,11 +553,8 @@ impl Bsdf {
             }
             pdf += (q_diff + q_sheen) * wi.z * FRAC_1_PI;
             if q_coat > 0.0 {
-                let [ct, cb, nc] = l.coat_frame;
-                let to = Vec3::new(wo.dot(ct), wo.dot(cb), wo.dot(nc));
-                let ti = Vec3::new(wi.dot(ct), wi.dot(cb), wi.dot(nc));
-                if ti.z > 0.0 {
-                    pdf += q_coat * microfacet::pdf_reflect(l.coat_alpha, to, ti);
+                if let Some(p) = l.coat.pdf(wo, wi) {
+                    pdf += q_coat * p;
                 }
             }
         }
@@ -608,16 +587,7 @@ impl Bsdf {
         let c3 = c2 + q_glass;
         let c4 = c3 + q_spec;
         if u_lobe < c1 {
-            let [ct, cb, nc] = l.coat_frame;
-            let to = Vec3::new(wo.dot(ct), wo.dot(cb), wo.dot(nc));
-            if to.z <= 0.0 {
-                return None;
-            }
-            let h = sample_vndf(to, l.coat_alpha, u);
-            let ti = microfacet::reflect(to, h);
-            // The coat lobe reflects about its own normal; it is defined above the shading
-            // surface only.
-            Some(ct * ti.x + cb * ti.y + nc * ti.z).filter(|w| ti.z > 0.0 && w.z > 0.0)
+            l.coat.sample(wo, u)
         } else if u_lobe < c2 {
             Some(cosine_hemisphere(u))
         } else if u_lobe < c3 {
