@@ -2,6 +2,9 @@
 //! `cargo bench --bench probe` prints best-of-N times and, because these machines are shared
 //! and noisy, ratios against a baseline measured in the same run (uniform-sphere sampling).
 
+mod common;
+
+use common::best_of;
 use glam::{Vec2, Vec3};
 use relight::light::{EnvLight, EnvLightOptions};
 use relight::probe::resample::{cube_to_image, to_cube};
@@ -9,18 +12,6 @@ use relight::probe::source::Source;
 use relight::probe::{CubeMap, Mapping};
 use relight::sampling::rng::Rng;
 use relight::sampling::warp::uniform_sphere;
-use std::hint::black_box;
-use std::time::Instant;
-
-fn best_of<T>(n: usize, mut f: impl FnMut() -> T) -> f64 {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            black_box(f());
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
 
 /// One cube texel by brute force: 16×16 points weighted by the cube Jacobian (the accuracy
 /// reference for the adaptive quadrature of `to_cube`).

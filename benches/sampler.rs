@@ -9,23 +9,14 @@
 //! takes sample indices below 2^16 only, where relight's path indices (sample × paths per
 //! sample, forks past mirrors) may go further.
 
+mod common;
+
+use common::best_of;
 use relight::sampling::chi2::chi2_discrete;
 use relight::sampling::sobol::sobol_owen_2d;
-use std::hint::black_box;
-use std::time::Instant;
 
 const POINTS: u32 = 1 << 16;
 const SEEDS: u32 = 64;
-
-fn best_of(n: usize, mut f: impl FnMut() -> f32) -> f64 {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            black_box(f());
-            t.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
 
 /// A generator of point `i` of the 2D sequence of a seed.
 type Points = fn(u32, u32) -> (f32, f32);

@@ -186,6 +186,24 @@ fn nonsense_numbers_are_refused_with_the_flag_named() {
         assert_clean_error(&r, needle);
         assert!(!out.exists(), "{args:?} wrote an image");
     }
+    // compare and tonemap check the flags they share with render the same way, before work.
+    let cmp_dir = dir.path().join("cmp");
+    let c = cmp_dir.to_str().unwrap();
+    for (args, needle) in [
+        (&["--threads", "100000"][..], "--threads"),
+        (&["--exposure", "NaN"], "--exposure"),
+        (&["--fov", "0"], "--fov"),
+        (&["--probe-intensity=-2"], "--probe-intensity"),
+        (&["--equal-time", "-1"], "--equal-time"),
+    ] {
+        let mut a = vec!["compare", "--size", "8x8", "--spp", "2", "--quiet", "-o", c];
+        a.extend_from_slice(args);
+        assert_clean_error(&relight(&a), needle);
+        assert!(!cmp_dir.join("report.json").exists(), "{args:?} wrote a report");
+    }
+    let t = dir.path().join("t.png");
+    let r = relight(&["tonemap", "nope.exr", "--exposure", "inf", "-o", t.to_str().unwrap()]);
+    assert_clean_error(&r, "--exposure");
     // A negative rotation is fine (it is a direction), in both spellings.
     for args in [&["--rotate-y", "-90"][..], &["--rotate-y=-90"]] {
         let mut a = vec!["render", "--size", "8x8", "--spp", "1", "--quiet", "-o", o];
@@ -240,35 +258,15 @@ fn unnamed_cameras_are_listed_by_index() {
     let dir = tempfile::tempdir().unwrap();
     let scene = unnamed_cameras_gltf(dir.path());
     let out = dir.path().join("x.exr");
-    let r = relight(&[
-        "render",
-        scene.to_str().unwrap(),
-        "--camera",
-        "7",
-        "--size",
-        "8x8",
-        "--spp",
-        "1",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let (s, o) = (scene.to_str().unwrap(), out.to_str().unwrap());
+    let with_camera =
+        |c: &str| relight(&["render", s, "--camera", c, "--size", "8x8", "--spp", "1", "--quiet", "-o", o]);
+    let r = with_camera("7");
     assert_clean_error(&r, "2 camera(s)");
     assert!(r.2.contains(": 0, 1"), "cameras not listed by index: {}", r.2);
     assert!(!r.2.contains("camera, camera"), "{}", r.2);
     // Index 1 picks the second camera.
-    let r = relight(&[
-        "render",
-        scene.to_str().unwrap(),
-        "--camera",
-        "1",
-        "--size",
-        "8x8",
-        "--spp",
-        "1",
-        "--quiet",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let r = with_camera("1");
     assert_eq!(r.0, 0, "{}", r.2);
 }
 

@@ -141,7 +141,7 @@ pub struct RenderArgs {
 impl RenderArgs {
     /// Checks every flag that needs no file, and that the output can be written: a bad flag
     /// or an unwritable output fails before anything is loaded or rendered.
-    fn check(&self) -> Result<(usize, usize)> {
+    fn check(&self) -> Result<Checked> {
         let size = parse_size(&self.size)?;
         self.input.check()?;
         self.display.check()?;
@@ -167,10 +167,16 @@ impl RenderArgs {
                 bail!("--time-limit must be 0 (one pass) to {MAX_TIME_LIMIT} seconds, not {t}");
             }
         }
-        parse_background(&self.background)?;
+        let background = parse_background(&self.background)?;
         relight::image::io::check_output(&self.output)?;
-        Ok(size)
+        Ok(Checked { size, background })
     }
+}
+
+/// What [`RenderArgs::check`] parsed.
+struct Checked {
+    size: (usize, usize),
+    background: Background,
 }
 
 /// The longest `--time-limit`, in seconds (a year).
@@ -318,9 +324,8 @@ const MAX_PHOTONS: f32 = 64.0;
 
 /// Runs `relight render`.
 pub fn run(a: RenderArgs) -> Result<()> {
-    let (w, h) = a.check()?;
+    let Checked { size: (w, h), background } = a.check()?;
     let fork = a.fork.unwrap_or(a.split);
-    let background = parse_background(&a.background)?;
     let pool = super::thread_pool(a.threads)?;
     let limits = a.limits.limits();
     let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;

@@ -39,14 +39,11 @@ fn create_temp(path: &Path, tmp: &Path) -> Result<std::fs::File> {
 }
 
 /// Checks, before any work, that `path` can be written the way [`write_atomic`] will write it:
-/// its folder exists, it is not a folder itself, and a temporary file can be created beside it
-/// (the temporary is removed again at once). A render that would fail only when it saves its
-/// image fails here instead, in well under a second.
+/// its folder exists and a temporary file can be created beside it (the temporary is removed
+/// again at once). A render that would fail only when it saves its image fails here instead,
+/// in well under a second. [`crate::image::io::check_output`] also refuses a folder.
 pub fn check_writable(path: &Path) -> Result<()> {
     check_parent(path)?;
-    if path.is_dir() {
-        return Err(Error::format(path, "is a folder; give a file name for the output"));
-    }
     let tmp = temp_path(path);
     create_temp(path, &tmp).map_err(|e| match e {
         Error::Io { err, .. } => {

@@ -119,13 +119,6 @@ pub(super) fn bary<T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Outp
     a[0] * w.x + a[1] * w.y + a[2] * w.z
 }
 
-/// A cheap deterministic hash to [0, 1) of a hit (stochastic alpha blending).
-#[inline]
-pub(super) fn hash01(tri: u32, u: f32, v: f32) -> f32 {
-    let h = crate::sampling::rng::mix64(((tri as u64) << 32) ^ ((u.to_bits() as u64) << 16) ^ v.to_bits() as u64);
-    (h >> 40) as f32 / (1u64 << 24) as f32
-}
-
 impl World {
     /// Evaluates the material at a hit, with normals turned towards `wo`.
     pub(crate) fn surface(&self, tri: u32, uv: Vec2, wo: Vec3) -> Surface {

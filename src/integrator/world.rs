@@ -1,7 +1,7 @@
 //! The world a render traces: the scene, its BVH, its lights, and what a ray sees first.
 
 use super::caustics;
-use super::shading::{bary, base_colour, emission, hash01, metallic_roughness, transmission};
+use super::shading::{bary, base_colour, emission, metallic_roughness, transmission};
 use super::Background;
 use crate::accel::{Accel, Hit};
 use crate::light::area::AreaLights;
@@ -186,4 +186,11 @@ impl World {
         let mirror = d - n * (2.0 * d.dot(n));
         Appearance { material, t: hit.t, n, color, mirror, lobe_alpha }
     }
+}
+
+/// A cheap deterministic hash to [0, 1) of a hit (stochastic alpha blending).
+#[inline]
+fn hash01(tri: u32, u: f32, v: f32) -> f32 {
+    let h = crate::sampling::rng::mix64(((tri as u64) << 32) ^ ((u.to_bits() as u64) << 16) ^ v.to_bits() as u64);
+    (h >> 40) as f32 / (1u64 << 24) as f32
 }
