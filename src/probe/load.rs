@@ -131,10 +131,10 @@ const CROSS_UNUSED_SHARE: f64 = 1e-3;
 /// image (a render, a photo) has a cross's shape.
 fn check_cross_cells(path: &Path, img: &Image, layout: &CrossLayout, shape: &str, mapping: Mapping) -> Result<Mapping> {
     let n = img.width / layout.cols;
+    debug_assert!(matches!(mapping, Mapping::Cross | Mapping::Vcross));
     if n == 0 || n * layout.cols != img.width || n * layout.rows != img.height {
         return Ok(mapping); // cross_to_cube names the size problem
     }
-    let used = |cx: usize, cy: usize| layout.cells.iter().any(|&(c, r, _)| (c, r) == (cx, cy));
     let (mut unused, mut total) = (0f64, 0f64);
     for y in 0..img.height {
         for x in 0..img.width {
@@ -142,7 +142,7 @@ fn check_cross_cells(path: &Path, img: &Image, layout: &CrossLayout, shape: &str
             // NaN, infinite and negative texels are sanitised later; they carry no light here.
             let l = if l.is_finite() && l > 0.0 { l as f64 } else { 0.0 };
             total += l;
-            if !used(x / n, y / n) {
+            if !in_domain(mapping, img, x, y) {
                 unused += l;
             }
         }
