@@ -29,13 +29,21 @@
 //! GGX visible normals for the specular, coat and dielectric lobes, the latter choosing
 //! reflection or refraction by `k̂F`), and [`Bsdf::pdf`] is the exact mixture pdf, so MIS
 //! weights are right.
+//!
+//! Each lobe's eval, pdf and sampling live in one file: the core BRDF in `base.rs`, the
+//! dielectric interface in `dielectric.rs`, the coat in `coat.rs`, the sheen in [`sheen`], the
+//! shared GGX terms in [`microfacet`] and [`fresnel`]; this file holds the layering.
 
+mod base;
 mod coat;
+mod dielectric;
 pub mod fresnel;
 pub mod microfacet;
 pub mod sheen;
 
 use crate::sampling::warp::{cosine_hemisphere, orthonormal_basis};
+use base::LobeSelect;
+pub use base::MIN_P_SPEC;
 use glam::{Vec2, Vec3};
 pub use microfacet::sample_vndf;
 use std::f32::consts::FRAC_1_PI;
@@ -67,51 +75,6 @@ pub struct Bsdf {
     select: LobeSelect,
     /// The PBR-next layers; `None` for a core material.
     layers: Option<LayerData>,
-}
-
-/// The least probability of sampling the GGX lobe of a BSDF that has both lobes
-/// ([`Bsdf::p_spec`]). Measured over 200 seeds at 1 spp (relMSE, mean): the plane and sphere
-/// 0.0363 / 0.0344 / 0.0330 / 0.0330 / 0.0329 with floors 0.1 / 0.2 / 0.3 / 0.4 / 0.5, the
-/// demo 0.124 → 0.098 from 0.1 to 0.3 (its caustic fireflies), for the same time
-/// (`docs/design.md`, "BSDF sampling").
-pub const MIN_P_SPEC: f32 = 0.3;
-
-/// The lobe-selection weights of the core BSDF: the GGX lobe is sampled with probability
-/// `w_spec / (w_spec + w_diff)`, clamped to [[`MIN_P_SPEC`], 0.9], with
-///
-/// `w_spec = m + (1 − m)·s·max(lum F(cos θo), 0.04·s)`, `w_diff = (1 − m)·lum(base)·(1 − s·max₃ F0)`,
-///
-/// where `F(cos θo) = F0 + (1 − F0)(1 − cos θo)⁵` is Schlick's Fresnel at the outgoing
-/// direction: the specular lobe's albedo grows towards 1 at grazing angles. The diffuse weight
-/// stays at its normal-incidence value because the glTF BRDF's diffuse term is damped by
-/// `F(v·h)` at each direction pair's half vector, which stays small for the diffuse lobe's
-/// directions whatever `wo` is. With a weight fixed at normal incidence (0.14 for a glossy red
-/// plastic), specular samples at grazing angles were weighted up to 6× and made fireflies
-/// (Mitsuba 3's principled and rough-plastic BSDFs also pick lobes by Fresnel at `wo`). The
-/// probability depends on `wo` only, so the pdf over `wi` still integrates to 1.
-///
-/// The floor, [`MIN_P_SPEC`], is for the integrator: the weights above are those that best
-/// estimate the albedo by BSDF sampling alone, but under MIS the light samples already cover
-/// the diffuse lobe's direct light, and what BSDF sampling adds is mostly the glossy lobe's
-/// narrow reflection of bright light, which light sampling finds poorly. At 0.1 a glossy red
-/// plastic took 14% GGX samples at normal incidence.
-#[derive(Clone, Copy, Debug)]
-enum LobeSelect {
-    /// A fixed probability (one lobe only, metals, or no lobe at all).
-    Fixed(f32),
-    /// Weights that depend on `cos θo`.
-    Fresnel {
-        /// `m`, the metal part's weight.
-        metal: f32,
-        /// `(1 − m)·s`.
-        spec: f32,
-        /// `0.04·s`, the floor of `lum F`.
-        floor: f32,
-        /// `lum(F0)`.
-        f0_lum: f32,
-        /// `w_diff`.
-        diff: f32,
-    },
 }
 
 /// The parameters of the layered extensions at a shading point (all off by default).
@@ -161,16 +124,10 @@ impl Layers {
 /// Derived per-point data of the layers.
 #[derive(Clone, Copy, Debug)]
 struct LayerData {
-    trans: f32,
-    thin: bool,
-    eta: f32,
-    /// Dielectric interface specular tint `k` and its maximum.
-    k: Vec3,
-    kmax: f32,
+    /// The dielectric interface (weight 0 without transmission).
+    glass: dielectric::Interface,
     coat: coat::Coat,
-    sheen: Vec3,
-    sheen_max: f32,
-    sheen_alpha: f32,
+    sheen: sheen::Sheen,
     /// Lobe probabilities: coat, sheen, dielectric interface, and the opaque base (split
     /// between the GGX and diffuse lobes by [`Bsdf::p_spec`]).
     q: [f32; 4],
@@ -207,44 +164,8 @@ impl Bsdf {
         let r0 = ((ior - 1.0) / (ior + 1.0)).powi(2);
         let f0 = (Vec3::splat(r0) * specular_color).min(Vec3::ONE);
         let base = base.clamp(Vec3::ZERO, Vec3::ONE);
-        // The specular weight is largest at grazing incidence (F = 1), the diffuse one is
-        // constant: a lobe whose largest weight is zero is never sampled. At normal incidence
-        // (F = F0) the probability is the one this BSDF used for every direction before.
-        let w_spec_max = m + (1.0 - m) * s;
-        let w_diff = (1.0 - m) * lum(base) * (1.0 - s * max3(f0));
-        let select = if m >= 1.0 {
-            LobeSelect::Fixed(1.0)
-        } else if w_diff <= 0.0 && w_spec_max <= 0.0 {
-            LobeSelect::Fixed(0.5)
-        } else if w_diff <= 0.0 {
-            LobeSelect::Fixed(1.0)
-        } else if w_spec_max <= 0.0 {
-            LobeSelect::Fixed(0.0)
-        } else {
-            LobeSelect::Fresnel { metal: m, spec: (1.0 - m) * s, floor: 0.04 * s, f0_lum: lum(f0), diff: w_diff }
-        };
+        let select = LobeSelect::new(base, m, s, f0);
         Bsdf { base, metallic: m, alpha, specular: s, f0, select, layers: None }
-    }
-
-    /// Probability of sampling the GGX lobe rather than the diffuse one, for an outgoing
-    /// direction at `cos θo = cos_o` (see `LobeSelect`).
-    #[inline]
-    pub fn p_spec(&self, cos_o: f32) -> f32 {
-        match self.select {
-            LobeSelect::Fixed(p) => p,
-            LobeSelect::Fresnel { metal, spec, floor, f0_lum, diff } => {
-                let c5 = (1.0 - cos_o.clamp(0.0, 1.0)).powi(5);
-                let w_spec = metal + spec * (f0_lum + (1.0 - f0_lum) * c5).max(floor);
-                (w_spec / (w_spec + diff)).clamp(MIN_P_SPEC, 0.9)
-            }
-        }
-    }
-
-    /// True when the core BSDF samples only its GGX lobe (metals, and dielectrics with no
-    /// diffuse weight): [`Self::p_spec`] is 1 for every direction.
-    #[inline]
-    pub fn only_glossy(&self) -> bool {
-        matches!(self.select, LobeSelect::Fixed(p) if p >= 1.0)
     }
 
     /// A white Lambertian BSDF of albedo `c` (metallic 0, specular 0).
@@ -259,11 +180,6 @@ impl Bsdf {
             return self;
         }
         let trans = l.transmission.clamp(0.0, 1.0) * (1.0 - self.metallic);
-        // η = 1 has no interface: keep a hair of contrast so the half vector stays defined.
-        let mut eta = if l.eta.is_finite() && l.eta > 0.0 { l.eta } else { 1.5 };
-        if (eta - 1.0).abs() < 1e-3 {
-            eta = if eta >= 1.0 { 1.001 } else { 1.0 / 1.001 };
-        }
         let k = (self.specular * specular_color.max(Vec3::ZERO)).min(Vec3::ONE);
         let coat = l.clearcoat.clamp(0.0, 1.0);
         let cr = l.clearcoat_roughness.clamp(0.0, 1.0);
@@ -280,15 +196,13 @@ impl Bsdf {
         let q_glass = rest * trans;
         let opaque = rest * (1.0 - trans);
         self.layers = Some(LayerData {
-            trans,
-            thin: l.thin,
-            eta,
-            k,
-            kmax: max3(k),
+            glass: dielectric::Interface::new(trans, l.thin, l.eta, k),
             coat: coat::Coat { weight: coat, alpha: (cr * cr).max(MIN_ALPHA), frame: [ct, cb, nc] },
-            sheen,
-            sheen_max,
-            sheen_alpha: l.sheen_roughness.clamp(sheen::MIN_ROUGHNESS, 1.0),
+            sheen: sheen::Sheen {
+                color: sheen,
+                max: sheen_max,
+                alpha: l.sheen_roughness.clamp(sheen::MIN_ROUGHNESS, 1.0),
+            },
             q: [q_coat, q_sheen, q_glass, opaque],
         });
         self
@@ -297,7 +211,7 @@ impl Bsdf {
     /// True if the BSDF transmits light (directions below the surface have `f > 0`).
     #[inline]
     pub fn transmits(&self) -> bool {
-        matches!(self.layers, Some(l) if l.trans > 0.0)
+        matches!(self.layers, Some(l) if l.glass.weight > 0.0)
     }
 
     /// GGX normal distribution `D(h)` of the base specular lobe.
@@ -314,55 +228,17 @@ impl Bsdf {
 
     /// Height-correlated Smith visibility of the base specular lobe.
     #[inline]
-    pub fn vis(&self, nol: f32, nov: f32) -> f32 {
+    pub(crate) fn vis(&self, nol: f32, nov: f32) -> f32 {
         microfacet::vis(self.alpha, nol, nov)
-    }
-
-    /// The core BRDF split into its dielectric and metal parts (both directions above).
-    #[inline]
-    fn core_parts(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
-        let (fd, fm, dv) = self.core_terms(wo, wi);
-        let diel = self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
-        (diel, fm * dv)
-    }
-
-    /// The core BRDF's shared terms: the dielectric and metal Fresnel factors at the half
-    /// vector (Schlick) and `D · V`.
-    #[inline]
-    fn core_terms(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3, f32) {
-        let h = (wo + wi).normalize();
-        let voh = wo.dot(h).clamp(0.0, 1.0);
-        let schlick = (1.0 - voh).powi(5);
-        let dv = self.d(h.z) * self.vis(wi.z, wo.z);
-        let fd = self.f0 + (Vec3::ONE - self.f0) * schlick;
-        let fm = self.base + (Vec3::ONE - self.base) * schlick;
-        (fd, fm, dv)
     }
 
     /// `f(wo, wi)` (no cosine). Zero below the surface unless the BSDF transmits.
     #[inline]
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
-        if let Some(l) = &self.layers {
-            return self.eval_layered(l, wo, wi);
+        match &self.layers {
+            Some(l) => self.eval_layered(l, wo, wi),
+            None => self.eval_core(wo, wi),
         }
-        if wo.z <= 0.0 || wi.z <= 0.0 {
-            return Vec3::ZERO;
-        }
-        if self.only_diffuse() {
-            // What the general form gives with m = s = 0, to the bit (its GGX terms are finite
-            // and multiplied by 0), without computing them: a Lambertian ground's every light
-            // sample and BSDF sample evaluates here.
-            return self.base * FRAC_1_PI;
-        }
-        let (diel, metal) = self.core_parts(wo, wi);
-        (1.0 - self.metallic) * diel + self.metallic * metal
-    }
-
-    /// True for a core BSDF with neither a metal nor a specular weight (`m = s = 0`, a base
-    /// colour that is not black): the Lambertian `base / π`, sampled by its cosine alone.
-    #[inline]
-    pub fn only_diffuse(&self) -> bool {
-        self.layers.is_none() && matches!(self.select, LobeSelect::Fixed(p) if p <= 0.0)
     }
 
     /// The GGX α of this BSDF's glossy lobe when it is a **caustic caster**: a core BSDF (no
@@ -398,32 +274,6 @@ impl Bsdf {
         self.layers.is_none() && self.lobe_alpha() >= CAUSTIC_ALPHA.max(CAUSTIC_RATIO * caster_alpha)
     }
 
-    /// The core BRDF without its GGX part (both directions above): the diffuse lobe
-    /// `(1 − m)·(base/π)·(1 − s·max F_d)`, [`Self::eval`] minus [`Self::eval_glossy`] in one
-    /// evaluation.
-    #[inline]
-    pub fn eval_diffuse(&self, wo: Vec3, wi: Vec3) -> Vec3 {
-        if wo.z <= 0.0 || wi.z <= 0.0 || self.layers.is_some() {
-            return Vec3::ZERO;
-        }
-        if self.only_diffuse() {
-            return self.base * FRAC_1_PI;
-        }
-        let (fd, _, _) = self.core_terms(wo, wi);
-        (1.0 - self.metallic) * self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd))
-    }
-
-    /// The GGX part of the core BRDF (both directions above): `(1 − m)·s·F_d·D·V + m·F_m·D·V`,
-    /// the part [`Self::caster_alpha`] names; [`Self::eval`] minus it is the diffuse lobe.
-    #[inline]
-    pub fn eval_glossy(&self, wo: Vec3, wi: Vec3) -> Vec3 {
-        if wo.z <= 0.0 || wi.z <= 0.0 || self.layers.is_some() {
-            return Vec3::ZERO;
-        }
-        let (fd, fm, dv) = self.core_terms(wo, wi);
-        ((1.0 - self.metallic) * self.specular * fd + self.metallic * fm) * dv
-    }
-
     /// Exact pdf of [`Self::sample`] in solid angle.
     #[inline]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
@@ -434,29 +284,17 @@ impl Bsdf {
     /// choice too).
     #[inline]
     fn pdf_with(&self, wo: Vec3, wi: Vec3, p_spec: f32) -> f32 {
-        if let Some(l) = &self.layers {
-            return self.pdf_layered(l, wo, wi, p_spec);
+        match &self.layers {
+            Some(l) => self.pdf_layered(l, wo, wi, p_spec),
+            None => self.pdf_core(wo, wi, p_spec),
         }
-        if wo.z <= 0.0 || wi.z <= 0.0 {
-            return 0.0;
-        }
-        let ps = if p_spec > 0.0 { p_spec * microfacet::pdf_reflect(self.alpha, wo, wi) } else { 0.0 };
-        let pd = if p_spec < 1.0 { (1.0 - p_spec) * wi.z * FRAC_1_PI } else { 0.0 };
-        ps + pd
     }
 
     /// Samples `wi`: a lobe, then a direction; `None` when the sampled direction is impossible
     /// (below the surface for a reflection lobe, total internal reflection for a refraction).
-    ///
-    /// The core BSDF (two lobes) chooses its lobe with `u.x` itself and rescales the part of
-    /// `u.x` it used back to [0, 1) for the direction: GGX when `u.x < p`, with `u.x / p`, else
-    /// the diffuse lobe with `(u.x − p)/(1 − p)`. Each lobe's directions then come from the
-    /// points of the pixel's stratified 2D set that fall in its slab of the square, so the lobe
-    /// choice is stratified with them (an independent `u_lobe` can give 3 of 4 samples to one
-    /// lobe where stratification gives 2 and 2). The distribution is the same; only how the
-    /// numbers are spent changes (plane and sphere at 16 spp, relMSE over 8 seeds:
-    /// 0.0109 → 0.0095, lower on every seed). Layered materials, which choose among up to five
-    /// lobes, use `u_lobe`.
+    /// The core BSDF chooses between its two lobes with `u.x`, stratified with the direction
+    /// (`sample_core`); layered materials, which choose among up to five lobes, use
+    /// `u_lobe`.
     #[inline]
     pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2) -> Option<BsdfSample> {
         if wo.z <= 0.0 {
@@ -465,20 +303,7 @@ impl Bsdf {
         let p_spec = self.p_spec(wo.z);
         let wi = match &self.layers {
             Some(l) => self.sample_layered(l, wo, u_lobe, u, p_spec)?,
-            None => {
-                use crate::sampling::rng::ONE_MINUS_EPSILON;
-                if u.x < p_spec {
-                    let u = Vec2::new((u.x / p_spec).min(ONE_MINUS_EPSILON), u.y);
-                    let h = sample_vndf(wo, self.alpha, u);
-                    let wi = microfacet::reflect(wo, h);
-                    if wi.z <= 0.0 {
-                        return None;
-                    }
-                    wi
-                } else {
-                    cosine_hemisphere(Vec2::new(((u.x - p_spec) / (1.0 - p_spec)).min(ONE_MINUS_EPSILON), u.y))
-                }
-            }
+            None => self.sample_core(wo, u, p_spec)?,
         };
         let pdf = self.pdf_with(wo, wi, p_spec);
         if pdf <= 0.0 || !pdf.is_finite() {
@@ -487,51 +312,27 @@ impl Bsdf {
         Some(BsdfSample { wi, f: self.eval(wo, wi), pdf })
     }
 
-    /// The transmission half vector `h = ±normalize(wo + η wi)` facing +Z, or `None` when a
-    /// microfacet cannot refract `wo` into `wi` (it would face away from either).
-    #[inline]
-    fn refraction_half(wo: Vec3, wi: Vec3, eta: f32) -> Option<Vec3> {
-        let h = (wo + wi * eta).normalize_or_zero();
-        let h = if h.z < 0.0 { -h } else { h };
-        (h.z > 0.0 && wo.dot(h) > 0.0 && wi.dot(h) < 0.0).then_some(h)
-    }
-
+    /// The layered BSDF: the base (core BRDF and dielectric interface), then sheen, then
+    /// the coat, each layer over the ones below.
     fn eval_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3) -> Vec3 {
         if wo.z <= 0.0 || wi.z == 0.0 {
             return Vec3::ZERO;
         }
         let m = self.metallic;
         let up = wi.z > 0.0;
+        let glass = &l.glass;
         let mut f = Vec3::ZERO;
         if up {
             let (diel, metal) = self.core_parts(wo, wi);
-            f = (1.0 - m) * (1.0 - l.trans) * diel + m * metal;
-            if l.trans > 0.0 {
-                let h = (wo + wi).normalize();
-                let fr = fresnel::dielectric(wo.dot(h), l.eta);
-                f += l.trans * l.k * fr * self.d(h.z) * self.vis(wi.z, wo.z);
+            f = (1.0 - m) * (1.0 - glass.weight) * diel + m * metal;
+            if glass.weight > 0.0 {
+                f += glass.eval_reflect(self.alpha, wo, wi);
             }
-        } else if l.trans > 0.0 {
-            if l.thin {
-                let wr = Vec3::new(wi.x, wi.y, -wi.z);
-                let h = (wo + wr).normalize();
-                let fr = fresnel::dielectric(wo.dot(h), l.eta);
-                f = l.trans * (1.0 - l.kmax * fr) * self.base * self.d(h.z) * self.vis(wr.z, wo.z);
-            } else if let Some(h) = Self::refraction_half(wo, wi, l.eta) {
-                let (oh, ih) = (wo.dot(h), wi.dot(h));
-                let fr = fresnel::dielectric(oh, l.eta);
-                let den = ih + oh / l.eta;
-                let g2 = 4.0 * self.vis(wi.z, wo.z) * wi.z.abs() * wo.z;
-                let ft = self.d(h.z) * g2 * (ih * oh).abs() / (den * den * wi.z.abs() * wo.z) / (l.eta * l.eta);
-                f = l.trans * (1.0 - l.kmax * fr) * self.base * ft;
-            }
+        } else if glass.weight > 0.0 {
+            f = glass.eval_transmit(self.alpha, self.base, wo, wi);
         }
-        if l.sheen_max > 0.0 {
-            let e = sheen::albedo(l.sheen_alpha, wo.z).max(sheen::albedo(l.sheen_alpha, wi.z));
-            f *= (1.0 - l.sheen_max * e).max(0.0);
-            if up {
-                f += l.sheen * sheen::eval(l.sheen_alpha, wo, wi);
-            }
+        if l.sheen.max > 0.0 {
+            f = l.sheen.eval_over(f, wo, wi, up);
         }
         if l.coat.weight > 0.0 {
             f = l.coat.eval_over(f, wo, wi, up);
@@ -539,6 +340,7 @@ impl Bsdf {
         f
     }
 
+    /// The pdf of [`Self::sample_layered`]: the lobes' pdfs weighted by their probabilities.
     fn pdf_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3, p_spec: f32) -> f32 {
         if wo.z <= 0.0 || wi.z == 0.0 {
             return 0.0;
@@ -559,26 +361,13 @@ impl Bsdf {
             }
         }
         if q_glass > 0.0 {
-            if wi.z > 0.0 {
-                let h = (wo + wi).normalize();
-                let pr = l.kmax * fresnel::dielectric(wo.dot(h), l.eta);
-                pdf += q_glass * pr * microfacet::pdf_reflect(self.alpha, wo, wi);
-            } else if l.thin {
-                let wr = Vec3::new(wi.x, wi.y, -wi.z);
-                let h = (wo + wr).normalize();
-                let pt = 1.0 - l.kmax * fresnel::dielectric(wo.dot(h), l.eta);
-                pdf += q_glass * pt * microfacet::pdf_reflect(self.alpha, wo, wr);
-            } else if let Some(h) = Self::refraction_half(wo, wi, l.eta) {
-                let (oh, ih) = (wo.dot(h), wi.dot(h));
-                let pt = 1.0 - l.kmax * fresnel::dielectric(oh, l.eta);
-                let den = ih + oh / l.eta;
-                let dwh_dwi = ih.abs() / (den * den);
-                pdf += q_glass * pt * microfacet::pdf_vndf(self.alpha, wo, h) * dwh_dwi;
-            }
+            pdf += l.glass.pdf(q_glass, self.alpha, wo, wi);
         }
         pdf
     }
 
+    /// Chooses a lobe by `u_lobe` (coat, sheen, dielectric interface, GGX, diffuse) and samples
+    /// it with `u`.
     fn sample_layered(&self, l: &LayerData, wo: Vec3, u_lobe: f32, u: Vec2, p_spec: f32) -> Option<Vec3> {
         let [q_coat, q_sheen, q_glass, opaque] = l.q;
         let q_spec = opaque * p_spec;
@@ -592,66 +381,13 @@ impl Bsdf {
             Some(cosine_hemisphere(u))
         } else if u_lobe < c3 {
             // Reflect or refract by the interface's reflectance, reusing `u_lobe` rescaled.
-            let uc = (u_lobe - c2) / q_glass;
-            let h = sample_vndf(wo, self.alpha, u);
-            let fr = fresnel::dielectric(wo.dot(h), l.eta);
-            let r = microfacet::reflect(wo, h);
-            if uc < l.kmax * fr {
-                (r.z > 0.0).then_some(r)
-            } else if l.thin {
-                (r.z > 0.0).then(|| Vec3::new(r.x, r.y, -r.z))
-            } else {
-                fresnel::refract(wo, h, l.eta).filter(|w| w.z < 0.0)
-            }
+            l.glass.sample(self.alpha, wo, (u_lobe - c2) / q_glass, u)
         } else if u_lobe < c4 {
             let h = sample_vndf(wo, self.alpha, u);
             let wi = microfacet::reflect(wo, h);
             (wi.z > 0.0).then_some(wi)
         } else {
             Some(cosine_hemisphere(u))
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::sampling::rng::Rng;
-    use crate::sampling::warp::uniform_hemisphere;
-
-    #[test]
-    fn a_lambertian_evaluates_as_the_general_form_to_the_bit() {
-        // The shortcut for m = s = 0 must give what the core BRDF's general form gives, for any
-        // base colour, roughness and IOR, and apply to nothing else.
-        let mut rng = Rng::new(9);
-        let mut n = 0;
-        for k in 0..200 {
-            let base = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
-            let (rough, ior) = (rng.next_f32(), 1.0 + rng.next_f32());
-            let b = Bsdf::new(base, 0.0, rough, 0.0, Vec3::ONE, ior);
-            assert!(b.only_diffuse(), "case {k}");
-            for _ in 0..20 {
-                let (wo, wi) = (uniform_hemisphere(rng.next_vec2()), uniform_hemisphere(rng.next_vec2()));
-                let (diel, metal) = b.core_parts(wo, wi);
-                let general = (1.0 - b.metallic) * diel + b.metallic * metal;
-                if !general.is_finite() {
-                    continue;
-                }
-                assert_eq!(b.eval(wo, wi).to_array().map(f32::to_bits), general.to_array().map(f32::to_bits));
-                let d = (1.0 - b.metallic) * b.base * FRAC_1_PI * (1.0 - b.specular * max3(b.core_terms(wo, wi).0));
-                assert_eq!(b.eval_diffuse(wo, wi).to_array().map(f32::to_bits), d.to_array().map(f32::to_bits));
-                n += 1;
-            }
-        }
-        assert!(n > 3000, "{n} finite cases");
-        for b in [
-            Bsdf::new(Vec3::splat(0.5), 0.0, 0.5, 0.01, Vec3::ONE, 1.5),
-            Bsdf::new(Vec3::splat(0.5), 0.01, 0.5, 0.0, Vec3::ONE, 1.5),
-            Bsdf::new(Vec3::ZERO, 0.0, 0.5, 0.0, Vec3::ONE, 1.5),
-            Bsdf::lambert(Vec3::splat(0.5))
-                .with_layers(&Layers { sheen_color: Vec3::splat(0.5), ..Layers::default() }, Vec3::ONE),
-        ] {
-            assert!(!b.only_diffuse(), "{b:?}");
         }
     }
 }

@@ -44,7 +44,7 @@ fn lambda(cos: f32, alpha: f32) -> f32 {
 
 /// Charlie visibility `V = 1 / ((1 + Λ(n·v) + Λ(n·l)) · 4 |n·v| |n·l|)`.
 #[inline]
-pub fn vis(alpha: f32, nol: f32, nov: f32) -> f32 {
+pub(crate) fn vis(alpha: f32, nol: f32, nov: f32) -> f32 {
     let den = (1.0 + lambda(nov, alpha) + lambda(nol, alpha)) * 4.0 * nov.abs() * nol.abs();
     if den > 0.0 {
         1.0 / den
@@ -109,4 +109,31 @@ pub fn albedo(alpha: f32, mu: f32) -> f32 {
     let r0 = t[a0][m0] * (1.0 - tm) + t[a0][m1] * tm;
     let r1 = t[a1][m0] * (1.0 - tm) + t[a1][m1] * tm;
     r0 * (1.0 - ta) + r1 * ta
+}
+
+/// A sheen layer at a shading point: the lobe of colour `color` over the layers below, which
+/// it dims by its albedo, `f = color · D V + f_below · (1 − max(color) · max(E(μo), E(μi)))`
+/// (the extension's albedo scaling, made symmetric so that the layered BRDF stays reciprocal).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Sheen {
+    /// Sheen colour (linear), in [0, 1].
+    pub color: Vec3,
+    /// Its largest component.
+    pub max: f32,
+    /// The Charlie α (sheen roughness, at least [`MIN_ROUGHNESS`]).
+    pub alpha: f32,
+}
+
+impl Sheen {
+    /// The layers below seen through the sheen, `below`, plus the sheen's own lobe where `wi`
+    /// is above the surface (`up`).
+    #[inline]
+    pub(crate) fn eval_over(&self, below: Vec3, wo: Vec3, wi: Vec3, up: bool) -> Vec3 {
+        let e = albedo(self.alpha, wo.z).max(albedo(self.alpha, wi.z));
+        let mut f = below * (1.0 - self.max * e).max(0.0);
+        if up {
+            f += self.color * eval(self.alpha, wo, wi);
+        }
+        f
+    }
 }
