@@ -40,8 +40,8 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
         EnvLightOptions { alias: true, ..EnvLightOptions::new() },
     );
     let world = World::build(scene, light.clone(), LightSelect::Power, Background::Probe);
-    let scene_bytes = world.scene.mesh.memory_bytes();
-    let accel_bytes = world.accel.memory_bytes();
+    let scene_bytes = world.scene().mesh.memory_bytes();
+    let accel_bytes = world.accel().memory_bytes();
     println!(
         "{name}: memory per triangle: BVH + intersection data {:.0} B, shading data {:.0} B, {:.0} B in all (flattened instances)",
         accel_bytes as f64 / ntris as f64,
@@ -56,7 +56,7 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
     let (tp, hits) = best(3, || {
         prim.iter()
             .filter_map(|&(o, d)| {
-                world.accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).map(|hh| (o + d * hh.t, hh.tri))
+                world.accel().closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).map(|hh| (o + d * hh.t, hh.tri))
             })
             .collect::<Vec<_>>()
     });
@@ -65,7 +65,7 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
     let sec: Vec<(Vec3, Vec3)> = hits
         .iter()
         .map(|&(p, tri)| {
-            let q = world.scene.mesh.positions(tri);
+            let q = world.scene().mesh.positions(tri);
             let n = (q[1] - q[0]).cross(q[2] - q[0]).normalize();
             let (t, b) = orthonormal_basis(n);
             let l = cosine_hemisphere(rng.next_vec2());
@@ -73,12 +73,12 @@ fn measure(name: &str, scene: Scene, cam: Camera, env: &relight::probe::CubeMap)
         })
         .collect();
     let (ts, nsec) = best(3, || {
-        sec.iter().filter(|&&(o, d)| world.accel.closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_some()).count()
+        sec.iter().filter(|&&(o, d)| world.accel().closest(o, d, 0.0, f32::INFINITY, |_, _, _| true).is_some()).count()
     });
     let shadow: Vec<(Vec3, Vec3)> =
         sec.iter().map(|&(o, _)| (o, light.sample(rng.next_vec2()).map_or(Vec3::Y, |s| s.dir))).collect();
     let (tsh, _) = best(3, || {
-        shadow.iter().filter(|&&(o, d)| world.accel.occluded(o, d, 0.0, f32::INFINITY, |_, _, _| true)).count()
+        shadow.iter().filter(|&&(o, d)| world.accel().occluded(o, d, 0.0, f32::INFINITY, |_, _, _| true)).count()
     });
     let opts = RenderOptions {
         width: 128,

@@ -51,7 +51,7 @@ pub mod face {
 
 /// Face and face coordinates `(a, b)` in [-1, 1]² (a = image-right, b = image-down) of a direction.
 #[inline]
-pub fn cube_dir_to_face(d: Vec3) -> (usize, f32, f32) {
+pub(crate) fn cube_dir_to_face(d: Vec3) -> (usize, f32, f32) {
     let a = d.abs();
     let f = if a.x >= a.y && a.x >= a.z {
         if d.x >= 0.0 {
@@ -94,7 +94,8 @@ pub fn cube_jacobian(a: f32, b: f32) -> f32 {
 
 /// Exact solid angle of texel `(x, y)` of an `n × n` face:
 /// `F(a1,b1) - F(a0,b1) - F(a1,b0) + F(a0,b0)` with `F(a, b) = atan2(a b, sqrt(a² + b² + 1))`.
-pub fn cube_texel_solid_angle(n: usize, x: usize, y: usize) -> f64 {
+#[cfg(test)]
+pub(crate) fn cube_texel_solid_angle(n: usize, x: usize, y: usize) -> f64 {
     let f = |a: f64, b: f64| (a * b).atan2((a * a + b * b + 1.0).sqrt());
     let c = |i: usize| 2.0 * i as f64 / n as f64 - 1.0;
     let (a0, a1, b0, b1) = (c(x), c(x + 1), c(y), c(y + 1));
@@ -104,7 +105,7 @@ pub fn cube_texel_solid_angle(n: usize, x: usize, y: usize) -> f64 {
 /// The texel row or column that face coordinate `a ∈ [-1, 1]` falls in on a face of `n`
 /// texels per edge (the last one for `a = 1`).
 #[inline(always)]
-pub fn texel_coord(a: f32, n: usize) -> usize {
+pub(crate) fn texel_coord(a: f32, n: usize) -> usize {
     (((a + 1.0) * 0.5 * n as f32) as usize).min(n - 1)
 }
 
@@ -113,14 +114,14 @@ pub fn texel_coord(a: f32, n: usize) -> usize {
 /// `pdf = pmf · (n²/4) · (1 + a² + b²)^{3/2}`, the inverse of [`cube_jacobian`] (pbrt-v4
 /// §12.5.3).
 #[inline(always)]
-pub fn texel_pdf_factor(n: f32, a: f32, b: f32) -> f32 {
+pub(crate) fn texel_pdf_factor(n: f32, a: f32, b: f32) -> f32 {
     let q = 1.0 + a * a + b * b;
     0.25 * n * n * q * q.sqrt()
 }
 
 /// [`cube_jacobian`] in f64, for tests that integrate over cube cells.
 #[inline]
-pub fn cube_jacobian_f64(a: f64, b: f64) -> f64 {
+pub(crate) fn cube_jacobian_f64(a: f64, b: f64) -> f64 {
     let q = 1.0 + a * a + b * b;
     1.0 / (q * q.sqrt())
 }

@@ -25,7 +25,7 @@ impl DivU32 {
 
     /// `(x / d, x % d)`.
     #[inline(always)]
-    pub fn div_rem(self, x: u32) -> (u32, u32) {
+    pub(crate) fn div_rem(self, x: u32) -> (u32, u32) {
         if self.d == 1 {
             return (x, 0);
         }

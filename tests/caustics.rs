@@ -123,11 +123,11 @@ fn photons_are_aimed_only_where_receivers_see_casters() {
         s
     };
     let eye = Vec3::new(0.0, 3.0, 6.0);
-    assert!(aimed(one(material(0.8, 0.0, 1.0)), eye).0.casters.is_none());
-    assert!(aimed(one(material(0.8, 1.0, 0.1)), eye).0.casters.is_none());
-    assert!(aimed(ground_and_sphere(material(0.9, 1.0, 0.4)), eye).0.casters.is_none());
+    assert!(aimed(one(material(0.8, 0.0, 1.0)), eye).0.casters().is_none());
+    assert!(aimed(one(material(0.8, 1.0, 0.1)), eye).0.casters().is_none());
+    assert!(aimed(ground_and_sphere(material(0.9, 1.0, 0.4)), eye).0.casters().is_none());
     let (world, _) = aimed(ground_and_sphere(material(0.9, 1.0, 0.2)), eye);
-    let spheres = world.casters.as_ref().map(|c| c.spheres().to_vec()).unwrap_or_default();
+    let spheres = world.casters().map(|c| c.spheres().to_vec()).unwrap_or_default();
     assert_eq!(spheres.len(), 1);
     let (c, r) = spheres[0];
     assert!(c.distance(Vec3::new(0.0, 1.0, 0.0)) < 0.5 && r > 0.5 && r < 1.8, "{c} {r}");
@@ -144,11 +144,11 @@ fn photons_are_aimed_only_where_receivers_see_casters() {
         Background::Color(Vec3::ZERO),
     );
     dark.aim_caustics(&Camera::look_at("c", eye, Vec3::ZERO, 0.9), 64, 64, 1);
-    assert!(dark.casters.is_none(), "photons that cannot reach the camera");
+    assert!(dark.casters().is_none(), "photons that cannot reach the camera");
     let mut two = one(material(0.9, 1.0, 0.25));
     two.materials.push(material(0.9, 1.0, 0.05));
     sphere(Vec3::new(2.5, 0.0, 0.0), 1.0, 16, 8).add_to(&mut two, 1);
-    assert!(aimed(two, eye).0.casters.is_none(), "brushed steel beside polished copper");
+    assert!(aimed(two, eye).0.casters().is_none(), "brushed steel beside polished copper");
 }
 
 /// A glossy metal floor (roughness 0.2, α = 0.04; 4.5 × 5 m, the part that mirrors the sun
@@ -183,8 +183,8 @@ fn caustic_scene(dome: bool) -> (World, Camera) {
     if dome {
         // The dome spreads the sun's reflection: about 1% of the pilot's photons reach the
         // camera, under `MIN_YIELD`, so the aim is set here, at the dome's bounding sphere.
-        assert!(world.casters.is_none());
-        world.casters = Casters::from_spheres(vec![(Vec3::new(2.4, -3.0, 0.0), 3.05)], (Vec3::ZERO, 8.0));
+        assert!(world.casters().is_none());
+        world.set_casters(Casters::from_spheres(vec![(Vec3::new(2.4, -3.0, 0.0), 3.05)], (Vec3::ZERO, 8.0)));
     }
     (world, cam)
 }
@@ -203,7 +203,7 @@ fn caustics_traced_from_the_light_give_the_path_tracers_image() {
 
 fn caustics_agree(dome: bool) {
     let (world, cam) = caustic_scene(dome);
-    assert!(world.casters.is_some());
+    assert!(world.casters().is_some());
     let (w, h) = (24, 24);
     let run = |caustics: bool, spp: u32| {
         seeds_mean_se(16, |seed| {

@@ -93,7 +93,7 @@ fn alpha_mask_and_blend_occluders_let_the_right_share_of_light_through() {
         for s in [Strategy::MisNormal, Strategy::Bsdf] {
             let env = EnvLight::new(&cube, env_opts(s));
             let world = World::build(scene.clone(), env, LightSelect::Power, Background::Probe);
-            assert!(!world.opaque, "a scene with alpha counted as opaque");
+            assert!(!world.is_opaque(), "a scene with alpha counted as opaque");
             let (m, se) = mean_se(4, |seed| render(&world, &cam, &opts(8, 8, 64, seed, s, 2)).image);
             let tol = 4.0 * se.max(1e-4) + 0.02 * expected;
             assert!((m - expected).abs() < tol, "{:?}, {}: {m} ± {se} vs {expected}", mode, s.name());

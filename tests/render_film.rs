@@ -103,7 +103,7 @@ fn polished_metal_takes_camera_samples_where_its_reflection_changes_across_the_p
     let (world, cam) = demo_world();
     let (w, h) = (97, 55);
     let c = every_corner(&world, &cam, w, h);
-    let material = |name: &str| world.scene.materials.iter().position(|m| m.name == name).unwrap() as u32;
+    let material = |name: &str| world.scene().materials.iter().position(|m| m.name == name).unwrap() as u32;
     let (copper, gold) = (material("polished_copper"), material("rough_gold"));
     let no_mirror = |a: Appearance| Appearance { lobe_alpha: f32::INFINITY, ..a };
     let (mut by_mirror, mut copper_inside, mut copper_marked, mut gold_marked) = (vec![false; w * h], 0, 0, 0);
@@ -174,10 +174,10 @@ fn paths_fork_past_polished_metal_keeping_the_mean_and_cutting_the_noise() {
         Vec3::new(0.4, 0.5, 0.8) * (0.5 + 0.5 * d.y.max(0.0)) + Vec3::splat(2000.0 * d.dot(sun).max(0.0).powi(400))
     });
     let env = EnvLight::new(&sky, env_opts(Strategy::MisNormal));
-    let world = World::build(demo.scene.clone(), env, LightSelect::Power, Background::Probe);
+    let world = World::build(demo.scene().clone(), env, LightSelect::Power, Background::Probe);
     let (w, h) = (97, 55);
     let c = every_corner(&world, &cam, w, h);
-    let copper = world.scene.materials.iter().position(|m| m.name == "polished_copper").unwrap() as u32;
+    let copper = world.scene().materials.iter().position(|m| m.name == "polished_copper").unwrap() as u32;
     let inside: Vec<usize> = (0..w * h)
         .filter(|&i| {
             let (x, y) = (i % w, i / w);
@@ -260,7 +260,7 @@ fn same_image_with_the_sse_and_avx_traversals() {
     };
     let mut images = Vec::new();
     for simd in [Simd::Sse, Simd::Avx] {
-        assert!(world.accel.set_simd(simd));
+        assert!(world.set_simd(simd));
         images.push(
             render(&world, &cam, &o).image.pixels.iter().map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<_>>(),
         );

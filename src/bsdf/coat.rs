@@ -32,7 +32,7 @@ impl Coat {
     /// The layers below seen through the coat, `below`, and the coat's own reflection where
     /// both directions are above it (`up`: `wi` above the shading surface).
     #[inline]
-    pub fn eval_over(&self, below: Vec3, wo: Vec3, wi: Vec3, up: bool) -> Vec3 {
+    pub(crate) fn eval_over(&self, below: Vec3, wo: Vec3, wi: Vec3, up: bool) -> Vec3 {
         let [ct, cb, nc] = self.frame;
         let (co, ci) = (wo.dot(nc), wi.dot(nc));
         let fc = fresnel::schlick1(COAT_F0, co.abs()).max(fresnel::schlick1(COAT_F0, ci.abs()));

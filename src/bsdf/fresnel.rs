@@ -6,7 +6,7 @@ use glam::Vec3;
 /// Schlick's approximation `F = f0 + (1 - f0)(1 - cos)⁵` for a scalar `f0` (the core BRDF
 /// evaluates its per-channel form inline, sharing the `(1 - cos)⁵` between its two lobes).
 #[inline]
-pub fn schlick1(f0: f32, cos: f32) -> f32 {
+pub(crate) fn schlick1(f0: f32, cos: f32) -> f32 {
     let s = (1.0 - cos.clamp(0.0, 1.0)).powi(5);
     f0 + (1.0 - f0) * s
 }

@@ -25,7 +25,7 @@ pub fn g1(alpha: f32, nov: f32) -> f32 {
 /// Height-correlated Smith visibility `V = G₂ / (4 |n·l| |n·v|)
 /// = 0.5 / (|n·l| √(n·v²(1-α²)+α²) + |n·v| √(n·l²(1-α²)+α²))` (Heitz 2014, eq. 99).
 #[inline]
-pub fn vis(alpha: f32, nol: f32, nov: f32) -> f32 {
+pub(crate) fn vis(alpha: f32, nol: f32, nov: f32) -> f32 {
     let a2 = alpha * alpha;
     let (nol, nov) = (nol.abs(), nov.abs());
     let gv = nol * (nov * nov * (1.0 - a2) + a2).sqrt();
@@ -36,7 +36,7 @@ pub fn vis(alpha: f32, nol: f32, nov: f32) -> f32 {
 /// Density of visible normals `D_wo(h) = G1(wo) max(0, wo·h) D(h) / (n·wo)` (Heitz 2018, eq. 1),
 /// the pdf of [`sample_vndf`] in solid angle of `h`.
 #[inline]
-pub fn pdf_vndf(alpha: f32, wo: Vec3, h: Vec3) -> f32 {
+pub(crate) fn pdf_vndf(alpha: f32, wo: Vec3, h: Vec3) -> f32 {
     if h.z <= 0.0 || wo.z <= 0.0 {
         return 0.0;
     }

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 use relight::compare::report::{convergence_plots, grid_png, markdown, Report};
 use relight::compare::{report_strategy, run_strategy, Budget, REL_MSE_EPS};
 use relight::image::io::{read_image, write_image, WriteOptions};
+use relight::image::{Image, Limits};
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::render::{render, RenderOptions};
@@ -91,46 +92,12 @@ pub fn run(a: CompareArgs) -> Result<()> {
 }
 
 fn run_in_pool(a: CompareArgs) -> Result<()> {
-    let (w, h) = parse_size(&a.size)?;
-    a.input.check()?;
-    a.display.check()?;
-    if a.spp < 2 {
-        bail!("--spp must be at least 2 (each strategy is rendered as two halves)");
-    }
-    if a.strategies.is_empty() {
-        bail!("--strategies: give at least one");
-    }
-    if let Some(t) = a.equal_time {
-        if !(t > 0.0 && t.is_finite()) {
-            bail!("--equal-time must be a positive number of seconds");
-        }
-    }
-    std::fs::create_dir_all(&a.output)
-        .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
-    relight::image::io::check_output(&a.output.join("grid.png"))
-        .with_context(|| format!("{}: cannot write in the output folder", a.output.display()))?;
+    let (w, h) = check(&a)?;
     let limits = a.limits.limits();
     let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     // Check a given reference before any rendering.
-    let given_ref = match &a.reference {
-        Some(p) => {
-            let (img, _) = read_image(p, &limits)?;
-            if (img.width, img.height) != (w, h) {
-                bail!(
-                    "{}: the reference is {}×{}, the comparison renders {w}×{h} (--size)",
-                    p.display(),
-                    img.width,
-                    img.height
-                );
-            }
-            if img.pixels.iter().any(|p| !p.is_finite()) {
-                bail!("{}: the reference has NaN or infinite pixels", p.display());
-            }
-            Some(img)
-        }
-        None => None,
-    };
+    let given_ref = given_reference(&a, w, h, &limits)?;
     let cube = Arc::new(cube);
     let env_for = |s: Strategy| {
         EnvLight::from_shared(
@@ -241,21 +208,71 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
         height: h,
         budget: if a.equal_time.is_some() { "time".into() } else { "spp".into() },
         budget_value: a.equal_time.unwrap_or(a.spp as f64),
-        reference: ref_path.file_name().map(|_| "reference.exr".to_string()).unwrap_or_default(),
+        reference: match &a.reference {
+            Some(p) => p.display().to_string(),
+            None => "reference.exr".to_string(),
+        },
         reference_source: ref_source,
         rel_mse_eps: REL_MSE_EPS,
         strategies: reports,
-    };
-    let report = if a.reference.is_some() {
-        Report { reference: a.reference.as_ref().map(|p| p.display().to_string()).unwrap_or_default(), ..report }
-    } else {
-        report
     };
     relight::image::atomic::write_bytes_atomic(
         &a.output.join("report.json"),
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
     markdown(&a.output.join("report.md"), &report)?;
+    print_table(&report)?;
+    note!(
+        "wrote {} (report.md, report.json, grid.png, convergence.png/.svg, one EXR per strategy)",
+        a.output.display()
+    );
+    Ok(())
+}
+
+/// Checks the flags and the output folder before any work; returns the image size.
+fn check(a: &CompareArgs) -> Result<(usize, usize)> {
+    let (w, h) = parse_size(&a.size)?;
+    a.input.check()?;
+    a.display.check()?;
+    if a.spp < 2 {
+        bail!("--spp must be at least 2 (each strategy is rendered as two halves)");
+    }
+    if a.strategies.is_empty() {
+        bail!("--strategies: give at least one");
+    }
+    if let Some(t) = a.equal_time {
+        if !(t > 0.0 && t.is_finite()) {
+            bail!("--equal-time must be a positive number of seconds");
+        }
+    }
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("{}: cannot create the output folder", a.output.display()))?;
+    relight::image::io::check_output(&a.output.join("grid.png"))
+        .with_context(|| format!("{}: cannot write in the output folder", a.output.display()))?;
+    Ok((w, h))
+}
+
+/// The image given with `--reference`, checked: its size must be the comparison's and its
+/// pixels finite.
+fn given_reference(a: &CompareArgs, w: usize, h: usize, limits: &Limits) -> Result<Option<Image>> {
+    let Some(p) = &a.reference else { return Ok(None) };
+    let (img, _) = read_image(p, limits)?;
+    if (img.width, img.height) != (w, h) {
+        bail!(
+            "{}: the reference is {}×{}, the comparison renders {w}×{h} (--size)",
+            p.display(),
+            img.width,
+            img.height
+        );
+    }
+    if img.pixels.iter().any(|p| !p.is_finite()) {
+        bail!("{}: the reference has NaN or infinite pixels", p.display());
+    }
+    Ok(Some(img))
+}
+
+/// Prints the report's table on standard output.
+fn print_table(report: &Report) -> Result<()> {
     outln!(
         "{:<10} {:>6} {:>8} {:>11} {:>11} {:>12} {:>7}",
         "strategy",
@@ -278,9 +295,5 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
             r.slope
         )?;
     }
-    note!(
-        "wrote {} (report.md, report.json, grid.png, convergence.png/.svg, one EXR per strategy)",
-        a.output.display()
-    );
     Ok(())
 }

@@ -428,7 +428,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         split_summary(a.split, res.edge_pixels, w * h),
         a.strategy.name(),
         ntris,
-        world.area.tris.len(),
+        world.area_lights().tris.len(),
         build.as_secs_f64(),
         secs,
         res.rays as f64 / 1e6,

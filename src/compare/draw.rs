@@ -27,7 +27,7 @@ impl Canvas {
     }
 
     /// Copies an RGB8 image of `w × h` to `(x0, y0)`.
-    pub fn blit(&mut self, rgb: &[u8], w: usize, h: usize, x0: usize, y0: usize) {
+    pub(crate) fn blit(&mut self, rgb: &[u8], w: usize, h: usize, x0: usize, y0: usize) {
         for y in 0..h {
             for x in 0..w {
                 let i = (y * w + x) * 3;
@@ -70,7 +70,7 @@ impl Canvas {
 }
 
 /// A perceptually ordered false-colour map (a coarse viridis approximation) of `t` in [0, 1].
-pub fn false_colour(t: f32) -> [u8; 3] {
+pub(crate) fn false_colour(t: f32) -> [u8; 3] {
     const STOPS: [[f32; 3]; 5] = [
         [0.267, 0.005, 0.329],
         [0.230, 0.322, 0.546],
@@ -90,6 +90,6 @@ pub const PALETTE: [[u8; 3]; 7] =
     [[228, 26, 28], [55, 126, 184], [77, 175, 74], [152, 78, 163], [255, 127, 0], [166, 86, 40], [0, 0, 0]];
 
 /// Escapes text for SVG.
-pub fn svg_escape(s: &str) -> String {
+pub(crate) fn svg_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }

@@ -94,7 +94,7 @@ pub struct StrategyReport {
 }
 
 /// Least-squares slope of `log y` against `log x`.
-pub fn loglog_slope(points: &[(f64, f64)]) -> f64 {
+pub(crate) fn loglog_slope(points: &[(f64, f64)]) -> f64 {
     let pts: Vec<(f64, f64)> =
         points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
     let n = pts.len() as f64;

@@ -25,7 +25,7 @@ fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Checks that the folder that will hold `path` exists.
-pub fn check_parent(path: &Path) -> Result<()> {
+pub(crate) fn check_parent(path: &Path) -> Result<()> {
     if let Some(parent) = path.parent() {
         if !parent.as_os_str().is_empty() && !parent.is_dir() {
             return Err(Error::format(path, format!("output folder {} does not exist", parent.display())));
@@ -42,7 +42,7 @@ fn create_temp(path: &Path, tmp: &Path) -> Result<std::fs::File> {
 /// its folder exists and a temporary file can be created beside it (the temporary is removed
 /// again at once). A render that would fail only when it saves its image fails here instead,
 /// in well under a second. [`crate::image::io::check_output`] also refuses a folder.
-pub fn check_writable(path: &Path) -> Result<()> {
+pub(crate) fn check_writable(path: &Path) -> Result<()> {
     check_parent(path)?;
     let tmp = temp_path(path);
     create_temp(path, &tmp).map_err(|e| match e {
@@ -58,7 +58,7 @@ pub fn check_writable(path: &Path) -> Result<()> {
 /// Writes a file atomically: `write` fills a temporary file, which is renamed to `path`
 /// only once `write` succeeded and the data is flushed. On failure the temporary file
 /// is removed and `path` is untouched.
-pub fn write_atomic(
+pub(crate) fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<()>,
 ) -> Result<()> {

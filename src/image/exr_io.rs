@@ -30,7 +30,7 @@ fn exr_err(path: &Path, e: exr::error::Error) -> Error {
 }
 
 /// A short lowercase name of an OpenEXR compression method.
-pub fn compression_name(c: ex::Compression) -> String {
+pub(crate) fn compression_name(c: ex::Compression) -> String {
     use ex::Compression::*;
     match c {
         Uncompressed => "none".into(),

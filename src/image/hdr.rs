@@ -33,7 +33,7 @@ pub fn decode_hdr(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
 }
 
 /// Writes a Radiance HDR file atomically (negative values become 0).
-pub fn write_hdr(path: &Path, img: &Image) -> Result<()> {
+pub(crate) fn write_hdr(path: &Path, img: &Image) -> Result<()> {
     let px: Vec<image::Rgb<f32>> =
         img.pixels.iter().map(|p| image::Rgb([p.x.max(0.0), p.y.max(0.0), p.z.max(0.0)])).collect();
     atomic::write_atomic(path, |w| {

@@ -9,7 +9,7 @@ use image::ImageEncoder;
 use std::path::Path;
 
 /// Decodes a PNG or JPEG held in memory to linear RGB (alpha is dropped).
-pub fn decode_ldr(bytes: &[u8], path: &Path, limits: &Limits, format: FileFormat) -> Result<(Image, FileInfo)> {
+pub(crate) fn decode_ldr(bytes: &[u8], path: &Path, limits: &Limits, format: FileFormat) -> Result<(Image, FileInfo)> {
     let fmt = match format {
         FileFormat::Png => image::ImageFormat::Png,
         _ => image::ImageFormat::Jpeg,
@@ -40,19 +40,19 @@ pub fn decode_ldr(bytes: &[u8], path: &Path, limits: &Limits, format: FileFormat
 }
 
 /// Encodes an image to 8-bit sRGB RGB bytes with exposure (stops) and a tonemap.
-pub fn encode_srgb8(img: &Image, exposure: f32, tonemap: Tonemap) -> Vec<u8> {
+pub(crate) fn encode_srgb8(img: &Image, exposure: f32, tonemap: Tonemap) -> Vec<u8> {
     let s = exposure.exp2();
     img.pixels.iter().flat_map(|&p| to_srgb8(p, s, tonemap)).collect()
 }
 
 /// Writes a tonemapped, sRGB-encoded 8-bit PNG atomically.
-pub fn write_png(path: &Path, img: &Image, exposure: f32, tonemap: Tonemap) -> Result<()> {
+pub(crate) fn write_png(path: &Path, img: &Image, exposure: f32, tonemap: Tonemap) -> Result<()> {
     let bytes = encode_srgb8(img, exposure, tonemap);
     write_png_rgb8(path, img.width, img.height, &bytes)
 }
 
 /// Writes 8-bit RGB bytes as a PNG atomically.
-pub fn write_png_rgb8(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result<()> {
+pub(crate) fn write_png_rgb8(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result<()> {
     atomic::write_atomic(path, |w| {
         image::codecs::png::PngEncoder::new(w)
             .write_image(rgb, width as u32, height as u32, image::ExtendedColorType::Rgb8)

@@ -61,20 +61,6 @@ impl Image {
         self.pixels[y * self.width + x] = v;
     }
 
-    /// A copy of the rectangle `[x0, x0 + w) × [y0, y0 + h)`.
-    pub fn crop(&self, x0: usize, y0: usize, w: usize, h: usize) -> Image {
-        Image::from_fn(w, h, |x, y| self.get(x0 + x, y0 + y))
-    }
-
-    /// Copies `src` into this image with its top-left corner at `(x0, y0)`.
-    pub fn paste(&mut self, src: &Image, x0: usize, y0: usize) {
-        for y in 0..src.height {
-            for x in 0..src.width {
-                self.set(x0 + x, y0 + y, src.get(x, y));
-            }
-        }
-    }
-
     /// Replaces NaN, infinite and negative channel values by 0 and counts them.
     pub fn sanitize(&mut self) -> SanitizeCounts {
         let mut counts = SanitizeCounts::default();
@@ -94,12 +80,6 @@ impl Image {
             }
         }
         counts
-    }
-
-    /// Counts NaN, infinite and negative channel values without changing anything.
-    pub fn count_bad(&self) -> SanitizeCounts {
-        let mut c = self.clone();
-        c.sanitize()
     }
 
     /// Multiplies every pixel by `s`.

@@ -90,7 +90,7 @@ pub fn decode_pfm(bytes: &[u8], path: &Path, limits: &Limits) -> Result<(Image, 
 }
 
 /// Encodes an image as an RGB little-endian PFM (scale -1).
-pub fn encode_pfm(img: &Image) -> Vec<u8> {
+pub(crate) fn encode_pfm(img: &Image) -> Vec<u8> {
     let mut out = format!("PF\n{} {}\n-1.0\n", img.width, img.height).into_bytes();
     out.reserve(img.width * img.height * 12);
     for y in (0..img.height).rev() {
@@ -105,7 +105,7 @@ pub fn encode_pfm(img: &Image) -> Vec<u8> {
 }
 
 /// Writes an RGB little-endian PFM atomically.
-pub fn write_pfm(path: &Path, img: &Image) -> Result<()> {
+pub(crate) fn write_pfm(path: &Path, img: &Image) -> Result<()> {
     let bytes = encode_pfm(img);
     atomic::write_atomic(path, |w| w.write_all(&bytes).map_err(|e| Error::io(path, e)))
 }

@@ -31,7 +31,7 @@ pub fn srgb_encode(x: f32) -> f32 {
 
 /// The linear value of an sRGB-encoded value in [0, 1] (IEC 61966-2-1).
 #[inline]
-pub fn srgb_decode(x: f32) -> f32 {
+pub(crate) fn srgb_decode(x: f32) -> f32 {
     if x <= 0.040_45 {
         x / 12.92
     } else {
@@ -106,7 +106,7 @@ fn khronos_neutral(mut c: Vec3) -> Vec3 {
 
 impl Tonemap {
     /// Maps linear scene RGB (after exposure) to linear display RGB in [0, 1].
-    pub fn apply(self, c: Vec3) -> Vec3 {
+    pub(crate) fn apply(self, c: Vec3) -> Vec3 {
         let c = c.max(Vec3::ZERO);
         match self {
             Tonemap::None => c.min(Vec3::ONE),
@@ -119,7 +119,7 @@ impl Tonemap {
 
 /// Exposure, tonemap and sRGB-encode one pixel to 8-bit.
 #[inline]
-pub fn to_srgb8(c: Vec3, exposure_scale: f32, tonemap: Tonemap) -> [u8; 3] {
+pub(crate) fn to_srgb8(c: Vec3, exposure_scale: f32, tonemap: Tonemap) -> [u8; 3] {
     let c = if c.is_finite() { c } else { Vec3::ZERO };
     let d = tonemap.apply(c * exposure_scale);
     d.to_array().map(|x| (srgb_encode(x) * 255.0 + 0.5) as u8)

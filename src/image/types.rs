@@ -22,7 +22,7 @@ pub enum FileFormat {
 
 impl FileFormat {
     /// The format implied by a file name's extension.
-    pub fn from_extension(path: &Path) -> Option<FileFormat> {
+    pub(crate) fn from_extension(path: &Path) -> Option<FileFormat> {
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
         Some(match ext.as_str() {
             "exr" => FileFormat::Exr,
@@ -35,7 +35,7 @@ impl FileFormat {
     }
 
     /// The format identified by a file's first bytes (its magic number).
-    pub fn from_magic(bytes: &[u8]) -> Option<FileFormat> {
+    pub(crate) fn from_magic(bytes: &[u8]) -> Option<FileFormat> {
         if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
             Some(FileFormat::Exr)
         } else if bytes.starts_with(b"PF") || bytes.starts_with(b"Pf") {

@@ -34,7 +34,7 @@
 //! (rather than at the whole caster: a glossy floor) costs no bias. The pilot's numbers are
 //! its own, so the spheres depend on the scene, camera and seed only, as the edge mask does.
 //!
-//! **A photon** ([`World::caustic_photon`]):
+//! **A photon** (`World::caustic_photon`):
 //! 1. A direction `ω` towards the environment with pdf `p(ω) = (1 − u) p_env(ω) + u / 4π`,
 //!    `u =` [`UNIFORM_SHARE`] (the light's own distribution may leave dim texels out when it is
 //!    MIS-compensated; the uniform share keeps every direction possible).
@@ -130,7 +130,7 @@ impl Casters {
     /// probability `P_k ∝ r_k²`, a point `q` uniform on its disk across `dir` (concentric map
     /// of `u`). Returns `q` and the line's density per unit area of the plane across `dir`,
     /// [`Self::line_density`].
-    pub fn sample_line(&self, dir: Vec3, u_k: f32, u: Vec2) -> (Vec3, f32) {
+    pub(crate) fn sample_line(&self, dir: Vec3, u_k: f32, u: Vec2) -> (Vec3, f32) {
         let k = self.choice.sample_discrete(u_k).index;
         let (c, r) = self.spheres[k];
         let (e1, e2) = orthonormal_basis(dir);
@@ -152,7 +152,7 @@ impl Casters {
 
     /// Density, per unit area of the plane across `dir`, of the line through `q` along `dir`:
     /// `Σ P_i / (π r_i²)` over the disks it crosses.
-    pub fn line_density(&self, q: Vec3, dir: Vec3) -> f32 {
+    pub(crate) fn line_density(&self, q: Vec3, dir: Vec3) -> f32 {
         let mut rho = 0.0;
         for (i, &(c, r)) in self.spheres.iter().enumerate() {
             let v = c - q;
@@ -275,14 +275,14 @@ impl World {
     /// for (`st.photons > 0`), photons aimed (`casters`), a scene with casters and receivers, paths long enough to hold
     /// `camera → x₁ → x₂ → environment` (`max_depth ≥ 3`), a lit environment and a perspective
     /// camera. The path tracer leaves the caustics' paths out exactly when this holds.
-    pub fn traces_caustics(&self, st: &Settings, cam: &CameraRays) -> bool {
+    pub(crate) fn traces_caustics(&self, st: &Settings, cam: &CameraRays) -> bool {
         st.photons > 0.0 && self.casters.is_some() && st.max_depth >= 3 && !self.env.is_black() && cam.is_perspective()
     }
 
     /// Traces one photon with the numbers of `rng` and calls `splat(film point, estimate)` if
     /// it reaches the camera, the estimate as in the module's formula without the `1/M`.
     /// Returns the rays traced.
-    pub fn caustic_photon(
+    pub(crate) fn caustic_photon(
         &self,
         cam: &CameraRays,
         pixels: f32,

@@ -128,7 +128,7 @@ pub struct Settings {
     pub photons: f32,
     /// The path tracer leaves the caustics' paths (`camera → receiver → caster's glossy lobe →
     /// environment`) to the photons. The renderer sets it when it traces them
-    /// ([`World::traces_caustics`]); set by hand, without photons, the image lacks those paths.
+    /// (`World::traces_caustics`); set by hand, without photons, the image lacks those paths.
     pub caustics: bool,
     /// Paths at the first vertex past a chain of sharp lobes from the camera: a path whose
     /// every bounce so far took a glossy-only lobe sharper than [`crate::bsdf::CAUSTIC_ALPHA`]

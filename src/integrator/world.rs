@@ -12,28 +12,28 @@ use glam::{Vec3, Vec4};
 /// Everything the integrator needs, built once per render.
 pub struct World {
     /// The scene.
-    pub scene: Scene,
+    pub(crate) scene: Scene,
     /// Its BVH.
-    pub accel: Accel,
+    pub(crate) accel: Accel,
     /// The environment light.
-    pub env: EnvLight,
+    pub(crate) env: EnvLight,
     /// The emissive triangles.
-    pub area: AreaLights,
+    pub(crate) area: AreaLights,
     /// Probability of choosing the environment in light sampling.
-    pub p_env: f32,
+    pub(crate) p_env: f32,
     /// Background for camera rays.
-    pub background: Background,
+    pub(crate) background: Background,
     /// Ray-offset scale (relative to the scene's size).
-    pub eps: f32,
+    pub(crate) eps: f32,
     /// True when no material has alpha (MASK or BLEND): every hit then counts, and the hit tests
     /// skip the per-triangle material lookup. Derived from `scene` when the world is built, as
     /// `accel` and `area` are.
-    pub opaque: bool,
+    pub(crate) opaque: bool,
     /// Where the caustics' photons are aimed ([`caustics`], [`World::aim_caustics`]); `None`
     /// (no photons) until aimed, and when no caster is in sight of a receiver.
-    pub casters: Option<caustics::Casters>,
+    pub(crate) casters: Option<caustics::Casters>,
     /// The scene's box, `None` without triangles: computed once when the world is built.
-    pub bounds: Option<(Vec3, Vec3)>,
+    pub(crate) bounds: Option<(Vec3, Vec3)>,
 }
 
 /// What a camera ray sees first (from [`World::appearance`]).
@@ -89,6 +89,43 @@ impl World {
         World { scene, accel, env, area, p_env, background, eps, opaque, casters, bounds }
     }
 
+    /// The scene, its triangles in the BVH's order.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The BVH.
+    pub fn accel(&self) -> &Accel {
+        &self.accel
+    }
+
+    /// Chooses the BVH's traversal kernel (see [`Accel::set_simd`]); false when this CPU
+    /// lacks it.
+    pub fn set_simd(&mut self, simd: crate::accel::Simd) -> bool {
+        self.accel.set_simd(simd)
+    }
+
+    /// The emissive triangles.
+    pub fn area_lights(&self) -> &AreaLights {
+        &self.area
+    }
+
+    /// True when no material has alpha (MASK or BLEND).
+    pub fn is_opaque(&self) -> bool {
+        self.opaque
+    }
+
+    /// Where the caustics' photons are aimed; `None` without photons.
+    pub fn casters(&self) -> Option<&caustics::Casters> {
+        self.casters.as_ref()
+    }
+
+    /// Aims the caustics' photons at `casters` instead of what [`World::aim_caustics`] found
+    /// (`None`: no photons).
+    pub fn set_casters(&mut self, casters: Option<caustics::Casters>) {
+        self.casters = casters;
+    }
+
     /// Alpha of the material at a hit (base colour alpha × texture alpha × vertex alpha).
     #[inline]
     pub(crate) fn alpha_at(&self, tri: u32, u: f32, v: f32) -> f32 {
@@ -113,7 +150,7 @@ impl World {
     }
 
     /// Whether a hit counts (alpha MASK and BLEND; opaque always). In a scene without alpha
-    /// ([`World::opaque`]) every hit counts, without the per-triangle material lookup.
+    /// ([`World::is_opaque`]) every hit counts, without the per-triangle material lookup.
     #[inline]
     pub fn accept(&self, tri: u32, u: f32, v: f32) -> bool {
         if self.opaque {

@@ -90,7 +90,7 @@ impl AreaLights {
 
     /// Pdf in area measure of sampling a point on scene triangle `tri` (0 if not a light).
     #[inline]
-    pub fn pdf_area(&self, tri: u32) -> f32 {
+    pub(crate) fn pdf_area(&self, tri: u32) -> f32 {
         match (self.light_of.get(tri as usize), &self.table) {
             (Some(&li), Some(t)) if li != u32::MAX => t.pmf(li as usize) / self.area[li as usize],
             _ => 0.0,

@@ -368,7 +368,7 @@ impl EnvLight {
     /// [`Self::radiance`] and [`Self::pdf`] of direction `d` (unit) together, locating the
     /// texel once.
     #[inline]
-    pub fn radiance_pdf(&self, d: Vec3) -> (Vec3, f32) {
+    pub(crate) fn radiance_pdf(&self, d: Vec3) -> (Vec3, f32) {
         self.radiance_pdf_facing(d, Facing::ANY)
     }
 
@@ -414,7 +414,7 @@ impl EnvLight {
         }
     }
 
-    /// Starts loading what [`Self::radiance_pdf`] of `d` will read, the texel's radiance and
+    /// Starts loading what `radiance_pdf` of `d` will read, the texel's radiance and
     /// pmf (a cache hint, issued before tracing a ray that may escape towards `d`, so that the
     /// two cache misses overlap with traversal).
     #[inline(always)]
@@ -431,7 +431,7 @@ impl EnvLight {
     /// Starts loading the alias bin that [`Self::sample`] of `u` will read first (a cache hint,
     /// issued a ray's traversal ahead of the light sample; nothing for a light built with CDFs).
     #[inline]
-    pub fn prefetch_sample(&self, u: Vec2) {
+    pub(crate) fn prefetch_sample(&self, u: Vec2) {
         if let TexelSampler::Alias(a) = &self.sampler {
             let (row, _, col, _) = a.first_bin(u);
             let i = row * self.n + col;
@@ -455,7 +455,7 @@ impl EnvLight {
     /// Bilinearly filtered radiance from `d`, for display (camera rays that miss); lighting
     /// uses [`Self::radiance`], the function that is sampled.
     #[inline]
-    pub fn radiance_smooth(&self, d: Vec3) -> Vec3 {
+    pub(crate) fn radiance_smooth(&self, d: Vec3) -> Vec3 {
         self.cube.lookup(self.to_local(d)) * self.scale
     }
 

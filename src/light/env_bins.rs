@@ -67,7 +67,7 @@ pub const NORMAL_BINS: usize = 6 * BINS * BINS;
 /// The bin of unit normal `n` (in the light's frame): the cube texel it points into, on a
 /// `BINS × BINS` cube.
 #[inline]
-pub fn normal_bin(n: Vec3) -> usize {
+pub(crate) fn normal_bin(n: Vec3) -> usize {
     let (f, a, b) = cube_dir_to_face(n);
     let i = (((a + 1.0) * 0.5 * BINS as f32) as usize).min(BINS - 1);
     let j = (((b + 1.0) * 0.5 * BINS as f32) as usize).min(BINS - 1);
@@ -216,7 +216,7 @@ impl NormalBins {
     /// The factor that turns the light's pmf of texel `(face, x, y)` into the pmf of the
     /// mixture `(1 − w)` × cosine bin `bn` + `w` × lobe bin `br` (each with its defensive share).
     #[inline]
-    pub fn factor_mix(&self, bn: u32, br: u32, w: f32, face: usize, x: usize, y: usize) -> f32 {
+    pub(crate) fn factor_mix(&self, bn: u32, br: u32, w: f32, face: usize, x: usize, y: usize) -> f32 {
         let c = self.c;
         let cell = (face * c + self.cell_of[y] as usize) * c + self.cell_of[x] as usize;
         let fn_ = self.factor[bn as usize * 6 * c * c + cell];

@@ -40,7 +40,7 @@ pub const MIN_SHARE: f32 = 0.05;
 /// the same time; the real-data Cornell box (under the same probe, 128², 4 spp) p_env 0.155 →
 /// 0.366, 0.0292 → 0.0213 (−0.0079 ± 0.0001) for 10% more time, where 0.55 gave the same error
 /// for 16% more time (`docs/design.md`, "Light selection").
-pub fn env_probability(select: LightSelect, env_power_lum: f64, area_power: f64, scene_radius: f32) -> f32 {
+pub(crate) fn env_probability(select: LightSelect, env_power_lum: f64, area_power: f64, scene_radius: f32) -> f32 {
     let has_env = env_power_lum > 0.0;
     let has_area = area_power > 0.0;
     match (has_env, has_area) {

@@ -35,7 +35,7 @@ pub struct PunctualLight {
 impl PunctualLight {
     /// What arrives at point `p` from the light ([`Incident`]).
     #[inline]
-    pub fn incident(&self, p: Vec3) -> Incident {
+    pub(crate) fn incident(&self, p: Vec3) -> Incident {
         match self.kind {
             PunctualKind::Directional => Incident { wi: -self.direction, dist: f32::INFINITY, li: self.intensity },
             _ => {

@@ -123,7 +123,7 @@ impl CubeMap {
 
     /// The value of the texel containing `d` (piecewise-constant reconstruction).
     #[inline]
-    pub fn lookup_nearest(&self, d: Vec3) -> Vec3 {
+    pub(crate) fn lookup_nearest(&self, d: Vec3) -> Vec3 {
         let (f, x, y) = self.texel_of(d);
         self.texel(f, x, y)
     }

@@ -24,7 +24,7 @@ pub fn cube_to_cross(cube: &CubeMap, layout: &CrossLayout) -> Image {
 }
 
 /// Cuts a cross image into a cube map. The image must be exactly `cols·n × rows·n`.
-pub fn cross_to_cube(img: &Image, layout: &CrossLayout, path: &Path) -> Result<CubeMap> {
+pub(crate) fn cross_to_cube(img: &Image, layout: &CrossLayout, path: &Path) -> Result<CubeMap> {
     if !img.width.is_multiple_of(layout.cols)
         || !img.height.is_multiple_of(layout.rows)
         || img.width / layout.cols != img.height / layout.rows
@@ -58,7 +58,7 @@ pub fn face_image(cube: &CubeMap, f: usize) -> Image {
 
 /// Splits `path` into the base that face suffixes attach to and the extension:
 /// `sky_px.exr` and `sky.exr` both give `("sky", "exr")` in the same folder.
-pub fn faces_base(path: &Path) -> (PathBuf, String) {
+pub(crate) fn faces_base(path: &Path) -> (PathBuf, String) {
     let ext = path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_default();
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let base = FACES.iter().find_map(|f| stem.strip_suffix(&format!("_{}", f.suffix))).unwrap_or(&stem).to_string();
@@ -76,7 +76,7 @@ pub fn face_paths(path: &Path) -> [PathBuf; 6] {
 }
 
 /// True if the file name ends in a face suffix (`_px`, `_nx`, ...).
-pub fn has_face_suffix(path: &Path) -> bool {
+pub(crate) fn has_face_suffix(path: &Path) -> bool {
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     FACES.iter().any(|f| stem.ends_with(&format!("_{}", f.suffix)))
 }

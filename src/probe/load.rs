@@ -9,7 +9,6 @@ use super::{CubeMap, InputMapping, Mapping};
 use crate::image::io::{read_image, EnvmapAttr, FileInfo};
 use crate::image::{luminance, Image, Limits, SanitizeCounts};
 use crate::{Error, Result};
-use glam::Vec3;
 use std::path::{Path, PathBuf};
 
 /// Per-channel statistics of the file's values as stored (before sanitising; NaN and Inf
@@ -323,9 +322,4 @@ pub fn load_probe(
     let src = read_probe_source(path, from, limits)?;
     let cube = src.to_cube(size, 0.0);
     Ok((src, cube))
-}
-
-/// A constant-colour probe (used for furnace tests and `--background`).
-pub fn constant_probe(n: usize, c: Vec3) -> CubeMap {
-    CubeMap::constant(n, c)
 }

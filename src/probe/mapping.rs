@@ -13,7 +13,8 @@ use std::f32::consts::PI;
 /// Lat-long (equirectangular): `u = 0.5 + atan2(dz, dx) / 2π`, `v = acos(dy) / π`.
 /// The image centre is +X, `u = 0.25` is -Z, `u = 0.75` is +Z, the top row is +Y.
 #[inline]
-pub fn latlong_dir_to_uv(d: Vec3) -> Vec2 {
+#[cfg(test)]
+pub(crate) fn latlong_dir_to_uv(d: Vec3) -> Vec2 {
     let u = 0.5 + d.z.atan2(d.x) / (2.0 * PI);
     let v = d.y.clamp(-1.0, 1.0).acos() / PI;
     Vec2::new(u, v)
@@ -22,7 +23,7 @@ pub fn latlong_dir_to_uv(d: Vec3) -> Vec2 {
 /// `atan2(y, x)` to within 1e-5 rad, by an 11th-order odd minimax polynomial for atan on
 /// [0, 1] and the usual octant reductions (about 3× faster than `f32::atan2`).
 #[inline]
-pub fn fast_atan2(y: f32, x: f32) -> f32 {
+pub(crate) fn fast_atan2(y: f32, x: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
     let (mn, mx) = (ax.min(ay), ax.max(ay));
     if mx == 0.0 {
@@ -49,7 +50,7 @@ pub fn fast_atan2(y: f32, x: f32) -> f32 {
 /// [`latlong_dir_to_uv`] with [`fast_atan2`] for both angles (`acos(y) = atan2(√(1-y²), y)`):
 /// the same mapping to within 2e-5 rad, used for resampling lookups.
 #[inline]
-pub fn latlong_dir_to_uv_fast(d: Vec3) -> Vec2 {
+pub(crate) fn latlong_dir_to_uv_fast(d: Vec3) -> Vec2 {
     let u = 0.5 + fast_atan2(d.z, d.x) / (2.0 * PI);
     let y = d.y.clamp(-1.0, 1.0);
     let v = fast_atan2((1.0 - y * y).max(0.0).sqrt(), y) / PI;
@@ -66,7 +67,7 @@ pub mod x4 {
 
     /// [`super::fast_atan2`] on four lanes.
     #[inline]
-    pub fn fast_atan2(y: Vec4, x: Vec4) -> Vec4 {
+    pub(crate) fn fast_atan2(y: Vec4, x: Vec4) -> Vec4 {
         let (ax, ay) = (x.abs(), y.abs());
         let (mn, mx) = (ax.min(ay), ax.max(ay));
         let a = mn / mx;
@@ -84,7 +85,7 @@ pub mod x4 {
 
     /// [`super::latlong_dir_to_uv_fast`] of four directions `(dx, dy, dz)`: `(u, v)`.
     #[inline]
-    pub fn latlong_dir_to_uv_fast([dx, dy, dz]: [Vec4; 3]) -> (Vec4, Vec4) {
+    pub(crate) fn latlong_dir_to_uv_fast([dx, dy, dz]: [Vec4; 3]) -> (Vec4, Vec4) {
         let u = Vec4::splat(0.5) + fast_atan2(dz, dx) / Vec4::splat(2.0 * PI);
         let y = dy.clamp(Vec4::splat(-1.0), Vec4::ONE);
         let v = fast_atan2((Vec4::ONE - y * y).max(Vec4::ZERO).sqrt(), y) / Vec4::splat(PI);
@@ -94,7 +95,7 @@ pub mod x4 {
     /// `cube_face_to_dir(f, a, b).normalize()` ([`super::cube_face_to_dir`]) at four points
     /// of face `f`.
     #[inline]
-    pub fn cube_face_to_unit_dir(f: usize, a: Vec4, b: Vec4) -> [Vec4; 3] {
+    pub(crate) fn cube_face_to_unit_dir(f: usize, a: Vec4, b: Vec4) -> [Vec4; 3] {
         let fr = &FACES[f];
         let axis = |k: usize| Vec4::splat(fr.n[k]) + a * Vec4::splat(fr.right[k]) + b * Vec4::splat(fr.down[k]);
         let (x, y, z) = (axis(0), axis(1), axis(2));
@@ -130,14 +131,14 @@ pub fn latlong_uv_to_dir(uv: Vec2) -> Vec3 {
 
 /// Lat-long Jacobian `dω / (du dv) = 2π² sin θ`.
 #[inline]
-pub fn latlong_jacobian(uv: Vec2) -> f32 {
+pub(crate) fn latlong_jacobian(uv: Vec2) -> f32 {
     2.0 * PI * PI * (PI * uv.y).sin()
 }
 
 /// Angular map (Debevec light probe): `α = acos(-dz)`, `(s, t) = (dx, dy)/hypot(dx, dy) · α/π`,
 /// `u = (s + 1)/2`, `v = (1 - t)/2`. Centre = -Z (forward), rim = +Z.
 #[inline]
-pub fn angular_dir_to_uv(d: Vec3) -> Vec2 {
+pub(crate) fn angular_dir_to_uv(d: Vec3) -> Vec2 {
     let alpha = (-d.z).clamp(-1.0, 1.0).acos();
     let h = (d.x * d.x + d.y * d.y).sqrt();
     let (s, t) = if h > 0.0 {
@@ -169,7 +170,7 @@ pub fn angular_uv_to_dir(uv: Vec2) -> Option<Vec3> {
 
 /// Angular-map Jacobian `dω/(du dv) = 4 · π sin(π r) / r` (0 outside the disk).
 #[inline]
-pub fn angular_jacobian(uv: Vec2) -> f32 {
+pub(crate) fn angular_jacobian(uv: Vec2) -> f32 {
     let s = 2.0 * uv.x - 1.0;
     let t = 1.0 - 2.0 * uv.y;
     let r = (s * s + t * t).sqrt();
@@ -184,7 +185,7 @@ pub fn angular_jacobian(uv: Vec2) -> f32 {
 
 /// Mirror ball seen along -Z: `(s, t) = (dx, dy) / sqrt(2 (1 + dz))`. Centre = +Z, rim = -Z.
 #[inline]
-pub fn sphere_dir_to_uv(d: Vec3) -> Vec2 {
+pub(crate) fn sphere_dir_to_uv(d: Vec3) -> Vec2 {
     let k = (2.0 * (1.0 + d.z)).max(0.0).sqrt();
     let (s, t) = if k > 1e-12 { (d.x / k, d.y / k) } else { (1.0, 0.0) };
     Vec2::new((s + 1.0) * 0.5, (1.0 - t) * 0.5)
@@ -192,7 +193,7 @@ pub fn sphere_dir_to_uv(d: Vec3) -> Vec2 {
 
 /// Inverse mirror ball: `dz = 1 - 2r²`, `(dx, dy) = (s, t) · 2 sqrt(1 - r²)`; `None` outside the disk.
 #[inline]
-pub fn sphere_uv_to_dir(uv: Vec2) -> Option<Vec3> {
+pub(crate) fn sphere_uv_to_dir(uv: Vec2) -> Option<Vec3> {
     let s = 2.0 * uv.x - 1.0;
     let t = 1.0 - 2.0 * uv.y;
     let r2 = s * s + t * t;
@@ -205,7 +206,7 @@ pub fn sphere_uv_to_dir(uv: Vec2) -> Option<Vec3> {
 
 /// Mirror-ball Jacobian: the map is equal-area, `dω = 4 ds dt = 16 du dv` inside the disk.
 #[inline]
-pub fn sphere_jacobian(uv: Vec2) -> f32 {
+pub(crate) fn sphere_jacobian(uv: Vec2) -> f32 {
     let s = 2.0 * uv.x - 1.0;
     let t = 1.0 - 2.0 * uv.y;
     if s * s + t * t > 1.0 {
@@ -215,9 +216,10 @@ pub fn sphere_jacobian(uv: Vec2) -> f32 {
     }
 }
 
-pub use crate::cube::{
-    cube_dir_to_face, cube_face_to_dir, cube_jacobian, cube_texel_solid_angle, face, FaceFrame, FACES,
-};
+pub(crate) use crate::cube::cube_dir_to_face;
+#[cfg(test)]
+pub(crate) use crate::cube::cube_texel_solid_angle;
+pub use crate::cube::{cube_face_to_dir, cube_jacobian, face, FaceFrame, FACES};
 
 /// A cross layout: the grid cell `(column, row)` of each face (in [`FACES`] order) and whether
 /// it is drawn rotated by 180°.
@@ -262,7 +264,7 @@ pub mod exr_strip {
     /// Continuous pixel position (x right, y down, pixel centres at `i + 0.5`) in a strip of
     /// six `sof × sof` faces of the relight direction `d`, following OpenEXR's
     /// `CubeMap::faceAndPixelPosition` and `CubeMap::pixelPosition`.
-    pub fn dir_to_pixel(d: Vec3, sof: usize) -> Vec2 {
+    pub(crate) fn dir_to_pixel(d: Vec3, sof: usize) -> Vec2 {
         let e = rotate_y(d, -90.0); // relight → OpenEXR frame
         let a = e.abs();
         let s = (sof as f32 - 1.0).max(0.0);
@@ -288,7 +290,8 @@ pub mod exr_strip {
 
     /// The relight direction of the strip pixel centre `(x, y)` (OpenEXR's `CubeMap::direction`
     /// with the inverse of `pixelPosition`), unnormalised.
-    pub fn pixel_to_dir(x: usize, y: usize, sof: usize) -> Vec3 {
+    #[cfg(test)]
+    pub(crate) fn pixel_to_dir(x: usize, y: usize, sof: usize) -> Vec3 {
         let face = (y / sof).min(5);
         face_point_to_dir(face, x as f32, (y - face * sof) as f32, sof).0
     }
@@ -296,7 +299,7 @@ pub mod exr_strip {
     /// The relight direction (unnormalised) and the Jacobian `dω / dx dy` of the continuous
     /// position `(lx, ly)` inside face `face` of the strip, in OpenEXR pixel positions (pixel
     /// centres at integers, 0 ..= sof - 1 from edge to edge of the face).
-    pub fn face_point_to_dir(face: usize, lx: f32, ly: f32, sof: usize) -> (Vec3, f32) {
+    pub(crate) fn face_point_to_dir(face: usize, lx: f32, ly: f32, sof: usize) -> (Vec3, f32) {
         let s = (sof as f32 - 1.0).max(0.0);
         // Invert pixelPosition: position in face (px, py).
         let (px, py) = match face {

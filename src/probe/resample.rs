@@ -15,7 +15,7 @@ use std::f32::consts::PI;
 
 /// Points per axis inside one output texel: about 1.5 per source texel across the output
 /// texel, at least 2, at most 32, and at most 2^28 lookups in all.
-pub fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize {
+pub(crate) fn supersampling(dst_angle: f32, src_angle: f32, dst_texels: usize) -> usize {
     let k = (1.5 * dst_angle / src_angle).ceil().clamp(2.0, 32.0) as usize;
     let budget = ((1usize << 28) / dst_texels.max(1)) as f64;
     k.min(budget.sqrt().floor().max(1.0) as usize).max(1)

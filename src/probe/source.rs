@@ -125,7 +125,7 @@ impl Source<'_> {
     /// other mappings one lane at a time. Every lane equals `lookup` of its direction bit for
     /// bit.
     #[inline]
-    pub fn lookup4(&self, d: [Vec4; 3]) -> [Vec3; 4] {
+    pub(crate) fn lookup4(&self, d: [Vec4; 3]) -> [Vec3; 4] {
         match *self {
             Source::LatLong(img) => {
                 let (u, v) = mapping::x4::latlong_dir_to_uv_fast(d);
@@ -138,7 +138,7 @@ impl Source<'_> {
     }
 
     /// The angular size (radians) of the source's finest texels, to choose supersampling rates.
-    pub fn texel_angle(&self) -> f32 {
+    pub(crate) fn texel_angle(&self) -> f32 {
         match *self {
             Source::LatLong(img) => PI / img.height as f32,
             Source::Angular(img) => 2.0 * PI / img.width as f32,

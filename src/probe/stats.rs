@@ -21,7 +21,7 @@ pub struct TexelSet {
 
 impl TexelSet {
     /// The texels of a cube map (exact solid angles).
-    pub fn of_cube(c: &CubeMap) -> TexelSet {
+    pub(crate) fn of_cube(c: &CubeMap) -> TexelSet {
         let n = c.size();
         let mut t = TexelSet { radiance: c.texels().to_vec(), dir: Vec::new(), solid_angle: Vec::new() };
         for f in 0..6 {

@@ -85,7 +85,7 @@ impl Film {
     }
 
     /// An empty film whose samples start at index `first_sample`.
-    pub fn starting_at(width: usize, height: usize, first_sample: u32) -> Film {
+    pub(crate) fn starting_at(width: usize, height: usize, first_sample: u32) -> Film {
         Film { width, height, sum: vec![DVec3::ZERO; width * height], spp: 0, first_sample }
     }
 
@@ -103,7 +103,7 @@ impl Film {
 /// The edge pixels of an image of `opts`' size, where a split render takes camera samples
 /// instead of paths ([`edges`]); `None` when every pixel is split alike (one path per camera
 /// sample, or `split_edges` off).
-pub fn edge_mask(world: &World, cam: &Camera, opts: &RenderOptions) -> Option<EdgeMask> {
+pub(crate) fn edge_mask(world: &World, cam: &Camera, opts: &RenderOptions) -> Option<EdgeMask> {
     let (w, h) = (opts.width, opts.height);
     (opts.settings.split > 1 && opts.settings.split_edges)
         .then(|| EdgeMask::find(world, &cam.rays(w as f32 / h as f32), w, h))
@@ -113,7 +113,7 @@ pub fn edge_mask(world: &World, cam: &Camera, opts: &RenderOptions) -> Option<Ed
 /// ray into `opts.settings.split` paths except in the pixels of `edges`, which take that many
 /// camera samples of one path instead (from [`edge_mask`]; `None`: no such pixel). Returns
 /// (rays, dropped).
-pub fn render_pass(
+pub(crate) fn render_pass(
     world: &World,
     cam: &Camera,
     film: &mut Film,
@@ -199,7 +199,7 @@ pub fn render_pass(
 
 /// Photons per sample of a `w × h` render at `per_pixel` photons per pixel and sample
 /// ([`crate::integrator::caustics`]).
-pub fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
+pub(crate) fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
     ((per_pixel.max(0.0) as f64 * (w * h) as f64).ceil().min(u32::MAX as f64) as u32).max(1)
 }
 

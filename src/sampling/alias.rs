@@ -67,13 +67,13 @@ impl AliasTable {
         self.bins.len()
     }
 
-    /// Always false (a table has at least one bin); see [`Self::is_zero`].
+    /// Always false (a table has at least one bin); see `is_zero`.
     pub fn is_empty(&self) -> bool {
         self.bins.is_empty()
     }
 
     /// True when every weight is 0.
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.sum <= 0.0
     }
 

@@ -50,7 +50,7 @@ fn ln_gamma(x: f64) -> f64 {
 
 /// The regularised upper incomplete gamma function Q(a, x) (series for x < a + 1, Lentz's
 /// continued fraction otherwise; Numerical Recipes §6.2).
-pub fn gamma_q(a: f64, x: f64) -> f64 {
+pub(crate) fn gamma_q(a: f64, x: f64) -> f64 {
     if x <= 0.0 {
         return 1.0;
     }
@@ -173,16 +173,6 @@ impl Chi2Test {
     /// Sets the quadrature resolution per cell.
     pub fn quadrature(mut self, quad: usize) -> Self {
         self.quad = quad;
-        self
-    }
-
-    /// Puts a θ/φ grid's pole along `pole` instead of +Z.
-    pub fn pole(mut self, pole: Vec3) -> Self {
-        if let Grid::Spherical { frame, .. } = &mut self.grid {
-            let p = pole.normalize();
-            let (t, b) = super::warp::orthonormal_basis(p);
-            *frame = glam::Mat3::from_cols(t, b, p);
-        }
         self
     }
 

@@ -169,13 +169,13 @@ impl Distribution1D {
         self.func.len()
     }
 
-    /// Always false (a distribution has at least one interval); see [`Self::is_zero`].
+    /// Always false (a distribution has at least one interval); see `is_zero`.
     pub fn is_empty(&self) -> bool {
         self.func.is_empty()
     }
 
     /// True when every weight is 0: sampling then reports nothing to sample.
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.sum <= 0.0
     }
 
@@ -192,14 +192,15 @@ impl Distribution1D {
 
     /// Chooses an interval with probability `pmf(i)`.
     #[inline]
-    pub fn sample_discrete(&self, u: f32) -> DiscreteSample {
+    pub(crate) fn sample_discrete(&self, u: f32) -> DiscreteSample {
         let (index, u_remapped) = sample_cdf_guided(&self.cdf, &self.guide, u);
         DiscreteSample { index, pmf: self.pmf(index), u_remapped }
     }
 
     /// Samples `x` in [0, 1) with density `pdf(x) = n · pmf(⌊x n⌋)`.
     #[inline]
-    pub fn sample_continuous(&self, u: f32) -> ContinuousSample {
+    #[cfg(test)]
+    pub(crate) fn sample_continuous(&self, u: f32) -> ContinuousSample {
         let (i, r) = sample_cdf_guided(&self.cdf, &self.guide, u);
         let n = self.len() as f32;
         ContinuousSample { x: ((i as f32 + r) / n).min(ONE_MINUS_EPSILON), pdf: self.pmf(i) * n, index: i }
@@ -207,7 +208,8 @@ impl Distribution1D {
 
     /// Density of [`Self::sample_continuous`] at `x`.
     #[inline]
-    pub fn pdf_continuous(&self, x: f32) -> f32 {
+    #[cfg(test)]
+    pub(crate) fn pdf_continuous(&self, x: f32) -> f32 {
         let n = self.len();
         let i = ((x * n as f32) as usize).min(n - 1);
         self.pmf(i) * n as f32
@@ -238,7 +240,7 @@ impl Distribution2D {
 
     /// Builds from owned `weights[row * nu + col]`, reusing the buffer for the pmf. Rows are
     /// built in parallel.
-    pub fn from_weights(mut pmf: Vec<f32>, nu: usize, nv: usize) -> Self {
+    pub(crate) fn from_weights(mut pmf: Vec<f32>, nu: usize, nv: usize) -> Self {
         use rayon::prelude::*;
         assert!(nu > 0 && nv > 0 && pmf.len() == nu * nv, "Distribution2D: bad shape");
         let mut cond_cdf = vec![0.0; nv * (nu + 1)];
@@ -269,18 +271,13 @@ impl Distribution2D {
         Distribution2D { nu, nv, pmf, cond_cdf, cond_guide, row_guide, marginal }
     }
 
-    /// Grid width (columns).
-    pub fn nu(&self) -> usize {
-        self.nu
-    }
-
     /// Grid height (rows).
     pub fn nv(&self) -> usize {
         self.nv
     }
 
     /// True when every weight is 0.
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         self.marginal.is_zero()
     }
 
@@ -297,13 +294,13 @@ impl Distribution2D {
 
     /// Starts loading the pmf of cell `(col, row)` (a cache hint; any indices are safe).
     #[inline]
-    pub fn prefetch_pmf(&self, col: usize, row: usize) {
+    pub(crate) fn prefetch_pmf(&self, col: usize, row: usize) {
         crate::mem::prefetch(self.pmf.as_ptr().wrapping_add(row * self.nu + col));
     }
 
     /// Chooses a cell with probability `pmf(col, row)`.
     #[inline]
-    pub fn sample_discrete(&self, u: Vec2) -> CellSample {
+    pub(crate) fn sample_discrete(&self, u: Vec2) -> CellSample {
         let c = self.sample_cell(u);
         CellSample { col: c.col, row: c.row, pmf: self.pmf(c.col, c.row), u_remapped: c.u_remapped }
     }
@@ -311,7 +308,7 @@ impl Distribution2D {
     /// [`Self::sample_discrete`] without reading the cell's pmf (a cache miss on large grids,
     /// wasted when the caller does not need it).
     #[inline]
-    pub fn sample_cell(&self, u: Vec2) -> Cell {
+    pub(crate) fn sample_cell(&self, u: Vec2) -> Cell {
         let (row, ry) = sample_cdf_guided(&self.marginal.cdf, &self.marginal.guide, u.y);
         let cdf = &self.cond_cdf[row * (self.nu + 1)..(row + 1) * (self.nu + 1)];
         let g = self.row_guide + 1;
@@ -323,22 +320,6 @@ impl Distribution2D {
         Cell { col, row, u_remapped: Vec2::new(rx, ry) }
     }
 
-    /// Samples a point of [0, 1)² with density `nu · nv · pmf` of its cell.
-    #[inline]
-    pub fn sample_continuous(&self, u: Vec2) -> PointSample {
-        let s = self.sample_discrete(u);
-        let (c, r, rem) = (s.col, s.row, s.u_remapped);
-        let uv = Vec2::new((c as f32 + rem.x) / self.nu as f32, (r as f32 + rem.y) / self.nv as f32);
-        PointSample { uv: uv.min(Vec2::splat(ONE_MINUS_EPSILON)), pdf: s.pmf * (self.nu * self.nv) as f32 }
-    }
-
-    /// Density of [`Self::sample_continuous`] at `uv`.
-    #[inline]
-    pub fn pdf_continuous(&self, uv: Vec2) -> f32 {
-        let c = ((uv.x * self.nu as f32) as usize).min(self.nu - 1);
-        let r = ((uv.y * self.nv as f32) as usize).min(self.nv - 1);
-        self.pmf(c, r) * (self.nu * self.nv) as f32
-    }
 }
 
 /// An interval chosen from a 1D distribution (or a bin from an alias table).
@@ -363,7 +344,7 @@ pub struct ContinuousSample {
     pub index: usize,
 }
 
-/// A cell chosen from a 2D distribution, without its probability ([`Distribution2D::sample_cell`]).
+/// A cell chosen from a 2D distribution, without its probability (`Distribution2D::sample_cell`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cell {
     /// Column.

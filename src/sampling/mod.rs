@@ -23,13 +23,3 @@ pub fn power_heuristic(f: f32, g: f32) -> f32 {
         0.0
     }
 }
-
-/// The balance heuristic (Veach 1997, §9.2.2): `w = f / (f + g)`.
-#[inline]
-pub fn balance_heuristic(f: f32, g: f32) -> f32 {
-    if f + g > 0.0 {
-        f / (f + g)
-    } else {
-        0.0
-    }
-}

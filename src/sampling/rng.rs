@@ -6,7 +6,7 @@ use glam::Vec2;
 
 /// SplitMix64's finaliser (Steele, Lea, Flood 2014): a bijective 64-bit mix.
 #[inline]
-pub fn mix64(mut z: u64) -> u64 {
+pub(crate) fn mix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
@@ -25,20 +25,21 @@ impl Rng {
     }
 
     /// The stream of sample `sample` of pixel `pixel` under `seed`.
-    pub fn for_sample(seed: u64, pixel: u64, sample: u64) -> Self {
+    #[cfg(test)]
+    pub(crate) fn for_sample(seed: u64, pixel: u64, sample: u64) -> Self {
         Rng::for_pixel_sample(Rng::pixel_key(seed, pixel), sample)
     }
 
     /// The part of [`Self::for_sample`]'s state that depends on the pixel only, so that it is
     /// hashed once per pixel rather than once per sample.
     #[inline]
-    pub fn pixel_key(seed: u64, pixel: u64) -> u64 {
+    pub(crate) fn pixel_key(seed: u64, pixel: u64) -> u64 {
         mix64(seed ^ mix64(pixel))
     }
 
     /// [`Self::for_sample`] from the pixel's [`Self::pixel_key`].
     #[inline]
-    pub fn for_pixel_sample(key: u64, sample: u64) -> Self {
+    pub(crate) fn for_pixel_sample(key: u64, sample: u64) -> Self {
         Rng { state: mix64(key ^ sample.wrapping_mul(0x2545_f491_4f6c_dd1d)) }
     }
 
@@ -51,7 +52,7 @@ impl Rng {
 
     /// The next 64 random bits.
     #[inline]
-    pub fn next_u64(&mut self) -> u64 {
+    pub(crate) fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(0x9e37_79b9_7f4a_7c15);
         mix64(self.state)
     }
@@ -60,12 +61,6 @@ impl Rng {
     #[inline]
     pub fn next_f32(&mut self) -> f32 {
         (self.next_u64() >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
-    }
-
-    /// A uniform f64 in [0, 1) (53 random bits).
-    #[inline]
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
     /// Two uniform f32 in [0, 1).

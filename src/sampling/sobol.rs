@@ -195,13 +195,13 @@ impl Sampler {
 
     /// A uniform number in [0, 1) for a 1D choice.
     #[inline]
-    pub fn next_1d(&mut self) -> f32 {
+    pub(crate) fn next_1d(&mut self) -> f32 {
         self.rng.next_f32()
     }
 
     /// A uniform point of [0, 1)² for the next 2D dimension pair.
     #[inline(always)]
-    pub fn next_2d(&mut self) -> Vec2 {
+    pub(crate) fn next_2d(&mut self) -> Vec2 {
         match self.kind {
             SamplerKind::Random => self.rng.next_vec2(),
             SamplerKind::Sobol => {

@@ -2,7 +2,7 @@
 //! Local frame: the hemisphere is around +Z.
 
 use glam::{Vec2, Vec3};
-use std::f32::consts::{FRAC_1_PI, PI};
+use std::f32::consts::PI;
 
 /// Uniform direction on the unit sphere: `z = 1 - 2u₁`, `φ = 2π u₂`; pdf `1 / 4π`.
 #[inline]
@@ -30,7 +30,7 @@ pub const UNIFORM_HEMISPHERE_PDF: f32 = 1.0 / (2.0 * PI);
 
 /// Shirley–Chiu concentric map from the square to the unit disk (area preserving).
 #[inline]
-pub fn concentric_disk(u: Vec2) -> Vec2 {
+pub(crate) fn concentric_disk(u: Vec2) -> Vec2 {
     let o = 2.0 * u - Vec2::ONE;
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
@@ -55,14 +55,15 @@ pub fn cosine_hemisphere(u: Vec2) -> Vec3 {
 
 /// Pdf of [`cosine_hemisphere`] for a local direction `w`.
 #[inline]
-pub fn cosine_hemisphere_pdf(w: Vec3) -> f32 {
-    w.z.max(0.0) * FRAC_1_PI
+#[cfg(test)]
+pub(crate) fn cosine_hemisphere_pdf(w: Vec3) -> f32 {
+    w.z.max(0.0) * std::f32::consts::FRAC_1_PI
 }
 
 /// Uniform point on a triangle (Turk 1990 / pbrt's square-root parameterisation),
 /// returned as barycentrics `(b0, b1)` of vertices 0 and 1.
 #[inline]
-pub fn uniform_triangle(u: Vec2) -> Vec2 {
+pub(crate) fn uniform_triangle(u: Vec2) -> Vec2 {
     let su = u.x.sqrt();
     Vec2::new(1.0 - su, u.y * su)
 }

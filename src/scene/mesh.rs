@@ -111,7 +111,7 @@ impl Mesh {
     }
 
     /// Number of vertices.
-    pub fn vertex_count(&self) -> usize {
+    pub(crate) fn vertex_count(&self) -> usize {
         self.p.len()
     }
 
@@ -163,7 +163,7 @@ impl Mesh {
 
     /// Puts the triangles in order `order` (a permutation: new triangle `i` is old triangle
     /// `order[i]`), as [`Accel::build`](crate::accel::Accel::build) returns it.
-    pub fn reorder_tris(&mut self, order: &[u32]) {
+    pub(crate) fn reorder_tris(&mut self, order: &[u32]) {
         debug_assert_eq!(order.len(), self.tris.len());
         self.tris = order.iter().map(|&i| self.tris[i as usize]).collect();
     }
@@ -218,7 +218,7 @@ impl Mesh {
 
     /// UV set `set` (0 or 1) of vertex `i`.
     #[inline]
-    pub fn uv_set(&self, set: u32, i: u32) -> Vec2 {
+    pub(crate) fn uv_set(&self, set: u32, i: u32) -> Vec2 {
         if set == 1 {
             if let Some(uv) = self.uv1.data.get(i as usize) {
                 return *uv;
@@ -235,17 +235,17 @@ impl Mesh {
 
     /// Tangent of vertex `i` (zero when none).
     #[inline]
-    pub fn tangent(&self, i: u32) -> Vec4 {
+    pub(crate) fn tangent(&self, i: u32) -> Vec4 {
         self.tangent.get(i, Vec4::ZERO)
     }
 
     /// Sets the tangent of vertex `i`.
-    pub fn set_tangent(&mut self, i: u32, t: Vec4) {
+    pub(crate) fn set_tangent(&mut self, i: u32, t: Vec4) {
         self.tangent.set(i as usize, t, Vec4::ZERO, self.p.len());
     }
 
     /// Points corner `corner` of triangle `tri` at vertex `v` (which must exist).
-    pub fn set_corner(&mut self, tri: usize, corner: usize, v: u32) {
+    pub(crate) fn set_corner(&mut self, tri: usize, corner: usize, v: u32) {
         debug_assert!((v as usize) < self.p.len());
         self.tris[tri].v[corner] = v;
     }

@@ -122,7 +122,7 @@ fn wrap_outside(x: i64, n: usize, w: Wrap) -> usize {
 impl Texture {
     /// A texture of `width × height` linear f32 RGBA texels (row-major, top row first), or
     /// `None` when the sizes disagree or it is empty.
-    pub fn from_rgba32f(
+    pub(crate) fn from_rgba32f(
         width: usize,
         height: usize,
         texels: Vec<Vec4>,
@@ -143,7 +143,7 @@ impl Texture {
     /// copy), whose byte value `v` means `rgb[v]` in the colour channels and `alpha[v]` in alpha
     /// (the tables hold the decoded linear values); `None` when the sizes disagree or it is
     /// empty.
-    pub fn from_rgba8(
+    pub(crate) fn from_rgba8(
         width: usize,
         height: usize,
         data: Arc<[[u8; 4]]>,
