@@ -54,4 +54,6 @@ for threads in 1 all; do
   step "${e2e[@]}" --threads "$threads" "${reuse[@]}" --scenes plane_and_sphere,demo \
     --seeds 8 --demo-seeds 8 --spp 64,256,1024 --relight-spp 4,8,16,32
 done
+# 5. relight assemble against OpenCV on synthetic brackets.
+step bash benches/assemble.sh
 echo "wrote $log"

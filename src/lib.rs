@@ -15,6 +15,7 @@ pub mod image;
 pub use error::{Error, Result};
 pub mod accel;
 pub mod bsdf;
+pub mod capture;
 pub mod compare;
 pub mod cube;
 pub mod intdiv;

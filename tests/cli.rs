@@ -36,7 +36,7 @@ fn render_short_help_is_short_and_grouped() {
         assert!(long.1.contains(flag), "{flag} missing from --help");
     }
     // Every -h line fits a terminal a little wider than 80 columns but for clap's value lists.
-    for verb in ["render", "compare", "convert", "info", "tonemap"] {
+    for verb in ["render", "compare", "convert", "info", "tonemap", "assemble"] {
         let r = relight(&[verb, "-h"]);
         assert_eq!(r.0, 0, "{verb} -h: {}", r.2);
         let l = relight(&[verb, "--help"]);

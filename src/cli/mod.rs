@@ -19,6 +19,7 @@ macro_rules! note {
     }};
 }
 
+mod assemble;
 mod compare;
 mod convert;
 mod info;
@@ -65,6 +66,7 @@ pub enum Command {
     Convert(convert::ConvertArgs),
     Info(info::InfoArgs),
     Tonemap(tonemap::TonemapArgs),
+    Assemble(assemble::AssembleArgs),
 }
 
 /// The scene, probe and camera flags shared by `render` and `compare`.
@@ -300,6 +302,7 @@ pub fn run() -> i32 {
         Command::Convert(a) => convert::run(a),
         Command::Info(a) => info::run(a),
         Command::Tonemap(a) => tonemap::run(a),
+        Command::Assemble(a) => assemble::run(a),
     };
     match result {
         Ok(()) => 0,

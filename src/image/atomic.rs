@@ -38,11 +38,11 @@ fn create_temp(path: &Path, tmp: &Path) -> Result<std::fs::File> {
     std::fs::OpenOptions::new().write(true).create_new(true).open(tmp).map_err(|e| Error::io(path, e))
 }
 
-/// Checks, before any work, that `path` can be written the way [`write_atomic`] will write it:
+/// Checks, before any work, that `path` can be written the way `write_atomic` will write it:
 /// its folder exists and a temporary file can be created beside it (the temporary is removed
 /// again at once). A render that would fail only when it saves its image fails here instead,
 /// in well under a second. [`crate::image::io::check_output`] also refuses a folder.
-pub(crate) fn check_writable(path: &Path) -> Result<()> {
+pub fn check_writable(path: &Path) -> Result<()> {
     check_parent(path)?;
     let tmp = temp_path(path);
     create_temp(path, &tmp).map_err(|e| match e {

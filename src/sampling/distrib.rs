@@ -319,7 +319,6 @@ impl Distribution2D {
         let (col, rx) = if self.is_zero() { (0, u.x) } else { sample_cdf_guided(cdf, guide, u.x) };
         Cell { col, row, u_remapped: Vec2::new(rx, ry) }
     }
-
 }
 
 /// An interval chosen from a 1D distribution (or a bin from an alias table).
