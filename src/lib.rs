@@ -11,6 +11,7 @@
 
 pub mod error;
 pub mod image;
+pub mod input;
 
 pub use error::{Error, Result};
 pub mod accel;

@@ -117,14 +117,15 @@ fn resume_refuses_other_settings_and_bad_checkpoints() {
         let mut b = bytes[..8].to_vec();
         b.extend_from_slice(&(k.len() as u32).to_le_bytes());
         b.extend_from_slice(k.as_bytes());
-        b.extend_from_slice(&bytes[12 + n..]);
+        b.extend_from_slice(&bytes[12 + n..bytes.len() - 8]);
+        b.extend_from_slice(&relight::render::checkpoint::checksum(&b).to_le_bytes());
         let older = dir.path().join("older.ckpt");
         std::fs::write(&older, &b).unwrap();
         assert_clean_error(&resume(older.to_str().unwrap(), &[]), "by a relight that renders them differently");
     }
     // Not a checkpoint, and a truncated one.
     let junk = dir.path().join("junk.ckpt");
-    std::fs::write(&junk, b"RLCKPT01\x05\0\0\0ab").unwrap();
+    std::fs::write(&junk, b"RLCKPT02\x05\0\0\0ab").unwrap();
     assert_clean_error(&resume(junk.to_str().unwrap(), &[]), "junk.ckpt");
     let mut bytes = std::fs::read(&ckpt).unwrap();
     bytes.truncate(bytes.len() - 10);

@@ -61,7 +61,7 @@ impl Frame {
 /// Reads a JPEG, PNG (8 or 16 bit) or TIFF photograph and its EXIF exposure; the size is
 /// checked against `limits` before any pixel is decoded.
 pub fn read_frame(path: &Path, limits: &Limits) -> Result<Frame> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::input::read_input(path)?;
     let reader = || {
         image::ImageReader::new(std::io::Cursor::new(&bytes[..])).with_guessed_format().map_err(|e| Error::io(path, e))
     };

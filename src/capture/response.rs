@@ -71,7 +71,7 @@ impl Response {
 
     /// Reads a curve saved by [`Response::save`].
     pub fn load(path: &Path) -> Result<Response> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::input::read_input(path)?;
         let r: Response =
             serde_json::from_slice(&bytes).map_err(|e| Error::format(path, format!("not a response curve: {e}")))?;
         for (c, g) in r.g.iter().enumerate() {

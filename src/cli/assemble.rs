@@ -168,8 +168,12 @@ fn plan(a: &AssembleArgs) -> Result<Plan> {
         Some(Mapping::Faces) => relight::probe::layout::face_paths(&a.output).to_vec(),
         _ => vec![a.output.clone()],
     };
+    let mut inputs: Vec<&Path> = a.inputs.iter().map(PathBuf::as_path).collect();
+    let views: Vec<PathBuf> = a.ball_views.iter().flat_map(|v| v.split(',').map(|s| PathBuf::from(s.trim()))).collect();
+    inputs.extend(views.iter().map(PathBuf::as_path));
     for o in &outputs {
         relight::image::io::check_output(o)?;
+        relight::image::io::check_not_input(o, &inputs)?;
     }
     if let Some(p) = &a.save_response {
         for q in [p.clone(), p.with_extension("png"), p.with_extension("svg")] {

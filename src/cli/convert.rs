@@ -120,6 +120,7 @@ pub fn run(a: ConvertArgs) -> Result<()> {
     };
     for o in &outputs {
         relight::image::io::check_output(o)?;
+        relight::image::io::check_not_input(o, &[&a.input])?;
     }
     let src = read_probe_source(&a.input, a.from, &limits)?;
     warn_sanitized(&src.path, src.raw.bad);

@@ -164,11 +164,15 @@ impl RenderArgs {
         super::check_range("--photons", self.photons as f64, 0.0, MAX_PHOTONS as f64)?;
         if let Some(t) = self.time_limit {
             if !(0.0..=MAX_TIME_LIMIT).contains(&t) {
-                bail!("--time-limit must be 0 (one pass) to {MAX_TIME_LIMIT} seconds, not {t}");
+                bail!("--time-limit must be 0 (one pass) to {MAX_TIME_LIMIT} seconds, not {t:e}");
             }
         }
         let background = parse_background(&self.background)?;
         relight::image::io::check_output(&self.output)?;
+        let inputs: Vec<&std::path::Path> =
+            [&self.input.scene, &self.input.probe, &self.resume].into_iter().flatten().map(|p| p.as_path()).collect();
+        relight::image::io::check_not_input(&self.output, &inputs)?;
+        check_film_memory(size, &self.scene_limits)?;
         Ok(Checked { size, background })
     }
 }
@@ -177,6 +181,27 @@ impl RenderArgs {
 struct Checked {
     size: (usize, usize),
     background: Background,
+}
+
+/// Bytes per pixel the film and its outputs take: the f64 sums (24), the mean image (12), the
+/// written copy (12) and the edge mask and per-pixel counts (8).
+const FILM_BYTES_PER_PIXEL: u64 = 56;
+
+/// Refuses an image whose film would not fit the memory budget (`--max-memory`), before the
+/// scene is loaded.
+fn check_film_memory(size: (usize, usize), limits: &super::SceneLimitArgs) -> Result<()> {
+    let budget = limits.scene_limits().max_bytes;
+    let need = (size.0 as u64).saturating_mul(size.1 as u64).saturating_mul(FILM_BYTES_PER_PIXEL);
+    if need > budget {
+        bail!(
+            "--size {}x{}: the film needs {} MiB, over the memory budget of {} MiB (raise it with --max-memory or RELIGHT_MAX_MEMORY_MB)",
+            size.0,
+            size.1,
+            need >> 20,
+            budget >> 20
+        );
+    }
+    Ok(())
 }
 
 /// The longest `--time-limit`, in seconds (a year).
@@ -394,6 +419,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
             if k != key {
                 bail!("{}: the checkpoint was made with other settings, or by a relight that renders them differently; resume with the same scene, probe and flags as the interrupted render, and the same relight (it has {k})", p.display());
             }
+            relight::render::checkpoint::check_resume(&film, p, w, h, a.spp)?;
             note!("resuming {} at {} spp", p.display(), film.spp);
             film
         }

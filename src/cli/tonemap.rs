@@ -46,6 +46,7 @@ pub fn run(a: TonemapArgs) -> Result<()> {
         bail!("{}: relight tonemap writes PNG; for a linear format use `relight convert`", a.output.display());
     }
     relight::image::io::check_output(&a.output)?;
+    relight::image::io::check_not_input(&a.output, &[&a.input])?;
     let (mut img, _) = read_image(&a.input, &a.limits.limits())?;
     super::warn_sanitized(&a.input, img.sanitize());
     let auto = if a.auto_exposure { auto_exposure(&img.pixels) } else { 0.0 };

@@ -13,7 +13,7 @@ pub fn read_image(path: &Path, limits: &Limits) -> Result<(Image, FileInfo)> {
     if meta.is_dir() {
         return Err(Error::format(path, "is a folder, not an image file"));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::input::read_input(path)?;
     decode_image(&bytes, path, limits)
 }
 
@@ -50,6 +50,24 @@ pub fn check_output(path: &Path) -> Result<()> {
     }
     output_format(path)?;
     super::atomic::check_writable(path)
+}
+
+/// Refuses an output that is one of the inputs (the same file by its canonical path, so
+/// links and `./` do not hide it): writing it would replace the input, and with a failed
+/// render lose it.
+pub fn check_not_input(output: &Path, inputs: &[&Path]) -> Result<()> {
+    let Ok(out) = std::fs::canonicalize(output) else {
+        return Ok(()); // an output that does not exist yet is no input
+    };
+    for input in inputs {
+        if std::fs::canonicalize(input).is_ok_and(|i| i == out) {
+            return Err(Error::format(
+                output,
+                format!("is also an input ({}): write the output to another file", input.display()),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Writes an image atomically, in the format given by `path`'s extension.

@@ -1,7 +1,8 @@
 //! Checkpoints: the film's sums and sample count with a key of the render settings, so that a
-//! resumed render continues exactly where it stopped. Format (little-endian): `RLCKPT01`,
+//! resumed render continues exactly where it stopped. Format (little-endian): `RLCKPT02`,
 //! key length u32, key bytes (UTF-8 JSON), width u32, height u32, spp u32, first sample u32,
-//! then `3 · width · height` f64 sums.
+//! `3 · width · height` f64 sums, then a u64 checksum (FNV-1a, 64 bits) of every byte before
+//! it, so that a damaged or edited file is refused rather than resumed into a wrong image.
 use super::Film;
 use crate::integrator::{Strategy, ESTIMATOR_VERSION};
 use crate::light::LightSelect;
@@ -12,7 +13,17 @@ use glam::DVec3;
 use std::io::Write;
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"RLCKPT01";
+const MAGIC: &[u8; 8] = b"RLCKPT02";
+
+/// The checkpoint format before it had a checksum.
+const MAGIC_V1: &[u8; 8] = b"RLCKPT01";
+
+/// FNV-1a, 64 bits (Fowler, Noll and Vo; offset basis 0xcbf29ce484222325, prime
+/// 0x100000001b3): the checkpoint's checksum. Not cryptographic: it catches damage and edits
+/// that forget it.
+pub fn checksum(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
 
 /// Writes a checkpoint atomically.
 pub fn save(path: &Path, film: &Film, key: &str) -> Result<()> {
@@ -29,6 +40,7 @@ pub fn save(path: &Path, film: &Film, key: &str) -> Result<()> {
                 b.extend_from_slice(&c.to_le_bytes());
             }
         }
+        b.extend_from_slice(&checksum(&b).to_le_bytes());
         w.write_all(&b).map_err(|e| Error::io(path, e))
     })
 }
@@ -36,13 +48,16 @@ pub fn save(path: &Path, film: &Film, key: &str) -> Result<()> {
 /// Reads a checkpoint; returns the film and its key. Sizes are checked against the file's
 /// length before anything is allocated.
 pub fn load(path: &Path) -> Result<(Film, String)> {
-    let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let b = crate::input::read_input(path)?;
     load_bytes(&b, path)
 }
 
 /// Reads a checkpoint held in memory; `path` is used in messages.
 pub fn load_bytes(b: &[u8], path: &Path) -> Result<(Film, String)> {
     let bad = |m: &str| Error::format(path, format!("not a relight checkpoint: {m}"));
+    if b.len() >= 8 && &b[..8] == MAGIC_V1 {
+        return Err(bad("made by an older relight (no checksum): render again without --resume"));
+    }
     if b.len() < 12 || &b[..8] != MAGIC {
         return Err(bad("wrong magic"));
     }
@@ -58,13 +73,42 @@ pub fn load_bytes(b: &[u8], path: &Path) -> Result<(Film, String)> {
     // (found by fuzzing: 2^31 × 0x72758080 pixels × 24 bytes wrapped to the file's length).
     let need = w.checked_mul(h).and_then(|n| n.checked_mul(24)).ok_or_else(|| bad("size overflows"))?;
     let n = need / 24;
-    let data = &b[o + 16..];
-    if n == 0 || data.len() != need {
-        return Err(bad(&format!("{w}×{h} needs {need} bytes of sums, the file has {}", data.len())));
+    let data = b.get(o + 16..).unwrap_or(&[]);
+    if n == 0 || data.len() != need + 8 {
+        return Err(bad(&format!("{w}×{h} needs {need} bytes of sums and 8 of checksum, the file has {}", data.len())));
+    }
+    let (data, stored) = data.split_at(need);
+    let sealed = b.len() - 8;
+    if checksum(&b[..sealed]).to_le_bytes() != stored {
+        return Err(bad("the checksum does not match: the file is damaged or was edited"));
     }
     let f = |i: usize| f64::from_le_bytes(data[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
-    let sum = (0..n).map(|i| DVec3::new(f(3 * i), f(3 * i + 1), f(3 * i + 2))).collect();
+    let sum: Vec<DVec3> = (0..n).map(|i| DVec3::new(f(3 * i), f(3 * i + 1), f(3 * i + 2))).collect();
+    if let Some(i) = sum.iter().position(|s| !s.is_finite()) {
+        return Err(bad(&format!("pixel {i} has a sum that is not finite")));
+    }
+    if spp == 0 {
+        return Err(bad("it holds no samples"));
+    }
     Ok((Film { width: w, height: h, sum, spp, first_sample: first }, key))
+}
+
+/// Checks that a loaded checkpoint continues the render asked for: the same image size, and
+/// fewer samples than `--spp` (more would not be a continuation).
+pub fn check_resume(film: &Film, path: &Path, width: usize, height: usize, spp: u32) -> Result<()> {
+    if (film.width, film.height) != (width, height) {
+        return Err(Error::format(
+            path,
+            format!("the checkpoint is {}×{}, the render is {width}×{height} (--size)", film.width, film.height),
+        ));
+    }
+    if film.spp > spp {
+        return Err(Error::format(
+            path,
+            format!("the checkpoint already holds {} spp, more than --spp {spp}", film.spp),
+        ));
+    }
+    Ok(())
 }
 
 /// Everything that changes a render's image, as a checkpoint's key records it: a checkpoint

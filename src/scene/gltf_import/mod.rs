@@ -118,7 +118,9 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
             }
         }
     }
+    check_version(&value, path)?;
     check_references(&value, path)?;
+    check_node_trees(&value, path)?;
     let root: gltf::json::Root =
         serde_json::from_value(value).map_err(|e| fmt_err(path, format!("invalid glTF: {e}")))?;
     // The crate's validation indexes some arrays without checking (found by fuzzing:
@@ -130,6 +132,91 @@ fn parse_document(bytes: &[u8], path: &Path) -> Result<(gltf::Document, Option<V
         .map_err(|e| fmt_err(path, e.to_string()))?;
 
     Ok((doc, blob, warnings))
+}
+
+/// Refuses a file whose `asset.version` is not 2.x (glTF 1.0 and future major versions are
+/// other formats).
+fn check_version(v: &serde_json::Value, path: &Path) -> Result<()> {
+    match v.pointer("/asset/version").and_then(|x| x.as_str()) {
+        Some(ver) if ver.split('.').next() == Some("2") => Ok(()),
+        Some(ver) => Err(fmt_err(path, format!("asset.version is {ver:?}: relight reads glTF 2.x"))),
+        None => Err(fmt_err(path, "invalid glTF: no asset.version")),
+    }
+}
+
+/// Checks that the node hierarchy is what glTF requires, disjoint strict trees: each child
+/// exists and has one parent, no node is its own ancestor, and the scenes' root nodes have no
+/// parent. Before this check a node listing itself as a child hung the import, and 24 nodes
+/// each listing the next twice expanded one quad 2^24 times.
+fn check_node_trees(v: &serde_json::Value, path: &Path) -> Result<()> {
+    let nodes = v.get("nodes").and_then(|n| n.as_array()).map(|n| n.as_slice()).unwrap_or(&[]);
+    let n = nodes.len();
+    let tree_err = |m: String| fmt_err(path, format!("invalid glTF: {m}: node hierarchies must be trees"));
+    let mut parent: Vec<Option<usize>> = vec![None; n];
+    for (i, node) in nodes.iter().enumerate() {
+        let children = node.get("children").and_then(|c| c.as_array()).map(|c| c.as_slice()).unwrap_or(&[]);
+        for c in children {
+            let c = match c.as_u64() {
+                Some(c) if (c as usize) < n && c < u64::from(u32::MAX) => c as usize,
+                _ => {
+                    return Err(fmt_err(
+                        path,
+                        format!("invalid glTF: node {i} has child {c}, which does not exist (there are {n} nodes)"),
+                    ))
+                }
+            };
+            match parent[c] {
+                Some(p) if p == i => return Err(tree_err(format!("node {i} lists child {c} twice"))),
+                Some(p) => return Err(tree_err(format!("node {c} is a child of both node {p} and node {i}"))),
+                None => parent[c] = Some(i),
+            }
+        }
+    }
+    // Each node has at most one parent, so a cycle is a chain of parents that comes back:
+    // walk up from each node, marking what has been shown to reach a root (linear time).
+    let mut state = vec![0u8; n]; // 0 unknown, 1 on the current walk, 2 reaches a root
+    let mut walk = Vec::new();
+    for start in 0..n {
+        let mut k = start;
+        while state[k] == 0 {
+            state[k] = 1;
+            walk.push(k);
+            match parent[k] {
+                Some(p) => k = p,
+                None => break,
+            }
+        }
+        // Stopped at a node of this walk that has a parent: the walk came back to it. (At a
+        // root, the walk stops on the root itself, which has none.)
+        if state[k] == 1 && parent[k].is_some() {
+            return Err(tree_err(format!("node {k} is its own ancestor")));
+        }
+        for &w in &walk {
+            state[w] = 2;
+        }
+        walk.clear();
+    }
+    let scenes = v.get("scenes").and_then(|s| s.as_array()).map(|s| s.as_slice()).unwrap_or(&[]);
+    for (si, scene) in scenes.iter().enumerate() {
+        for r in scene.get("nodes").and_then(|r| r.as_array()).map(|r| r.as_slice()).unwrap_or(&[]) {
+            match r.as_u64().map(|r| r as usize).filter(|&r| r < n) {
+                None => {
+                    return Err(fmt_err(
+                        path,
+                        format!("invalid glTF: scene {si} has root node {r}, which does not exist"),
+                    ))
+                }
+                Some(r) => {
+                    if let Some(p) = parent[r] {
+                        return Err(tree_err(format!(
+                            "scene {si} has node {r} as a root, but it is a child of node {p}"
+                        )));
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Checks, on the raw JSON, the references that `gltf`'s validation dereferences without
@@ -198,7 +285,7 @@ impl Importer<'_> {
 
 /// Imports a `.gltf` or `.glb` file.
 pub fn import_gltf(path: &Path, opts: &ImportOptions) -> Result<Scene> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::input::read_input(path)?;
     import_gltf_bytes(&bytes, path, opts)
 }
 

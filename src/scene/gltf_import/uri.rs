@@ -39,7 +39,20 @@ pub(super) fn load_uri(uri: &str, base: &Path, path: &Path, opts: &ImportOptions
         ));
     }
     let full = base.join(rel);
-    std::fs::read(&full).map_err(|e| Error::io(full, e))
+    if !opts.allow_outside {
+        // The fence on the file itself, not only its name: a link inside the folder may point
+        // anywhere.
+        let folder = std::fs::canonicalize(if base.as_os_str().is_empty() { Path::new(".") } else { base });
+        if let (Ok(folder), Ok(target)) = (folder, std::fs::canonicalize(&full)) {
+            if !target.starts_with(&folder) {
+                return Err(fmt_err(
+                    path,
+                    format!("refusing URI {uri:?}: it links to {}, outside the model's folder (pass --allow-outside-files to allow)", target.display()),
+                ));
+            }
+        }
+    }
+    crate::input::read_input(&full)
 }
 
 /// A URI's percent-encoded bytes decoded (RFC 3986; an invalid escape is kept as it is),

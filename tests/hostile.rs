@@ -1,0 +1,192 @@
+//! The smallest hostile inputs of each class that once hung, aborted or lost a file: each must
+//! now fail at once with one clear line and a non-zero exit, writing nothing.
+
+mod common;
+
+use common::{assert_clean_error, relight};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// Runs relight and asserts a clean, quick failure naming `needle`.
+fn refused(args: &[&str], needle: &str) {
+    let t = Instant::now();
+    let r = relight(args);
+    assert_clean_error(&r, needle);
+    // Each is refused before any work: well under a second on one core (the bound leaves
+    // room for a loaded machine; a hang would be killed by the test harness much later).
+    assert!(t.elapsed() < Duration::from_secs(10), "{args:?} took {:?}", t.elapsed());
+}
+
+#[test]
+fn node_graphs_that_are_not_trees_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.png");
+    let o = out.to_str().unwrap();
+    for (name, json, needle) in [
+        // Once a hang: a node that is its own child, twice.
+        (
+            "self.gltf",
+            r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"children":[0,0]}]}"#,
+            "node 0 lists child 0 twice",
+        ),
+        // Once 2^24 instances: a node listing the next twice.
+        (
+            "dag.gltf",
+            r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"children":[1,1]},{}]}"#,
+            "node 0 lists child 1 twice",
+        ),
+        (
+            "two_parents.gltf",
+            r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[0,1]}],"nodes":[{"children":[2]},{"children":[2]},{}]}"#,
+            "node 2 is a child of both node 0 and node 1",
+        ),
+        (
+            "loop.gltf",
+            r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[]}],"nodes":[{"children":[1]},{"children":[0]}]}"#,
+            "its own ancestor",
+        ),
+        (
+            "root.gltf",
+            r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[1]}],"nodes":[{"children":[1]},{}]}"#,
+            "scene 0 has node 1 as a root, but it is a child of node 0",
+        ),
+        (
+            "missing.gltf",
+            r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"children":[5]}]}"#,
+            "child 5, which does not exist",
+        ),
+        ("v3.gltf", r#"{"asset":{"version":"3.0"},"scenes":[{"nodes":[]}]}"#, "asset.version is \"3.0\""),
+    ] {
+        let p = dir.path().join(name);
+        std::fs::write(&p, json).unwrap();
+        refused(&["render", p.to_str().unwrap(), "--size", "8x8", "-o", o], needle);
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn inputs_that_are_not_regular_files_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.exr");
+    let o = out.to_str().unwrap();
+    // /dev/zero never ends: once read until memory ran out.
+    refused(&["info", "/dev/zero"], "/dev/zero: is not a regular file");
+    refused(&["convert", "/dev/zero", "--to", "cross", "-o", o], "not a regular file");
+    // A FIFO blocks the open until someone writes: once a hang.
+    let fifo = dir.path().join("probe.hdr");
+    let made = std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+    assert!(made, "mkfifo is part of coreutils");
+    let f = fifo.to_str().unwrap();
+    refused(&["info", f], "probe.hdr: is not a regular file");
+    refused(&["render", "--probe", f, "--size", "8x8", "-o", o], "not a regular file");
+    assert!(!out.exists());
+}
+
+#[test]
+fn an_output_that_is_an_input_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = dir.path().join("p.hdr");
+    std::fs::copy("probes/forest_256.hdr", &probe).unwrap();
+    let before = std::fs::read(&probe).unwrap();
+    let p = probe.to_str().unwrap();
+    let dotted = format!("{}/./p.hdr", dir.path().display());
+    refused(&["convert", p, "--to", "latlong", "-o", p], "is also an input");
+    refused(&["render", "--probe", p, "--size", "8x8", "-o", &dotted], "is also an input");
+    let png = dir.path().join("p.png");
+    let q = png.to_str().unwrap();
+    assert_eq!(relight(&["tonemap", p, "-o", q]).0, 0);
+    let png_before = std::fs::read(&png).unwrap();
+    refused(&["tonemap", q, "-o", q], "is also an input");
+    assert_eq!(std::fs::read(&png).unwrap(), png_before);
+    refused(&["assemble", p, p, "--times", "1,2", "-o", p], "is also an input");
+    assert_eq!(std::fs::read(&probe).unwrap(), before, "the input was changed");
+}
+
+#[test]
+fn a_film_over_the_memory_budget_is_refused_before_loading() {
+    // 16384×8192 once aborted at 4 GB; with a budget it is one line.
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("big.png");
+    refused(
+        &["render", "--size", "16384x8192", "--max-memory", "4000", "-o", o.to_str().unwrap()],
+        "the film needs 7168 MiB, over the memory budget of 4000 MiB",
+    );
+    assert!(!Path::new(&o).exists());
+}
+
+#[test]
+fn a_link_out_of_the_model_folder_is_refused() {
+    // The fence on names alone once read a buffer through a symlink to a file outside.
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model");
+    std::fs::create_dir(&model).unwrap();
+    std::fs::write(dir.path().join("secret.bin"), [0u8; 16]).unwrap();
+    std::os::unix::fs::symlink("../secret.bin", model.join("link.bin")).unwrap();
+    let gltf = model.join("m.gltf");
+    std::fs::write(&gltf, r#"{"asset":{"version":"2.0"},"buffers":[{"byteLength":16,"uri":"link.bin"}]}"#).unwrap();
+    let out = dir.path().join("out.png");
+    let (g, o) = (gltf.to_str().unwrap(), out.to_str().unwrap());
+    refused(&["render", g, "--size", "8x8", "-o", o], "outside the model's folder");
+    assert!(!out.exists());
+    // Allowed when asked.
+    let r = relight(&["render", g, "--size", "8x8", "--spp", "1", "--allow-outside-files", "-o", o]);
+    assert_eq!(r.0, 0, "{}", r.2);
+}
+
+#[test]
+fn checkpoints_are_sealed_and_checked_against_the_command() {
+    // Once: a swapped width and height panicked or wrote another size with exit 0; a sample
+    // count of 0 doubled the brightness; NaN sums made a NaN image with exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.exr");
+    let o = out.to_str().unwrap();
+    let render = ["render", "--size", "32x16", "--spp", "8", "--pass-spp", "2", "--quiet", "-o", o];
+    let mut first = render.to_vec();
+    first.extend(["--time-limit", "0"]);
+    let r = relight(&first);
+    assert_eq!(r.0, 0, "a time limit stops after one pass, with a checkpoint: {}", r.2);
+    let ckpt = dir.path().join("c.exr.ckpt");
+    let bytes = std::fs::read(&ckpt).unwrap();
+    let n = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
+    let at = 12 + n; // width, height, spp, first sample, then the sums
+    let edit = |name: &str, f: &dyn Fn(&mut Vec<u8>), reseal: bool| {
+        let mut b = bytes.clone();
+        f(&mut b);
+        if reseal {
+            let body = b.len() - 8;
+            let sum = relight::render::checkpoint::checksum(&b[..body]);
+            b[body..].copy_from_slice(&sum.to_le_bytes());
+        }
+        let p = dir.path().join(name);
+        std::fs::write(&p, b).unwrap();
+        p.display().to_string()
+    };
+    let put = |b: &mut Vec<u8>, o: usize, v: u32| b[o..o + 4].copy_from_slice(&v.to_le_bytes());
+    let cases = [
+        (edit("edited.ckpt", &|b| put(b, at + 8, 1), false), "checksum does not match"),
+        (
+            edit(
+                "swapped.ckpt",
+                &|b| {
+                    put(b, at, 16);
+                    put(b, at + 4, 32)
+                },
+                true,
+            ),
+            "the checkpoint is 16×32, the render is 32×16",
+        ),
+        (edit("zero.ckpt", &|b| put(b, at + 8, 0), true), "holds no samples"),
+        (edit("more.ckpt", &|b| put(b, at + 8, 100), true), "already holds 100 spp, more than --spp 8"),
+        (
+            edit("nan.ckpt", &|b| b[at + 16..at + 24].copy_from_slice(&f64::NAN.to_le_bytes()), true),
+            "pixel 0 has a sum that is not finite",
+        ),
+    ];
+    let before = std::fs::read(&out).unwrap();
+    for (p, needle) in &cases {
+        let mut args = render.to_vec();
+        args.extend(["--resume", p]);
+        refused(&args, needle);
+        assert_eq!(std::fs::read(&out).unwrap(), before, "{p}: the partial image was replaced");
+    }
+}
