@@ -190,3 +190,64 @@ fn checkpoints_are_sealed_and_checked_against_the_command() {
         assert_eq!(std::fs::read(&out).unwrap(), before, "{p}: the partial image was replaced");
     }
 }
+
+#[test]
+fn sizes_and_offsets_from_flags_and_files_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.exr");
+    let o = out.to_str().unwrap();
+    // A face of 4096 makes a 16384×12288 cross (2.4 GB): once an abort, now over the pixel cap.
+    refused(
+        &["convert", "probes/forest_256.hdr", "--size", "4096", "--to", "cross", "-o", o],
+        "the output would be 16384×12288 = 201326592 pixels at face size 4096",
+    );
+    // A bufferView offset of 2^64 − 1 under an image once wrapped past the length test and
+    // panicked slicing the buffer.
+    let gltf = dir.path().join("offset.gltf");
+    std::fs::write(
+        &gltf,
+        r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+        "buffers":[{"byteLength":48,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAAAA"}],
+        "bufferViews":[{"buffer":0,"byteLength":36},{"buffer":0,"byteOffset":18446744073709551615,"byteLength":4}],
+        "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+        "images":[{"bufferView":1,"mimeType":"image/png"}],"textures":[{"source":0}],
+        "materials":[{"pbrMetallicRoughness":{"baseColorTexture":{"index":0}}}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0}]}]}"#,
+    )
+    .unwrap();
+    let png = dir.path().join("o.png");
+    let r = relight(&["render", gltf.to_str().unwrap(), "--size", "8x8", "--spp", "1", "-o", png.to_str().unwrap()]);
+    assert!(!r.2.contains("panicked"), "{}", r.2);
+    assert!(r.2.contains("image 0: buffer view out of range"), "{}", r.2);
+    assert!(!out.exists());
+}
+
+#[test]
+fn an_index_count_that_is_not_whole_triangles_is_said() {
+    // Seven indices: two triangles and one stray index, which once passed silently.
+    let dir = tempfile::tempdir().unwrap();
+    let gltf = dir.path().join("seven.gltf");
+    // Four positions (48 bytes) then seven u16 indices 0 1 2 0 2 3 1 (14 bytes, padded to 16).
+    let mut buf: Vec<u8> =
+        [0f32, 0., 0., 1., 0., 0., 1., 1., 0., 0., 1., 0.].iter().flat_map(|v| v.to_le_bytes()).collect();
+    buf.extend([0u16, 1, 2, 0, 2, 3, 1, 0].iter().flat_map(|v| v.to_le_bytes()));
+    use base64::Engine as _;
+    let uri = base64::engine::general_purpose::STANDARD.encode(&buf);
+    std::fs::write(
+        &gltf,
+        format!(
+            r#"{{"asset":{{"version":"2.0"}},"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+            "buffers":[{{"byteLength":64,"uri":"data:application/octet-stream;base64,{uri}"}}],
+            "bufferViews":[{{"buffer":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":14}}],
+            "accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                         {{"bufferView":1,"componentType":5123,"count":7,"type":"SCALAR"}}],
+            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}]}}"#
+        ),
+    )
+    .unwrap();
+    let png = dir.path().join("o.png");
+    let r = relight(&["render", gltf.to_str().unwrap(), "--size", "8x8", "--spp", "1", "-o", png.to_str().unwrap()]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    assert!(r.2.contains("7 indices is not a whole number of triangles; the last 1 ignored"), "{}", r.2);
+    assert!(r.2.contains("2 triangles"), "{}", r.2);
+}

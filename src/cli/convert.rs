@@ -101,6 +101,26 @@ pub fn write_probe(cube: &CubeMap, to: Mapping, out: &Path, tonemap: Tonemap) ->
     }
 }
 
+/// Refuses, before any work, an output of mapping `to` at face size `n` (or the cube map
+/// behind it) with more pixels than `--max-pixels`: the cap on what is read holds for what is
+/// written (a face of 4096 makes a 16384×12288 cross, 2.4 GB as f32).
+pub(crate) fn check_output_size(out: &Path, to: Mapping, n: usize, limits: &relight::image::Limits) -> Result<()> {
+    let (w, h) = to.image_size(n);
+    for (what, w, h) in [("the output", w, h), ("its cube map", n, 6 * n)] {
+        let pixels = (w as u64).saturating_mul(h as u64);
+        if pixels > limits.max_pixels {
+            return Err(relight::Error::Limit {
+                path: out.to_path_buf(),
+                msg: format!("{what} would be {w}×{h} = {pixels} pixels at face size {n}"),
+                limit: limits.max_pixels,
+                flag: "--max-pixels or RELIGHT_MAX_PIXELS",
+            }
+            .into());
+        }
+    }
+    Ok(())
+}
+
 /// Largest cube face `--size` accepts: a 16384² face makes a 64k × 32k lat-long.
 const MAX_FACE: usize = 16384;
 
@@ -122,9 +142,13 @@ pub fn run(a: ConvertArgs) -> Result<()> {
         relight::image::io::check_output(o)?;
         relight::image::io::check_not_input(o, &[&a.input])?;
     }
+    if let Some(n) = a.size {
+        check_output_size(&a.output, a.to, n, &limits)?;
+    }
     let src = read_probe_source(&a.input, a.from, &limits)?;
     warn_sanitized(&src.path, src.raw.bad);
     let n = a.size.unwrap_or_else(|| src.default_face_size());
+    check_output_size(&a.output, a.to, n, &limits)?;
     let mut cube = src.to_cube(Some(n), 0.0);
     if a.rotate_y != 0.0 {
         cube = to_cube(&Source::Cube(&cube), n, a.rotate_y);

@@ -114,10 +114,10 @@ impl Importer<'_> {
             let bytes: Result<Vec<u8>> = match img.source() {
                 gltf::image::Source::View { view, .. } => {
                     let b = self.buffers.get(view.buffer().index());
-                    match b {
-                        Some(b) if view.offset() + view.length() <= b.len() => {
-                            Ok(b[view.offset()..view.offset() + view.length()].to_vec())
-                        }
+                    // Checked: a hostile offset near 2^64 must not wrap past the length test.
+                    let range = view.offset().checked_add(view.length()).map(|end| view.offset()..end);
+                    match (b, range) {
+                        (Some(b), Some(r)) if r.end <= b.len() => Ok(b[r].to_vec()),
                         _ => Err(fmt_err(self.path, format!("image {idx}: buffer view out of range"))),
                     }
                 }

@@ -134,6 +134,13 @@ impl Importer<'_> {
             self.warn(format!("mesh {mesh_name:?}: index out of range ({} vertices); primitive skipped", nv));
             return;
         }
+        if !indices.len().is_multiple_of(3) {
+            self.warn(format!(
+                "mesh {mesh_name:?}: {} indices is not a whole number of triangles; the last {} ignored",
+                indices.len(),
+                indices.len() % 3
+            ));
+        }
         // The primitive's vertices, in world space, then its triangles over them.
         let base = self.scene.mesh.vertex_count();
         if base + nv > u32::MAX as usize {
