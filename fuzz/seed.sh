@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q
 r=target/release/relight
-for t in pfm hdr exr probe gltf checkpoint; do mkdir -p fuzz/corpus/$t; done
+for t in pfm hdr exr probe gltf gltf_graph checkpoint; do mkdir -p fuzz/corpus/$t; done
 $r convert probes/forest_256.hdr --to latlong --size 4 -o fuzz/corpus/pfm/a.pfm 2>/dev/null
 $r convert probes/forest_256.hdr --to latlong --size 4 -o fuzz/corpus/hdr/a.hdr 2>/dev/null
 $r convert probes/forest_256.hdr --to cross --size 4 -o fuzz/corpus/exr/cross.exr 2>/dev/null
@@ -26,4 +26,8 @@ open('fuzz/corpus/gltf/triangle.gltf', 'w').write(g)
 PY
 $r render --size 4x4 --spp 8 --pass-spp 2 --time-limit 0 --quiet -o /tmp/relight-seed.exr 2>/dev/null
 cp /tmp/relight-seed.exr.ckpt fuzz/corpus/checkpoint/a.ckpt
+# The graph target reads any bytes as a recipe: a few seeds of each shape.
+printf '\x03\x01\x01\x00\x02\x02\x00\x00\x01\x00' > fuzz/corpus/gltf_graph/tree
+printf '\x02\x02\x01\x01\x00\x01\x00\x00\x00\x08\x00\x00' > fuzz/corpus/gltf_graph/dag
+printf '\x04\x00\x00\x00\x03\x03\x03\x05\x05\x05\x05' > fuzz/corpus/gltf_graph/offsets
 echo "seeds in fuzz/corpus"

@@ -109,7 +109,7 @@ fn a_film_over_the_memory_budget_is_refused_before_loading() {
     let o = dir.path().join("big.png");
     refused(
         &["render", "--size", "16384x8192", "--max-memory", "4000", "-o", o.to_str().unwrap()],
-        "the film needs 7168 MiB, over the memory budget of 4000 MiB",
+        "the film needs 10240 MiB, over the memory budget of 4000 MiB",
     );
     assert!(!Path::new(&o).exists());
 }

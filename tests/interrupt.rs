@@ -170,3 +170,46 @@ fn nan_radiance_is_dropped_and_counted() {
     assert!(r.dropped > 0, "no sample was dropped");
     assert!(r.image.pixels.iter().all(|p| p.is_finite()));
 }
+
+#[cfg(unix)]
+#[test]
+fn sigint_within_a_long_pass_drops_the_pass_and_keeps_the_checkpoint_exact() {
+    // Signals were once acted on only between passes, so a long --pass-spp ignored Ctrl-C.
+    // Now the pass in flight stops at its next row and is dropped whole: resuming a 2-spp
+    // checkpoint into one enormous pass and interrupting it leaves the checkpoint and the
+    // image exactly as they were.
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let out = p("a.exr");
+    let base = ["render", "--size", "48x27", "--quiet", "--threads", "2", "-o", &out];
+    let mut first = base.to_vec();
+    first.extend(["--spp", "4", "--pass-spp", "2", "--time-limit", "0"]);
+    assert_eq!(relight(&first).0, 0);
+    let ckpt = format!("{out}.ckpt");
+    let (ckpt_before, image_before) = (std::fs::read(&ckpt).unwrap(), std::fs::read(&out).unwrap());
+    let mut long = base.to_vec();
+    long.extend(["--spp", "4000000", "--pass-spp", "4000000", "--resume", &ckpt]);
+    let interrupt = |args: &[&str]| {
+        let child = Command::new(env!("CARGO_BIN_EXE_relight")).args(args).stderr(Stdio::piped()).spawn().unwrap();
+        std::thread::sleep(Duration::from_millis(2000));
+        let t = Instant::now();
+        assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+        let res = child.wait_with_output().unwrap();
+        // One row of 48 pixels at 4M spp is long; the render must stop within a row's time
+        // of the rows in flight, not at the end of the pass (hours).
+        assert!(t.elapsed() < Duration::from_secs(60), "took {:?} to stop", t.elapsed());
+        (res.status.code(), String::from_utf8_lossy(&res.stderr).into_owned())
+    };
+    let (code, err) = interrupt(&long);
+    assert_eq!(code, Some(130), "{err}");
+    assert!(err.contains("saved 2 of 4000000 spp"), "{err}");
+    assert_eq!(std::fs::read(&ckpt).unwrap(), ckpt_before, "the checkpoint changed");
+    assert_eq!(std::fs::read(&out).unwrap(), image_before, "the image changed");
+    // Interrupted within the first pass of a new render: nothing to save, nothing written.
+    let fresh = p("fresh.exr");
+    let (code, err) =
+        interrupt(&["render", "--size", "48x27", "--quiet", "--spp", "4000000", "--pass-spp", "4000000", "-o", &fresh]);
+    assert_eq!(code, Some(130), "{err}");
+    assert!(err.contains("before the first pass ended: nothing was written"), "{err}");
+    assert!(!std::path::Path::new(&fresh).exists() && !std::path::Path::new(&format!("{fresh}.ckpt")).exists());
+}

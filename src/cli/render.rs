@@ -127,7 +127,7 @@ pub struct RenderArgs {
     /// turns them off where under 3% of them reach the camera.
     #[arg(long, default_value_t = relight::integrator::caustics::PHOTONS_PER_PIXEL, value_name = "N", allow_negative_numbers = true, help_heading = heading::ADVANCED, hide_short_help = true)]
     pub photons: f32,
-    /// Samples per pixel per progressive pass (checkpoints and time limits act between passes).
+    /// Samples per pixel per progressive pass (time limits act between passes; Ctrl-C drops the pass in flight).
     #[arg(allow_negative_numbers = true, long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
     pub pass_spp: u32,
     #[command(flatten)]
@@ -183,9 +183,10 @@ struct Checked {
     background: Background,
 }
 
-/// Bytes per pixel the film and its outputs take: the f64 sums (24), the mean image (12), the
-/// written copy (12) and the edge mask and per-pixel counts (8).
-const FILM_BYTES_PER_PIXEL: u64 = 56;
+/// Bytes per pixel the film and its outputs take: the f64 sums (24) and their copy from before
+/// the pass in flight (24, kept so that an interrupted pass can be dropped), the mean image
+/// (12), the written copy (12) and the edge mask and per-pixel counts (8).
+const FILM_BYTES_PER_PIXEL: u64 = 80;
 
 /// Refuses an image whose film would not fit the memory budget (`--max-memory`), before the
 /// scene is loaded.
@@ -433,6 +434,10 @@ pub fn run(a: RenderArgs) -> Result<()> {
         }
     }
     let res = pool.install(|| relight::render::render_from(&world, &cam, &ropts, film, Some(&stop)));
+    if res.spp == 0 {
+        // Stopped within the first pass: no whole pass to save.
+        return Err(super::Interrupted("interrupted before the first pass ended: nothing was written".into()).into());
+    }
     write_image(
         &a.output,
         &res.image,

@@ -168,8 +168,9 @@ pub fn run_strategy(
                 k = k.min(((left / per.max(1e-9)) as u32).max(1));
             }
         }
-        render_pass(world, cam, &mut a, k, &opts, None, None);
-        render_pass(world, cam, &mut b, k, &opts, None, None);
+        let pass = crate::render::Pass::default();
+        render_pass(world, cam, &mut a, k, &opts, &pass);
+        render_pass(world, cam, &mut b, k, &opts, &pass);
         tick(2 * k as u64);
         if a.spp.is_power_of_two() {
             snapshots.push((a.spp, a.image(), b.image()));

@@ -11,7 +11,7 @@ use crate::sampling::sobol::{PixelSampler, SamplerKind};
 use crate::scene::Camera;
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 pub mod edges;
@@ -40,7 +40,7 @@ pub struct RenderOptions {
     pub progress: bool,
 }
 
-/// A request to stop between passes (set by a signal handler).
+/// A request to stop (set by a signal handler): acted on within a pass, which is then dropped.
 pub type StopFlag = std::sync::Arc<std::sync::atomic::AtomicBool>;
 
 /// The result of a render.
@@ -119,9 +119,9 @@ pub(crate) fn render_pass(
     film: &mut Film,
     n: u32,
     opts: &RenderOptions,
-    edges: Option<&EdgeMask>,
-    bar: Option<&indicatif::ProgressBar>,
-) -> (u64, u64) {
+    pass: &Pass,
+) -> Option<(u64, u64)> {
+    let Pass { edges, bar, stop } = *pass;
     let (w, h) = (film.width, film.height);
     let camera = cam.rays(w as f32 / h as f32);
     let first = film.first_sample + film.spp;
@@ -130,7 +130,13 @@ pub(crate) fn render_pass(
     let split = opts.settings.split.max(1);
     let caustics = world.traces_caustics(&opts.settings, &camera);
     let st = &Settings { caustics, ..opts.settings };
+    let skipped = AtomicBool::new(false);
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        // A stop request leaves the rows not yet begun: the caller then drops the whole pass.
+        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            skipped.store(true, Ordering::Relaxed);
+            return;
+        }
         let (mut r, mut dr) = (0u64, 0u64);
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
         // A sample's camera rays for up to `PACKET` neighbouring pixels at a time, traced as
@@ -151,6 +157,12 @@ pub(crate) fn render_pass(
             });
             let pixels = &pixels[..accs.len()];
             for s in first..first + n {
+                // Also within a row: a row of a long pass can take minutes. What it has added
+                // is dropped with the pass.
+                if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                    skipped.store(true, Ordering::Relaxed);
+                    return;
+                }
                 cam_rays.clear();
                 samplers.clear();
                 for (i, &(pixel, cams, _)) in pixels.iter().enumerate() {
@@ -189,12 +201,26 @@ pub(crate) fn render_pass(
             b.inc(n as u64);
         }
     });
+    if skipped.into_inner() {
+        return None;
+    }
     let mut rays = rays.into_inner();
     if caustics {
         rays += caustic_pass(world, &camera, film, first, n, opts);
     }
     film.spp += n;
-    (rays, dropped.into_inner())
+    Some((rays, dropped.into_inner()))
+}
+
+/// What a pass reports to and listens for, besides the film.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct Pass<'a> {
+    /// Pixels whose samples split into camera samples ([`edges`]).
+    pub edges: Option<&'a EdgeMask>,
+    /// Progress, a row at a time.
+    pub bar: Option<&'a indicatif::ProgressBar>,
+    /// A stop request: rows not yet begun are skipped and the pass returns `None`.
+    pub stop: Option<&'a StopFlag>,
 }
 
 /// Photons per sample of a `w × h` render at `per_pixel` photons per pixel and sample
@@ -272,7 +298,8 @@ pub fn render(world: &World, cam: &Camera, opts: &RenderOptions) -> RenderResult
 }
 
 /// Continues `film` (e.g. from a checkpoint) with progressive passes until `opts.spp`, the time
-/// limit, or a stop request, which is honoured after the pass in flight.
+/// limit, or a stop request. A stop request ends the pass in flight at the next row, and that
+/// pass is dropped: the film keeps only whole passes.
 pub fn render_from(
     world: &World,
     cam: &Camera,
@@ -292,9 +319,19 @@ pub fn render_from(
     let start = Instant::now();
     let (mut rays, mut dropped) = (0u64, 0u64);
     let edges = if film.spp < opts.spp { edge_mask(world, cam, opts) } else { None };
+    let pass = Pass { edges: edges.as_ref(), bar: bar.as_ref(), stop };
     while film.spp < opts.spp {
         let n = opts.spp_per_pass.max(1).min(opts.spp - film.spp);
-        let (r, d) = render_pass(world, cam, &mut film, n, opts, edges.as_ref(), bar.as_ref());
+        // With a stop request possible, the sums before the pass are kept, so that a pass
+        // stopped part-way is dropped whole and the film stays what `n` fewer samples give
+        // (a resumed render then redoes it and ends bit-identical).
+        let before = stop.map(|_| film.sum.clone());
+        let Some((r, d)) = render_pass(world, cam, &mut film, n, opts, &pass) else {
+            if let Some(sum) = before {
+                film.sum = sum;
+            }
+            break;
+        };
         rays += r;
         dropped += d;
         if let Some(b) = &bar {
