@@ -251,3 +251,34 @@ fn an_index_count_that_is_not_whole_triangles_is_said() {
     assert!(r.2.contains("7 indices is not a whole number of triangles; the last 1 ignored"), "{}", r.2);
     assert!(r.2.contains("2 triangles"), "{}", r.2);
 }
+
+#[test]
+fn accessors_that_do_not_fit_their_views_are_skipped() {
+    // From the structure-aware fuzz target: the gltf crate's reader computes
+    // `offset + stride · (count − 1) + size` unchecked; a count of 0 underflowed. Such
+    // accessors, and strides shorter than an element, now skip the primitive with a warning.
+    let dir = tempfile::tempdir().unwrap();
+    let uri = "data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAAAA";
+    for (name, view, accessor) in [
+        ("count0", r#"{"buffer":0,"byteLength":36}"#, r#""count":0"#),
+        ("stride", r#"{"buffer":0,"byteLength":36,"byteStride":4}"#, r#""count":3"#),
+        ("past_end", r#"{"buffer":0,"byteLength":36}"#, r#""count":3,"byteOffset":18446744073709551600"#),
+    ] {
+        let gltf = dir.path().join(format!("{name}.gltf"));
+        std::fs::write(
+            &gltf,
+            format!(
+                r#"{{"asset":{{"version":"2.0"}},"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+                "buffers":[{{"byteLength":48,"uri":"{uri}"}}],"bufferViews":[{view}],
+                "accessors":[{{"bufferView":0,"componentType":5126,{accessor},"type":"VEC3","min":[0,0,0],"max":[1,1,0]}}],
+                "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}]}}"#
+            ),
+        )
+        .unwrap();
+        let png = dir.path().join("o.png");
+        let r =
+            relight(&["render", gltf.to_str().unwrap(), "--size", "8x8", "--spp", "1", "-o", png.to_str().unwrap()]);
+        assert!(!r.2.contains("panicked"), "{name}: {}", r.2);
+        assert!(r.2.contains("accessor 0 does not fit its bufferView"), "{name}: {}", r.2);
+    }
+}

@@ -266,6 +266,35 @@ impl Importer<'_> {
             self.warn(format!("mesh {mesh_name:?}: the {name} accessor has a component type or shape glTF does not allow; primitive skipped"));
             return false;
         }
+        let used = prim.attributes().map(|(_, a)| a).chain(prim.indices());
+        if let Some(a) = used.into_iter().find(|a| !accessor_in_range(a, &self.buffers)) {
+            self.warn(format!(
+                "mesh {mesh_name:?}: accessor {} does not fit its bufferView (count, offset or stride); primitive skipped",
+                a.index()
+            ));
+            return false;
+        }
         true
     }
+}
+
+/// True if accessor `a`'s elements lie inside its bufferView and the view inside its buffer,
+/// with every sum and product checked: the `gltf` crate's reader computes
+/// `offset + stride · (count − 1) + size` unchecked (found by fuzzing: a count of 0
+/// underflowed), and a stride shorter than an element is not allowed. Sparse accessors are
+/// left to the reader.
+fn accessor_in_range(a: &gltf::Accessor, buffers: &[Vec<u8>]) -> bool {
+    if a.sparse().is_some() {
+        return true;
+    }
+    let Some(view) = a.view() else { return a.count() > 0 };
+    let size = a.size();
+    let stride = view.stride().unwrap_or(size);
+    let end = (a.count().checked_sub(1))
+        .and_then(|n| n.checked_mul(stride))
+        .and_then(|n| n.checked_add(a.offset()))
+        .and_then(|n| n.checked_add(size));
+    let view_end = view.offset().checked_add(view.length());
+    let buffer_len = buffers.get(view.buffer().index()).map_or(0, Vec::len);
+    matches!((end, view_end), (Some(e), Some(v)) if stride >= size && e <= view.length() && v <= buffer_len)
 }
