@@ -28,6 +28,21 @@ fn city() -> Image {
     half(&read_image(Path::new("probes/city_512.hdr"), &Limits::from_env()).unwrap().0)
 }
 
+/// Noise-free frames of `img` exposed `times` through `curve`, rounded to 8 bits.
+fn exact_bracket(img: &Image, times: &[f64], curve: fn(f32) -> f32) -> Vec<Frame> {
+    times
+        .iter()
+        .map(|&t| {
+            let codes = img
+                .pixels
+                .iter()
+                .map(|p| p.to_array().map(|v| curve(v * t as f32).round().clamp(0.0, 255.0) as u8))
+                .collect();
+            Frame::from_codes8("exact.png", img.width, img.height, codes)
+        })
+        .collect()
+}
+
 /// Seven exposures two stops apart, 1/64 s to 64 s.
 fn times7() -> Vec<f64> {
     (0..7).map(|k| 2f64.powi(2 * k - 6)).collect()
@@ -116,17 +131,7 @@ fn robertson_converges_on_a_noise_free_bracket() {
     // 1.2 over the cases Debevec's fit keeps within 0.042), which the next test shows.
     let truth = city();
     let times: Vec<f64> = (0..9).map(|k| 2f64.powi(k - 4)).collect();
-    let frames: Vec<Frame> = times
-        .iter()
-        .map(|&t| {
-            let codes = truth
-                .pixels
-                .iter()
-                .map(|p| p.to_array().map(|v| gamma(v * t as f32).round().clamp(0.0, 255.0) as u8))
-                .collect();
-            Frame::from_codes8("gamma.png", truth.width, truth.height, codes)
-        })
-        .collect();
+    let frames = exact_bracket(&truth, &times, gamma);
     let r = robertson(&frames, &times, 30).unwrap();
     assert!(r.g.iter().all(|g| g[128].abs() < 1e-9));
     let e = curve_error_against(&r, gamma_g);
@@ -166,17 +171,7 @@ fn linear_frames_merge_exactly_with_the_linear_response() {
     // within rounding, ½ code in 128 (0.4%) at mid-range; merged over frames, relMSE < 1e-4.
     let truth = city();
     let times = times7();
-    let frames: Vec<Frame> = times
-        .iter()
-        .map(|&t| {
-            let codes = truth
-                .pixels
-                .iter()
-                .map(|p| p.to_array().map(|v| (v * t as f32 * 128.0).round().clamp(0.0, 255.0) as u8))
-                .collect();
-            Frame::from_codes8("linear.png", truth.width, truth.height, codes)
-        })
-        .collect();
+    let frames = exact_bracket(&truth, &times, |x| x * 128.0);
     let (merged, stats) = merge(&frames, &times, &Response::linear(), &[Shift::default(); 7]);
     let (rel, _) = map_error(&merged, &truth, &frames);
     assert!(rel < 1e-4, "{rel:.2e}");

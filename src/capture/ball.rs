@@ -15,7 +15,7 @@
 
 use crate::image::Image;
 use crate::probe::cubemap::CubeMap;
-use crate::probe::source::Source;
+use crate::probe::source::{bilinear, Source};
 use crate::sampling::rng::Rng;
 use crate::{Error, Result};
 use glam::{Quat, Vec2, Vec3};
@@ -224,7 +224,7 @@ pub fn crop_ball(img: &Image, c: &Circle, size: usize) -> Image {
                 if s * s + t * t > 1.0 {
                     continue;
                 }
-                acc += sample(img, c.cx + s * c.r, c.cy + t * c.r);
+                acc += bilinear(img, Vec2::new((c.cx + s * c.r) as f32, (c.cy + t * c.r) as f32), false);
                 n += 1;
             }
             if n > 0 {
@@ -233,19 +233,6 @@ pub fn crop_ball(img: &Image, c: &Circle, size: usize) -> Image {
         }
     }
     out
-}
-
-/// Bilinear value of `img` at pixel coordinates `(x, y)`, clamped at the border.
-fn sample(img: &Image, x: f64, y: f64) -> Vec3 {
-    let (w, h) = (img.width as i64, img.height as i64);
-    let (fx, fy) = (x - 0.5, y - 0.5);
-    let (x0, y0) = (fx.floor(), fy.floor());
-    let (tx, ty) = ((fx - x0) as f32, (fy - y0) as f32);
-    let at = |x: i64, y: i64| img.pixels[(y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) as usize];
-    let (x0, y0) = (x0 as i64, y0 as i64);
-    let top = at(x0, y0).lerp(at(x0 + 1, y0), tx);
-    let bot = at(x0, y0 + 1).lerp(at(x0 + 1, y0 + 1), tx);
-    top.lerp(bot, ty)
 }
 
 /// How well a mirror-ball view seen along −Z samples direction `d` (in the view's frame):

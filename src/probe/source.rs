@@ -25,7 +25,7 @@ pub enum Source<'a> {
 /// `wrap_x`, clamping otherwise. Written without `floor` and integer remainders: this is the
 /// inner loop of every conversion.
 #[inline(always)]
-fn bilinear(img: &Image, p: Vec2, wrap_x: bool) -> Vec3 {
+pub(crate) fn bilinear(img: &Image, p: Vec2, wrap_x: bool) -> Vec3 {
     let (w, h) = (img.width as i64, img.height as i64);
     // p ≥ 0, so x, y ≥ -0.5 and truncating x + 1 is the floor.
     let x = p.x - 0.5;

@@ -132,11 +132,6 @@ pub(crate) fn render_pass(
     let st = &Settings { caustics, ..opts.settings };
     let skipped = AtomicBool::new(false);
     film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        // A stop request leaves the rows not yet begun: the caller then drops the whole pass.
-        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-            skipped.store(true, Ordering::Relaxed);
-            return;
-        }
         let (mut r, mut dr) = (0u64, 0u64);
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
         // A sample's camera rays for up to `PACKET` neighbouring pixels at a time, traced as
@@ -157,8 +152,8 @@ pub(crate) fn render_pass(
             });
             let pixels = &pixels[..accs.len()];
             for s in first..first + n {
-                // Also within a row: a row of a long pass can take minutes. What it has added
-                // is dropped with the pass.
+                // A stop request ends the row here, before its next sample (a row of a long pass
+                // can take minutes); the caller then drops the whole pass.
                 if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
                     skipped.store(true, Ordering::Relaxed);
                     return;
