@@ -558,3 +558,28 @@ fn sixteen_bit_png_and_tiff_frames_read_on_the_curve_scale() {
     let e = relight::capture::frames::read_frame(&p, &Limits::from_env()).unwrap_err().to_string();
     assert!(e.contains("hdr.exr") && e.contains("not a bracket format"), "{e}");
 }
+
+#[test]
+fn bad_assemble_flags_are_refused_before_any_frame_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.exr");
+    let o = out.to_str().unwrap();
+    // The frames need not exist: the flags are checked first.
+    for (flags, needle) in [
+        (&["--samples", "1"][..], "--samples must be 2 to 5000"),
+        (&["--iterations", "0"], "--iterations must be 1 to 1000"),
+        (&["--smoothness", "-1"], "--smoothness must be a number ≥ 0"),
+        (&["--smoothness", "NaN"], "--smoothness must be a number ≥ 0"),
+        (&["--ball", "1,2"], "is not `auto` or CX,CY,R"),
+        (&["--ball", "10,10,-3"], "is not `auto` or CX,CY,R"),
+        (&["--ball-size", "0"], "--ball-size must be 1 to 16384"),
+        (&["--size", "100000"], "--size must be 1 to 16384"),
+        (&["--ball-angle", "NaN"], "--ball-angle must be a finite number"),
+        (&["--response", "nope.json"], "nope.json"),
+    ] {
+        let mut args = vec!["assemble", "a.png", "b.png", "-o", o];
+        args.extend(flags);
+        assert_clean_error(&relight(&args), needle);
+        assert!(!out.exists());
+    }
+}
