@@ -56,4 +56,6 @@ for threads in 1 all; do
 done
 # 5. relight assemble against OpenCV on synthetic brackets.
 step bash benches/assemble.sh
+# 6. Shards: their total cost against one render, and merging a 4K image.
+step bash benches/shards.sh 4
 echo "wrote $log"

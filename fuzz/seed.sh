@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q
 r=target/release/relight
-for t in pfm hdr exr probe gltf gltf_graph checkpoint; do mkdir -p fuzz/corpus/$t; done
+for t in pfm hdr exr probe gltf gltf_graph checkpoint cli; do mkdir -p fuzz/corpus/$t; done
 $r convert probes/forest_256.hdr --to latlong --size 4 -o fuzz/corpus/pfm/a.pfm 2>/dev/null
 $r convert probes/forest_256.hdr --to latlong --size 4 -o fuzz/corpus/hdr/a.hdr 2>/dev/null
 $r convert probes/forest_256.hdr --to cross --size 4 -o fuzz/corpus/exr/cross.exr 2>/dev/null
@@ -26,6 +26,15 @@ open('fuzz/corpus/gltf/triangle.gltf', 'w').write(g)
 PY
 $r render --size 4x4 --spp 8 --pass-spp 2 --time-limit 0 --quiet -o /tmp/relight-seed.exr 2>/dev/null
 cp /tmp/relight-seed.exr.ckpt fuzz/corpus/checkpoint/a.ckpt
+$r render --size 4x4 --spp 8 --shard 1/3 --region 1,1,3,4 --quiet -o fuzz/corpus/checkpoint/b.rla 2>/dev/null
+# The checkpoint target's first byte picks its mode (0: raw bytes, 1: a sealed recipe, 2: headers).
+printf '\x00' | cat - fuzz/corpus/checkpoint/a.ckpt > fuzz/corpus/checkpoint/raw_a && rm fuzz/corpus/checkpoint/a.ckpt
+printf '\x00' | cat - fuzz/corpus/checkpoint/b.rla > fuzz/corpus/checkpoint/raw_b && rm fuzz/corpus/checkpoint/b.rla
+printf '\x01\x02\x03\x05\x01\x01\x02\x03\x02\x03\x07\x02\x03' > fuzz/corpus/checkpoint/sealed
+printf '\x02\x04\x04\x06\x05\x00\x02\x00\x01\x01\x02\x00\x01\x01\x02' > fuzz/corpus/checkpoint/headers
+# The command-line target: verb, then flag and value picks.
+printf '\x00\x00\x04\x00\x16\x01\x05' > fuzz/corpus/cli/render
+printf '\x01\x28\x03\x00\x2e\x02\x0b' > fuzz/corpus/cli/convert
 # The graph target reads any bytes as a recipe: a few seeds of each shape.
 printf '\x03\x01\x01\x00\x02\x02\x00\x00\x01\x00' > fuzz/corpus/gltf_graph/tree
 printf '\x02\x02\x01\x01\x00\x01\x00\x00\x00\x08\x00\x00' > fuzz/corpus/gltf_graph/dag

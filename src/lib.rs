@@ -16,6 +16,7 @@ pub mod input;
 pub use error::{Error, Result};
 pub mod accel;
 pub mod bsdf;
+pub mod budget;
 pub mod capture;
 pub mod compare;
 pub mod cube;

@@ -9,7 +9,7 @@ use relight::image::{Image, Limits};
 use std::path::Path;
 
 fn limits() -> Limits {
-    Limits { max_pixels: 1 << 26 }
+    Limits::new(1 << 26, 16 << 30)
 }
 
 fn write_exr(path: &Path, img: &Image) {
@@ -24,7 +24,7 @@ fn render_short_help_is_short_and_grouped() {
     // 15 options in five groups with their blank lines and the header: about 40 lines. The long
     // help lists every option with paragraphs; -h must stay a screenful.
     assert!(lines <= 45, "`render -h` has {lines} lines:\n{}", short.1);
-    for heading in ["Scene and camera:", "Lighting:", "Output:", "Advanced sampling:"] {
+    for heading in ["Scene and camera:", "Lighting:", "Output:", "Advanced sampling:", "Shards, tiles and frames:"] {
         assert!(short.1.contains(heading), "no {heading} in -h:\n{}", short.1);
     }
     // The research knobs and the limits are in --help only.
@@ -36,7 +36,7 @@ fn render_short_help_is_short_and_grouped() {
         assert!(long.1.contains(flag), "{flag} missing from --help");
     }
     // Every -h line fits a terminal a little wider than 80 columns but for clap's value lists.
-    for verb in ["render", "compare", "convert", "info", "tonemap", "assemble"] {
+    for verb in ["render", "compare", "convert", "info", "tonemap", "assemble", "merge"] {
         let r = relight(&[verb, "-h"]);
         assert_eq!(r.0, 0, "{verb} -h: {}", r.2);
         let l = relight(&[verb, "--help"]);
@@ -103,10 +103,12 @@ fn no_file_speaks_of_how_the_project_was_made() {
 fn each_verb_lists_only_the_options_it_uses() {
     for verb in ["convert", "info", "tonemap"] {
         let r = relight(&[verb, "--help"]);
-        for unused in ["--max-triangles", "--max-memory", "--allow-outside-files", "--spp"] {
+        for unused in ["--max-triangles", "--allow-outside-files", "--spp"] {
             assert!(!r.1.contains(unused), "`{verb} --help` lists {unused}");
         }
-        assert!(r.1.contains("--max-pixels"), "`{verb} --help` lacks --max-pixels");
+        for used in ["--max-pixels", "--max-memory"] {
+            assert!(r.1.contains(used), "`{verb} --help` lacks {used}");
+        }
     }
     // compare takes --threads like render, and its default strategies include render's default.
     let c = relight(&["compare", "--help"]);

@@ -78,12 +78,12 @@ fn chi2_facing_sampler_per_normal() {
     // texel-aligned cells (exact), each for normals at the poles, on the horizon and tilted.
     let forest = shipped_cube("forest_256.hdr", 32);
     let sun = tiny_sun(32);
-    // 90 tests of a correct sampler: at p > 0.01 each, one would fail by chance more often
-    // than not, so each must pass at the Bonferroni level 0.01 / 90 (a p-value scan of the
-    // forest cases, 4 seeds × 10 cases at 10⁶ samples, looked uniform: smallest 0.005).
+    // 90 tests of a correct sampler, each at the suite's Šidák-corrected level (a p-value
+    // scan of the forest cases, 4 seeds × 10 cases at 10⁶ samples, looked uniform: smallest
+    // 0.005).
     // Each normal is tested with the cosine set, the lobe set around a mirror direction, and
     // an even mixture of the two.
-    let level = SIGNIFICANCE / 90.0;
+    let level = SIGNIFICANCE;
     for (rot, comp) in [(0.0, false), (37.0, false), (0.0, true)] {
         let (lf, ls) = (binned(&forest, rot, comp), binned(&sun, rot, comp));
         for (n, r, w) in facings() {

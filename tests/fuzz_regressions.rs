@@ -72,5 +72,5 @@ fn checkpoint_whose_byte_count_wraps_around() {
         Ok(_) => panic!("accepted"),
         Err(e) => e.to_string(),
     };
-    assert!(e.contains("not a relight checkpoint") && e.contains("checkpoint_wrapping_size.ckpt"), "{e}");
+    assert!(e.contains("not a relight accumulation file") && e.contains("checkpoint_wrapping_size.ckpt"), "{e}");
 }

@@ -1,5 +1,6 @@
 //! The smallest hostile inputs of each class that once hung, aborted or lost a file: each must
-//! now fail at once with one clear line and a non-zero exit, writing nothing.
+//! now fail at once with one clear line and a non-zero exit, within 1 GiB of address space,
+//! writing nothing.
 
 mod common;
 
@@ -7,10 +8,23 @@ use common::{assert_clean_error, relight};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Runs relight and asserts a clean, quick failure naming `needle`.
+/// Address space a refused command may use: 1 GiB (the binary, its threads' stacks and
+/// malloc's arenas take about 0.3 GiB of it; each case once took 2.6 to 40 GB or hung).
+const MEMORY_BOUND: &str = "--as=1073741824";
+
+/// Runs relight under [`MEMORY_BOUND`] and asserts a clean, quick failure naming `needle`.
 fn refused(args: &[&str], needle: &str) {
     let t = Instant::now();
-    let r = relight(args);
+    let out = std::process::Command::new("prlimit")
+        .args([MEMORY_BOUND, "--", env!("CARGO_BIN_EXE_relight")])
+        .args(args)
+        .output()
+        .expect("prlimit (util-linux) runs relight");
+    let r = (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
     assert_clean_error(&r, needle);
     // Each is refused before any work: well under a second on one core (the bound leaves
     // room for a loaded machine; a hang would be killed by the test harness much later).
@@ -109,9 +123,64 @@ fn a_film_over_the_memory_budget_is_refused_before_loading() {
     let o = dir.path().join("big.png");
     refused(
         &["render", "--size", "16384x8192", "--max-memory", "4000", "-o", o.to_str().unwrap()],
-        "the film needs 10240 MiB, over the memory budget of 4000 MiB",
+        "--size: the 16384x8192 film needs 16384.0 MiB",
     );
     assert!(!Path::new(&o).exists());
+}
+
+#[test]
+fn images_that_each_fit_are_refused_when_together_they_do_not() {
+    // Three small PNGs that decode to 2048×2048 each: 128 MiB apiece at 32 B per texture
+    // pixel, so a 300 MiB budget takes two and refuses the third (each alone was once
+    // capped, the total was not).
+    let dir = tempfile::tempdir().unwrap();
+    let zeros = image::RgbImage::new(2048, 2048);
+    for name in ["a.png", "b.png", "c.png"] {
+        zeros.save(dir.path().join(name)).unwrap();
+        assert!(std::fs::metadata(dir.path().join(name)).unwrap().len() < 200_000);
+    }
+    let quad = [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::new(1.0, 0.0, 1.0), glam::Vec3::Z];
+    let json = common::render::quad_gltf(&quad, r#"[{"mesh":0}]"#, "[0]")
+        .replace(
+            r#""baseColorFactor":[0.8,0.8,0.8,1],"#,
+            r#""baseColorTexture":{"index":0},"metallicRoughnessTexture":{"index":1},"#,
+        )
+        .replace(r#""doubleSided":true"#, r#""doubleSided":true,"emissiveTexture":{"index":2}"#)
+        .replace(
+            r#""meshes":"#,
+            r#""textures":[{"source":0},{"source":1},{"source":2}],"images":[{"uri":"a.png"},{"uri":"b.png"},{"uri":"c.png"}],"meshes":"#,
+        );
+    let g = dir.path().join("m.gltf");
+    std::fs::write(&g, json).unwrap();
+    let out = dir.path().join("out.png");
+    let (g, o) = (g.to_str().unwrap(), out.to_str().unwrap());
+    let args = ["render", g, "--size", "8x8", "--spp", "1", "--quiet", "-o", o];
+    refused(
+        &[&args[..], &["--max-memory", "300"]].concat(),
+        "decoding texture image 2 (2048×2048) needs 128.0 MiB, with 256.0 MiB",
+    );
+    assert!(!out.exists());
+    // With room for all three, the same file renders.
+    let r = relight(&[&args[..], &["--max-memory", "500"]].concat());
+    assert_eq!(r.0, 0, "{}", r.2);
+}
+
+#[test]
+fn a_probe_over_what_the_scene_left_of_the_budget_is_refused() {
+    // The probe's cube map and distributions are charged after the scene and the film: the
+    // 256×128 forest probe makes a 64×64×6 cube (24,576 texels × 60 B = 1.4 MiB), and a 1 MiB
+    // budget that holds the film and the decoded probe (0.9 MiB) cannot hold it.
+    let dir = tempfile::tempdir().unwrap();
+    let o = dir.path().join("o.exr");
+    let quad = [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::new(1.0, 0.0, 1.0), glam::Vec3::Z];
+    let g = dir.path().join("q.gltf");
+    std::fs::write(&g, common::render::quad_gltf(&quad, r#"[{"mesh":0}]"#, "[0]")).unwrap();
+    let args = ["render", g.to_str().unwrap(), "--probe", "probes/forest_256.hdr", "--size", "8x8", "--spp", "1"];
+    refused(
+        &[&args[..], &["--max-memory", "1", "-o", o.to_str().unwrap()]].concat(),
+        "cube map and its light distributions needs",
+    );
+    assert!(!o.exists());
 }
 
 #[test]
@@ -148,7 +217,9 @@ fn checkpoints_are_sealed_and_checked_against_the_command() {
     let ckpt = dir.path().join("c.exr.ckpt");
     let bytes = std::fs::read(&ckpt).unwrap();
     let n = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
-    let at = 12 + n; // width, height, spp, first sample, then the sums
+    // Width, height, region (x0, y0, x1, y1), shard (K, M, N), first sample, spp, then the sums.
+    let at = 12 + n;
+    let spp_at = at + 40;
     let edit = |name: &str, f: &dyn Fn(&mut Vec<u8>), reseal: bool| {
         let mut b = bytes.clone();
         f(&mut b);
@@ -163,23 +234,27 @@ fn checkpoints_are_sealed_and_checked_against_the_command() {
     };
     let put = |b: &mut Vec<u8>, o: usize, v: u32| b[o..o + 4].copy_from_slice(&v.to_le_bytes());
     let cases = [
-        (edit("edited.ckpt", &|b| put(b, at + 8, 1), false), "checksum does not match"),
+        (edit("edited.ckpt", &|b| put(b, spp_at, 1), false), "checksum does not match"),
         (
             edit(
                 "swapped.ckpt",
                 &|b| {
-                    put(b, at, 16);
-                    put(b, at + 4, 32)
+                    for (o, v) in [(at, 16), (at + 4, 32), (at + 16, 16), (at + 20, 32)] {
+                        put(b, o, v);
+                    }
                 },
                 true,
             ),
             "the checkpoint is 16×32, the render is 32×16",
         ),
-        (edit("zero.ckpt", &|b| put(b, at + 8, 0), true), "holds no samples"),
-        (edit("more.ckpt", &|b| put(b, at + 8, 100), true), "already holds 100 spp, more than --spp 8"),
+        (edit("zero.ckpt", &|b| put(b, spp_at, 0), true), "holds no samples"),
         (
-            edit("nan.ckpt", &|b| b[at + 16..at + 24].copy_from_slice(&f64::NAN.to_le_bytes()), true),
-            "pixel 0 has a sum that is not finite",
+            edit("more.ckpt", &|b| put(b, spp_at, 100), true),
+            "holds samples 0..100 but shard 0/1 of 8 spp is samples 0..8",
+        ),
+        (
+            edit("huge.ckpt", &|b| b[at + 44..at + 60].copy_from_slice(&i128::MAX.to_le_bytes()), true),
+            "pixel 0 has a sum no 2 samples can make",
         ),
     ];
     let before = std::fs::read(&out).unwrap();
@@ -281,4 +356,34 @@ fn accessors_that_do_not_fit_their_views_are_skipped() {
         assert!(!r.2.contains("panicked"), "{name}: {}", r.2);
         assert!(r.2.contains("accessor 0 does not fit its bufferView"), "{name}: {}", r.2);
     }
+}
+
+#[test]
+fn a_probe_with_nothing_finite_and_bounded_is_said() {
+    // Texels of 3e38 are finite, but radiance times a solid angle overflows f32: the render
+    // once came out black without a word. Values over 1e20 now count as infinite.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("huge.pfm");
+    let (w, h) = (8usize, 4usize);
+    let mut b = format!("PF\n{w} {h}\n-1.0\n").into_bytes();
+    b.extend((0..w * h * 3).flat_map(|_| 3e38f32.to_le_bytes()));
+    std::fs::write(&p, b).unwrap();
+    let out = dir.path().join("o.exr");
+    let r = relight(&[
+        "render",
+        "--probe",
+        p.to_str().unwrap(),
+        "--size",
+        "8x8",
+        "--spp",
+        "1",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    assert!(r.2.contains("huge.pfm: replaced 0 NaN, 96 infinite (or over 1e20)"), "{}", r.2);
+    assert!(r.2.contains("huge.pfm: the probe is black everywhere: it lights nothing"), "{}", r.2);
+    // `info` counts them too.
+    let i = relight(&["info", p.to_str().unwrap()]);
+    assert!(i.1.contains("96 Inf"), "{}", i.1);
 }

@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use glam::{Vec3, Vec4};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 #[cfg(unix)]
@@ -37,17 +37,13 @@ fn sigint_saves_a_checkpoint_and_resume_is_bit_identical() {
         .collect()
     };
     let (a, full) = (p("a.exr"), p("full.exr"));
-    let child = Command::new(env!("CARGO_BIN_EXE_relight"))
-        .args(args(&a, 1_000_000, "2"))
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(1000));
-    let status = Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    assert!(status.success());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "interrupted renders exit with 130: {err}");
+    let long = args(&a, 1_000_000, "2");
+    let ready = spawn_ready(&long.iter().map(String::as_str).collect::<Vec<_>>());
+    // Ready: the handler is in place. A pass of 2 spp at 48×27 takes milliseconds; 300 ms lets
+    // at least one end on a loaded machine, so that there is something to save.
+    std::thread::sleep(Duration::from_millis(300));
+    let (code, err) = ready.signal_and_wait("INT");
+    assert_eq!(code, Some(130), "interrupted renders exit with 130: {err}");
     assert!(err.contains("interrupted: saved") && err.contains("--resume"), "{err}");
     let k: u64 =
         err.split("saved ").nth(1).and_then(|t| t.split(' ').next()).and_then(|n| n.parse().ok()).expect("saved K spp");
@@ -171,6 +167,10 @@ fn nan_radiance_is_dropped_and_counted() {
     assert!(r.image.pixels.iter().all(|p| p.is_finite()));
 }
 
+fn load_bytes(b: &[u8]) -> relight::render::checkpoint::Accumulation {
+    relight::render::checkpoint::load_bytes(b, std::path::Path::new("before")).unwrap()
+}
+
 #[cfg(unix)]
 #[test]
 fn sigint_within_a_long_pass_drops_the_pass_and_keeps_the_checkpoint_exact() {
@@ -190,20 +190,23 @@ fn sigint_within_a_long_pass_drops_the_pass_and_keeps_the_checkpoint_exact() {
     let mut long = base.to_vec();
     long.extend(["--spp", "4000000", "--pass-spp", "4000000", "--resume", &ckpt]);
     let interrupt = |args: &[&str]| {
-        let child = Command::new(env!("CARGO_BIN_EXE_relight")).args(args).stderr(Stdio::piped()).spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(2000));
+        // Interrupted as soon as it says it renders: the one pass is 4M spp long, so the
+        // signal lands within it whenever it comes.
+        let ready = spawn_ready(args);
         let t = Instant::now();
-        assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
-        let res = child.wait_with_output().unwrap();
+        let (code, err) = ready.signal_and_wait("INT");
         // One row of 48 pixels at 4M spp is long; the render must stop within a row's time
         // of the rows in flight, not at the end of the pass (hours).
         assert!(t.elapsed() < Duration::from_secs(60), "took {:?} to stop", t.elapsed());
-        (res.status.code(), String::from_utf8_lossy(&res.stderr).into_owned())
+        (code, err)
     };
     let (code, err) = interrupt(&long);
     assert_eq!(code, Some(130), "{err}");
     assert!(err.contains("saved 2 of 4000000 spp"), "{err}");
-    assert_eq!(std::fs::read(&ckpt).unwrap(), ckpt_before, "the checkpoint changed");
+    // The same samples; only the render's sample count in the header is the new command's.
+    let (now, before) = (relight::render::checkpoint::load(ckpt.as_ref()).unwrap(), load_bytes(&ckpt_before));
+    assert_eq!((now.film.sum, now.film.spp, now.film.first_sample), (before.film.sum, 2, 0), "the checkpoint changed");
+    assert_eq!(now.spp_total, 4_000_000);
     assert_eq!(std::fs::read(&out).unwrap(), image_before, "the image changed");
     // Interrupted within the first pass of a new render: nothing to save, nothing written.
     let fresh = p("fresh.exr");

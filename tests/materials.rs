@@ -72,9 +72,34 @@ fn cases() -> Vec<Case> {
 }
 
 #[test]
+fn chi2_of_a_lobe_fails_with_a_wrong_pdf() {
+    // The negative control of the lobe tests: the same sampler against its pdf reshaped by a
+    // factor from 0.7 to 1.3 with the direction's height (a 30% error in the pdf's shape) must
+    // fail at the suite's level, for a reflecting and a refracting lobe.
+    for (name, b) in [
+        ("rough plastic r=0.5", Bsdf::new(Vec3::new(0.9, 0.8, 0.7), 0.0, 0.5, 1.0, Vec3::ONE, 1.5)),
+        (
+            "rough glass r=0.5",
+            dielectric(0.5, Layers { transmission: 1.0, thin: false, eta: 1.5, ..Layers::default() }),
+        ),
+    ] {
+        let wo = Vec3::new(0.5f32.sin(), 0.0, 0.5f32.cos());
+        let mut lobe = Rng::new(31);
+        let quad = if b.transmits() { 80 } else { 12 };
+        let r = Chi2Test::new(24, 48).quadrature(quad).run(
+            400_000,
+            23,
+            |u| b.sample(wo, lobe.next_f32(), u).map(|s| s.wi),
+            |wi| b.pdf(wo, wi) * (1.0 + 0.3 * wi.z),
+        );
+        assert!(r.p_value < SIGNIFICANCE, "{name}: a wrong pdf passed: {r:?}");
+    }
+}
+
+#[test]
 fn chi2_of_every_lobe_and_the_layered_combination() {
-    // 400k samples into a 24×48 θφ grid over the whole sphere (transmission included); p > 0.01
-    // is required. The pdf is integrated per cell with a 12×12 midpoint rule, or 80×80 for
+    // 400k samples into a 24×48 θφ grid over the whole sphere (transmission included); p above
+    // the suite's Šidák-corrected level is required. The pdf is integrated per cell with a 12×12 midpoint rule, or 80×80 for
     // lobes that refract: the refracted pdf has an integrable pile-up at the edge of the
     // transmitted cone (directions near the critical angle), which a coarse rule misses
     // (p < 1e-20 at 40×40 for rough water at θo = 70°, p = 0.34 at 80×80).

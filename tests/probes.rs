@@ -14,7 +14,7 @@ use std::f32::consts::PI;
 use std::path::Path;
 
 fn limits() -> Limits {
-    Limits { max_pixels: Limits::DEFAULT_MAX_PIXELS }
+    Limits::new(Limits::DEFAULT_MAX_PIXELS, 16 << 30)
 }
 
 /// A cube map whose texels store their own direction (+2, so all values are positive).
@@ -512,7 +512,7 @@ fn nan_inf_and_negative_texels_are_replaced_and_counted() {
     assert!(src.image.pixels.iter().all(|p| p.is_finite() && p.min_element() >= 0.0));
     let r =
         relight(&["convert", p.to_str().unwrap(), "--to", "cross", "-o", dir.path().join("o.exr").to_str().unwrap()]);
-    assert!(r.2.contains("replaced 1 NaN, 2 infinite and 2 negative"), "{}", r.2);
+    assert!(r.2.contains("replaced 1 NaN, 2 infinite (or over 1e20) and 2 negative"), "{}", r.2);
 }
 
 #[test]

@@ -13,7 +13,7 @@ use relight::probe::stats::{probe_info, TexelSet};
 use relight::probe::{read_probe_source, InputMapping, Mapping};
 
 fn limits() -> Limits {
-    Limits { max_pixels: Limits::DEFAULT_MAX_PIXELS }
+    Limits::new(Limits::DEFAULT_MAX_PIXELS, 16 << 30)
 }
 
 fn from_for(path: &str) -> InputMapping {

@@ -6,7 +6,10 @@ use libfuzzer_sys::fuzz_target;
 fuzz_target!(|data: &[u8]| {
     let opts = relight::scene::gltf_import::ImportOptions {
         allow_outside: false,
-        limits: Some(relight::scene::gltf_import::SceneLimits { max_triangles: 1 << 16, max_bytes: 64 << 20 }),
+        limits: Some(relight::scene::gltf_import::SceneLimits {
+            max_triangles: 1 << 16,
+            images: relight::image::Limits::new(1 << 20, 64 << 20),
+        }),
     };
     let dir = std::env::temp_dir().join("relight-fuzz-empty");
     let _ = std::fs::create_dir_all(&dir);

@@ -6,24 +6,9 @@
 use libfuzzer_sys::fuzz_target;
 use serde_json::{json, Value};
 
-/// Reads the recipe's numbers; zeros once the input runs out.
-struct Recipe<'a>(&'a [u8]);
-
-impl Recipe<'_> {
-    fn byte(&mut self) -> u8 {
-        let (b, rest) = self.0.split_first().map_or((0, &[][..]), |(b, r)| (*b, r));
-        self.0 = rest;
-        b
-    }
-    /// A number that is usually small and sometimes huge.
-    fn number(&mut self) -> u64 {
-        match self.byte() % 8 {
-            0 => u64::MAX - self.byte() as u64,
-            1 => 1 << (self.byte() % 64),
-            _ => self.byte() as u64,
-        }
-    }
-}
+#[path = "recipe.rs"]
+mod recipe;
+use recipe::Recipe;
 
 fn document(r: &mut Recipe) -> Value {
     let n = (r.byte() % 32) as u64;
@@ -44,7 +29,8 @@ fn document(r: &mut Recipe) -> Value {
     buf.extend([0u16, 1, 2, 2, 1, 0].iter().flat_map(|v| v.to_le_bytes()));
     buf.resize(64, 0);
     use base64::Engine as _;
-    let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&buf));
+    let uri =
+        format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&buf));
     let views: Vec<Value> = (0..3)
         .map(|_| {
             let mut v = json!({ "buffer": 0, "byteOffset": r.number(), "byteLength": r.number() });
@@ -80,7 +66,10 @@ fuzz_target!(|data: &[u8]| {
     let bytes = serde_json::to_vec(&doc).unwrap_or_default();
     let opts = relight::scene::gltf_import::ImportOptions {
         allow_outside: false,
-        limits: Some(relight::scene::gltf_import::SceneLimits { max_triangles: 1 << 16, max_bytes: 64 << 20 }),
+        limits: Some(relight::scene::gltf_import::SceneLimits {
+            max_triangles: 1 << 16,
+            images: relight::image::Limits::new(1 << 20, 64 << 20),
+        }),
     };
     let dir = std::env::temp_dir().join("relight-fuzz-empty");
     let _ = std::fs::create_dir_all(&dir);

@@ -4,6 +4,6 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let limits = relight::image::Limits { max_pixels: 1 << 22 };
+    let limits = relight::image::Limits::new(1 << 22, 512 << 20);
     let _ = relight::image::hdr::decode_hdr(data, std::path::Path::new("fuzz.hdr"), &limits);
 });

@@ -5,7 +5,7 @@ use libfuzzer_sys::fuzz_target;
 use relight::probe::InputMapping;
 
 fuzz_target!(|data: &[u8]| {
-    let limits = relight::image::Limits { max_pixels: 1 << 20 };
+    let limits = relight::image::Limits::new(1 << 20, 512 << 20);
     let path = std::path::Path::new("fuzz.probe");
     if let Ok((img, info)) = relight::image::io::decode_image(data, path, &limits) {
         let from = match data.first().copied().unwrap_or(0) % 4 {

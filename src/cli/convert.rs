@@ -124,27 +124,35 @@ pub(crate) fn check_output_size(out: &Path, to: Mapping, n: usize, limits: &reli
 /// Largest cube face `--size` accepts: a 16384² face makes a 64k × 32k lat-long.
 const MAX_FACE: usize = 16384;
 
+impl ConvertArgs {
+    /// Checks every flag, and that the outputs can be written, before the input is read.
+    pub(crate) fn check(&self, limits: &relight::image::Limits) -> Result<()> {
+        if let Some(n) = self.size {
+            if !(1..=MAX_FACE).contains(&n) {
+                anyhow::bail!("--size must be 1 to {MAX_FACE}, not {n}");
+            }
+        }
+        super::check_finite("--rotate-y", self.rotate_y as f64)?;
+        super::check_range("--exposure", self.exposure as f64, -super::MAX_EV, super::MAX_EV)?;
+        let outputs = match self.to {
+            Mapping::Faces => face_paths(&self.output).to_vec(),
+            _ => vec![self.output.clone()],
+        };
+        for o in &outputs {
+            relight::image::io::check_output(o)?;
+            relight::image::io::check_not_input(o, &[&self.input])?;
+        }
+        if let Some(n) = self.size {
+            check_output_size(&self.output, self.to, n, limits)?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs `relight convert`.
 pub fn run(a: ConvertArgs) -> Result<()> {
     let limits = a.limits.limits();
-    if let Some(n) = a.size {
-        if !(1..=MAX_FACE).contains(&n) {
-            anyhow::bail!("--size must be 1 to {MAX_FACE}, not {n}");
-        }
-    }
-    super::check_finite("--rotate-y", a.rotate_y as f64)?;
-    super::check_range("--exposure", a.exposure as f64, -super::MAX_EV, super::MAX_EV)?;
-    let outputs = match a.to {
-        Mapping::Faces => face_paths(&a.output).to_vec(),
-        _ => vec![a.output.clone()],
-    };
-    for o in &outputs {
-        relight::image::io::check_output(o)?;
-        relight::image::io::check_not_input(o, &[&a.input])?;
-    }
-    if let Some(n) = a.size {
-        check_output_size(&a.output, a.to, n, &limits)?;
-    }
+    a.check(&limits)?;
     let src = read_probe_source(&a.input, a.from, &limits)?;
     warn_sanitized(&src.path, src.raw.bad);
     let n = a.size.unwrap_or_else(|| src.default_face_size());

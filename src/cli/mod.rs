@@ -23,7 +23,9 @@ mod assemble;
 mod compare;
 mod convert;
 mod info;
+mod merge;
 mod render;
+mod tasks;
 mod tonemap;
 
 use anyhow::bail;
@@ -41,6 +43,8 @@ pub(crate) mod heading {
     pub const LIMITS: &str = "Limits";
     /// The estimator's knobs: their defaults are what the benchmarks chose.
     pub const ADVANCED: &str = "Advanced sampling";
+    /// Cutting a render into tasks, and animation.
+    pub const TASKS: &str = "Shards, tiles and frames";
 }
 
 /// relight: a CPU path tracer for image-based lighting.
@@ -67,6 +71,7 @@ pub enum Command {
     Info(info::InfoArgs),
     Tonemap(tonemap::TonemapArgs),
     Assemble(assemble::AssembleArgs),
+    Merge(merge::MergeArgs),
 }
 
 /// The scene, probe and camera flags shared by `render` and `compare`.
@@ -142,7 +147,7 @@ impl SceneArgs {
             self.probe_mapping,
             scene_limits.allow_outside_files,
             limits,
-            scene_limits.scene_limits(),
+            scene_limits.scene_limits(limits),
         )
     }
 
@@ -187,14 +192,26 @@ pub struct ImageLimitArgs {
     /// [default: 134217728, or RELIGHT_MAX_PIXELS].
     #[arg(allow_negative_numbers = true, long, value_name = "PIXELS", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_pixels: Option<u64>,
+    /// Most memory the command may take, in MiB [default: 16384, or RELIGHT_MAX_MEMORY_MB].
+    ///
+    /// Every large allocation is charged to it before it is made, in total: decoded images
+    /// (28 B per pixel), textures (32 B per pixel), the scene (110 B per triangle and 72 B per
+    /// vertex, estimated from the file's counts), the probe's cube map and light
+    /// distributions (60 B per texel) and the film (128 B per pixel). Past it, the command
+    /// stops with a message naming what needed the memory.
+    #[arg(allow_negative_numbers = true, long, value_name = "MIB", help_heading = heading::LIMITS, hide_short_help = true)]
+    pub max_memory: Option<u64>,
 }
 
 impl ImageLimitArgs {
-    /// The limits in force.
+    /// The limits in force, with a fresh memory budget for the command.
     pub fn limits(&self) -> relight::image::Limits {
         let mut l = relight::image::Limits::from_env();
         if let Some(m) = self.max_pixels {
             l.max_pixels = m;
+        }
+        if let Some(m) = self.max_memory {
+            l.budget = relight::budget::MemoryBudget::new(m.saturating_mul(1 << 20));
         }
         l
     }
@@ -207,25 +224,19 @@ pub struct SceneLimitArgs {
     /// [default: 67108864, or RELIGHT_MAX_TRIANGLES].
     #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::LIMITS, hide_short_help = true)]
     pub max_triangles: Option<u64>,
-    /// Most memory the scene may need, in MiB, estimated at 110 B per triangle and 72 B per
-    /// vertex before it is built [default: 16384, or RELIGHT_MAX_MEMORY_MB].
-    #[arg(allow_negative_numbers = true, long, value_name = "MIB", help_heading = heading::LIMITS, hide_short_help = true)]
-    pub max_memory: Option<u64>,
     /// Allow buffer and texture files outside the model's folder.
     #[arg(long, help_heading = heading::LIMITS, hide_short_help = true)]
     pub allow_outside_files: bool,
 }
 
 impl SceneLimitArgs {
-    /// The scene caps in force.
-    pub fn scene_limits(&self) -> relight::scene::gltf_import::SceneLimits {
+    /// The scene caps in force, with the image limits and memory budget `images`.
+    pub fn scene_limits(&self, images: &relight::image::Limits) -> relight::scene::gltf_import::SceneLimits {
         let mut l = relight::scene::gltf_import::SceneLimits::from_env();
         if let Some(t) = self.max_triangles {
             l.max_triangles = t;
         }
-        if let Some(m) = self.max_memory {
-            l.max_bytes = m.saturating_mul(1 << 20);
-        }
+        l.images = images.clone();
         l
     }
 }
@@ -246,13 +257,19 @@ pub(crate) fn check_range(flag: &str, v: f64, lo: f64, hi: f64) -> anyhow::Resul
     Ok(())
 }
 
-/// The worker-thread pool for `--threads` (all cores when `None`).
-pub(crate) fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+/// Checks `--threads` against [`MAX_THREADS`].
+fn check_threads(threads: Option<usize>) -> anyhow::Result<()> {
     if let Some(n) = threads {
         if n > MAX_THREADS {
             bail!("--threads must be at most {MAX_THREADS} (0: all cores), not {n}");
         }
     }
+    Ok(())
+}
+
+/// The worker-thread pool for `--threads` (all cores when `None`).
+pub(crate) fn thread_pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    check_threads(threads)?;
     use anyhow::Context as _;
     rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().context("thread pool")
 }
@@ -264,7 +281,7 @@ pub const MAX_THREADS: usize = 1024;
 pub(crate) fn warn_sanitized(path: &std::path::Path, c: relight::image::SanitizeCounts) {
     if c.total() > 0 {
         note!(
-            "warning: {}: replaced {} NaN, {} infinite and {} negative channel values by 0",
+            "warning: {}: replaced {} NaN, {} infinite (or over 1e20) and {} negative channel values by 0",
             path.display(),
             c.nan,
             c.inf,
@@ -294,6 +311,25 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 pub const EXIT_INTERRUPTED: i32 = 130;
 
 /// Runs the command line; returns the process exit code.
+/// Parses a command line (`args` without the program's name) and makes every check that
+/// `render` and `convert` make before they read a file, then stops: nothing is loaded,
+/// rendered or written (the output checks create and remove a temporary file beside the
+/// output). What the command-line fuzz target drives; the other verbs are only parsed.
+#[allow(dead_code)]
+pub fn check_flags(args: &[String]) -> anyhow::Result<()> {
+    let cli = Cli::try_parse_from(std::iter::once("relight").chain(args.iter().map(String::as_str)))?;
+    match cli.command {
+        Command::Render(a) => {
+            a.check(&a.limits.limits())?;
+            check_threads(a.threads)
+        }
+        Command::Convert(a) => a.check(&a.limits.limits()),
+        Command::Tonemap(a) => a.display.check(),
+        _ => Ok(()),
+    }
+}
+
+/// Runs the command line of this process.
 pub fn run() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -303,6 +339,7 @@ pub fn run() -> i32 {
         Command::Info(a) => info::run(a),
         Command::Tonemap(a) => tonemap::run(a),
         Command::Assemble(a) => assemble::run(a),
+        Command::Merge(a) => merge::run(a),
     };
     match result {
         Ok(()) => 0,
@@ -316,5 +353,40 @@ pub fn run() -> i32 {
             note!("error: {e:#}");
             1
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check_flags;
+
+    /// Hostile flags each fail with their own message before any file is read (what the fuzz
+    /// target `cli` explores at random); good ones pass.
+    #[test]
+    fn flags_are_checked_before_any_file() {
+        let dir = std::env::temp_dir();
+        let out = dir.join("relight-check-flags.png");
+        let o = out.to_str().unwrap_or("o.png");
+        for (args, needle) in [
+            (vec!["render", "--time-limit", "NaN"], "--time-limit"),
+            (vec!["render", "--time-limit", "1e300"], "--time-limit"),
+            (vec!["render", "--size", "18446744073709551615x1"], "--size"),
+            (vec!["render", "--exposure", "1e308"], "--exposure"),
+            (vec!["render", "--rotate-y", "NaN"], "--rotate-y"),
+            (vec!["render", "--probe-intensity", "inf"], "--probe-intensity"),
+            (vec!["render", "--eye", "1,2,3", "--target", "1,2,3"], "the same point"),
+            (vec!["render", "--threads", "100000"], "--threads"),
+            (vec!["render", "--size", "16384x8192", "--max-memory", "100"], "film needs"),
+            (vec!["convert", "p.hdr", "--to", "cross", "--size", "18446744073709551615"], "--size"),
+            (vec!["convert", "p.hdr", "--to", "cross", "--rotate-y", "NaN"], "--rotate-y"),
+            (vec!["convert", "p.hdr", "--to", "cross", "--size", "4096", "--max-pixels", "1000"], "--max-pixels"),
+        ] {
+            let mut v: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+            v.extend(["-o".to_string(), o.to_string()]);
+            let e = check_flags(&v).expect_err(&format!("{args:?} passed"));
+            assert!(format!("{e:#}").contains(needle), "{args:?}: {e:#}");
+        }
+        check_flags(&["render".into(), "--size".into(), "64x32".into(), "-o".into(), o.into()]).unwrap();
+        assert!(!out.exists());
     }
 }

@@ -63,11 +63,13 @@ pub struct RenderArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub display: super::DisplayArgs,
-    /// Continue an interrupted render from its checkpoint (OUT.ckpt) up to --spp.
+    /// Continue an interrupted render from its checkpoint (OUT.ckpt, or the .rla) up to --spp.
     ///
     /// The result is bit-identical to an uninterrupted render. The other settings must be
-    /// the same.
-    #[arg(long, value_name = "CHECKPOINT", help_heading = heading::OUTPUT)]
+    /// the same. `--resume auto` continues from this command's own checkpoint when there is
+    /// one and starts afresh otherwise, for scheduler tasks that may run again after a
+    /// preemption (a file named auto: give ./auto).
+    #[arg(long, value_name = "CHECKPOINT|auto", help_heading = heading::OUTPUT)]
     pub resume: Option<PathBuf>,
     /// No progress bar.
     #[arg(long, help_heading = heading::OUTPUT)]
@@ -130,6 +132,38 @@ pub struct RenderArgs {
     /// Samples per pixel per progressive pass (time limits act between passes; Ctrl-C drops the pass in flight).
     #[arg(allow_negative_numbers = true, long, default_value_t = 4, value_name = "N", help_heading = heading::ADVANCED, hide_short_help = true)]
     pub pass_spp: u32,
+    /// Render task K of M (e.g. 3/8): a disjoint share of every pixel's samples.
+    ///
+    /// Shard K takes samples K·N/M to (K+1)·N/M of each pixel (N: --spp). Write it as an
+    /// accumulation file (-o NAME.rla); `relight merge` puts the M files together into the
+    /// image a single render gives, bit for bit.
+    #[arg(long, value_name = "K/M", help_heading = heading::TASKS)]
+    pub shard: Option<String>,
+    /// Render only the pixels [X0, X1) × [Y0, Y1) (as pbrt's --pixelbounds).
+    ///
+    /// Written as an accumulation file (-o NAME.rla) holding that tile alone; `relight merge`
+    /// assembles tiles (each possibly in shards) into the full image. For images too large
+    /// for one machine's memory.
+    #[arg(long, value_name = "X0,Y0,X1,Y1", help_heading = heading::TASKS, hide_short_help = true)]
+    pub region: Option<String>,
+    /// Render frames A to B, inclusive (e.g. 1..120); -o must hold #### for the number.
+    ///
+    /// The runs of # in the output name become the frame number, padded with zeros to their
+    /// length (out_####.png: out_0001.png). The scene is loaded once for all the frames.
+    #[arg(long, value_name = "A..B", help_heading = heading::TASKS, conflicts_with = "frame")]
+    pub frames: Option<String>,
+    /// Render frame K alone (a job array's task number), as --frames would render it.
+    #[arg(long, value_name = "K", allow_negative_numbers = true, help_heading = heading::TASKS, hide_short_help = true)]
+    pub frame: Option<u32>,
+    /// Turn the probe by DEG degrees about +Y per frame: frame K has --rotate-y + K·DEG.
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true, help_heading = heading::TASKS)]
+    pub turntable: Option<f32>,
+    /// With --turntable, orbit the camera instead, about the vertical axis through the model's centre.
+    ///
+    /// The probe then stays put: frame K sees the model and its lighting from K·DEG degrees
+    /// further round (counter-clockwise seen from above).
+    #[arg(long, requires = "turntable", help_heading = heading::TASKS, hide_short_help = true)]
+    pub turntable_camera: bool,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub limits: super::ImageLimitArgs,
@@ -141,7 +175,7 @@ pub struct RenderArgs {
 impl RenderArgs {
     /// Checks every flag that needs no file, and that the output can be written: a bad flag
     /// or an unwritable output fails before anything is loaded or rendered.
-    fn check(&self) -> Result<Checked> {
+    pub(crate) fn check(&self, limits: &relight::image::Limits) -> Result<Checked> {
         let size = parse_size(&self.size)?;
         self.input.check()?;
         self.display.check()?;
@@ -168,40 +202,115 @@ impl RenderArgs {
             }
         }
         let background = parse_background(&self.background)?;
-        relight::image::io::check_output(&self.output)?;
-        let inputs: Vec<&std::path::Path> =
-            [&self.input.scene, &self.input.probe, &self.resume].into_iter().flatten().map(|p| p.as_path()).collect();
-        relight::image::io::check_not_input(&self.output, &inputs)?;
-        check_film_memory(size, &self.scene_limits)?;
-        Ok(Checked { size, background })
+        let tasks = self.tasks(size)?;
+        self.check_outputs(&tasks)?;
+        check_film_memory((tasks.region.width(), tasks.region.height()), limits)?;
+        Ok(Checked { size, background, tasks })
+    }
+
+    /// The shard, region and frames asked for, checked against each other.
+    fn tasks(&self, size: (usize, usize)) -> Result<super::tasks::Tasks> {
+        use super::tasks::*;
+        let shard = match &self.shard {
+            Some(s) => parse_shard(s, self.spp)?,
+            None => relight::render::checkpoint::Shard::WHOLE,
+        };
+        let region = match &self.region {
+            Some(r) => parse_region(r, size)?,
+            None => relight::render::Region::full(size.0, size.1),
+        };
+        let accumulate = is_accumulation(&self.output);
+        if !accumulate && (self.shard.is_some() || self.region.is_some()) {
+            bail!(
+                "--shard and --region write an accumulation file for `relight merge`: give -o NAME.{ACCUMULATION_EXT}, not {}",
+                self.output.display()
+            );
+        }
+        let asked = parse_frames(self.frames.as_deref(), self.frame)?;
+        let frames = asked.clone().unwrap_or(0..=0);
+        let many = frames.start() != frames.end();
+        if many && !has_frame_number(&self.output) {
+            bail!("--frames renders several frames: put #### in the output name for the frame number (e.g. -o out_####.png)");
+        }
+        if many && self.turntable.is_none() {
+            bail!("--frames needs --turntable DEG: without it every frame would be the same image");
+        }
+        if many && self.resume.is_some() && !self.resume_auto() {
+            bail!("--resume continues one frame: give --frame K with it, or --resume auto");
+        }
+        if let Some(t) = self.turntable {
+            super::check_range("--turntable", t as f64, -360.0, 360.0)?;
+        }
+        Ok(Tasks { shard, region, frames, numbered: asked.is_some(), accumulate })
+    }
+
+    /// The output of every frame can be written, and is none of the inputs (an accumulation
+    /// file may be its own checkpoint: `--resume part.rla -o part.rla`).
+    fn check_outputs(&self, tasks: &super::tasks::Tasks) -> Result<()> {
+        let (first, last) = (self.output_of(tasks, *tasks.frames.start()), self.output_of(tasks, *tasks.frames.end()));
+        for out in [&first, &last] {
+            if tasks.accumulate {
+                if out.is_dir() {
+                    bail!("{}: is a folder; give a file name for the output", out.display());
+                }
+                relight::image::atomic::check_writable(out)?;
+            } else {
+                relight::image::io::check_output(out)?;
+            }
+        }
+        let own_part = |r: &PathBuf| tasks.accumulate && r == &first;
+        let resume = self.resume.as_ref().filter(|r| !(self.resume_auto() || own_part(r)));
+        let inputs: Vec<&Path> =
+            [&self.input.scene, &self.input.probe].into_iter().flatten().chain(resume).map(|p| p.as_path()).collect();
+        for k in tasks.frames.clone() {
+            relight::image::io::check_not_input(&self.output_of(tasks, k), &inputs)?;
+        }
+        Ok(())
+    }
+
+    /// Whether `--resume auto` was given.
+    fn resume_auto(&self) -> bool {
+        self.resume.as_deref() == Some(Path::new("auto"))
+    }
+
+    /// The checkpoint to resume the frame written to `output` from: the one `--resume` names,
+    /// or with `--resume auto` the frame's own (`OUTPUT.ckpt`, or the `.rla` itself) if it
+    /// exists.
+    fn resume_of(&self, tasks: &super::tasks::Tasks, output: &Path) -> Option<PathBuf> {
+        if !self.resume_auto() {
+            return self.resume.clone();
+        }
+        let own = if tasks.accumulate { output.to_path_buf() } else { checkpoint_of(output) };
+        own.is_file().then_some(own)
+    }
+
+    /// The output file of frame `k`.
+    fn output_of(&self, tasks: &super::tasks::Tasks, k: u32) -> PathBuf {
+        if tasks.numbered {
+            super::tasks::frame_path(&self.output, k)
+        } else {
+            self.output.clone()
+        }
     }
 }
 
 /// What [`RenderArgs::check`] parsed.
-struct Checked {
+pub(crate) struct Checked {
     size: (usize, usize),
     background: Background,
+    tasks: super::tasks::Tasks,
 }
 
-/// Bytes per pixel the film and its outputs take: the f64 sums (24) and their copy from before
-/// the pass in flight (24, kept so that an interrupted pass can be dropped), the mean image
-/// (12), the written copy (12) and the edge mask and per-pixel counts (8).
-const FILM_BYTES_PER_PIXEL: u64 = 80;
+/// Bytes per pixel the film and its outputs take: the fixed-point sums (48) and their copy from
+/// before the pass in flight (48, kept so that an interrupted pass can be dropped), the mean
+/// image (12), the written copy (12) and the edge mask and per-pixel counts (8).
+const FILM_BYTES_PER_PIXEL: u64 = 128;
 
-/// Refuses an image whose film would not fit the memory budget (`--max-memory`), before the
-/// scene is loaded.
-fn check_film_memory(size: (usize, usize), limits: &super::SceneLimitArgs) -> Result<()> {
-    let budget = limits.scene_limits().max_bytes;
+/// Charges the film to the memory budget (`--max-memory`), before the scene is loaded.
+pub(crate) fn check_film_memory(size: (usize, usize), limits: &relight::image::Limits) -> Result<()> {
     let need = (size.0 as u64).saturating_mul(size.1 as u64).saturating_mul(FILM_BYTES_PER_PIXEL);
-    if need > budget {
-        bail!(
-            "--size {}x{}: the film needs {} MiB, over the memory budget of {} MiB (raise it with --max-memory or RELIGHT_MAX_MEMORY_MB)",
-            size.0,
-            size.1,
-            need >> 20,
-            budget >> 20
-        );
-    }
+    let what = format!("the {}x{} film", size.0, size.1);
+    limits.budget.charge(Path::new("--size"), &what, need)?;
     Ok(())
 }
 
@@ -271,6 +380,10 @@ pub(crate) fn load_scene_and_probe(
         }
     };
     super::warn_sanitized(&src.path, src.raw.bad);
+    if src.image.pixels.iter().all(|p| *p == Vec3::ZERO) {
+        note!("warning: {}: the probe is black everywhere: it lights nothing", src.path.display());
+    }
+    src.charge_light(None, &limits.budget)?;
     Ok((scene, src.to_cube(None, 0.0)))
 }
 
@@ -350,10 +463,10 @@ const MAX_PHOTONS: f32 = 64.0;
 
 /// Runs `relight render`.
 pub fn run(a: RenderArgs) -> Result<()> {
-    let Checked { size: (w, h), background } = a.check()?;
-    let fork = a.fork.unwrap_or(a.split);
-    let pool = super::thread_pool(a.threads)?;
     let limits = a.limits.limits();
+    let checked = a.check(&limits)?;
+    let (w, h) = checked.size;
+    let pool = super::thread_pool(a.threads)?;
     let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
     let env_opts = EnvLightOptions {
         rotate_y_deg: a.input.rotate_y,
@@ -362,21 +475,207 @@ pub fn run(a: RenderArgs) -> Result<()> {
     };
     let env = EnvLight::from_shared(std::sync::Arc::new(cube), env_opts);
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
+    let center = scene.bounds().map_or(Vec3::ZERO, |(lo, hi)| 0.5 * (lo + hi));
     let ntris = scene.mesh.len();
     let t0 = std::time::Instant::now();
-    let mut world = World::build(scene, env, a.light_select, background);
+    let mut world = World::build(scene, env, a.light_select, checked.background);
     let build = t0.elapsed();
-    // The caustics' pilot is part of the render, as the edge mask is: its time counts there,
-    // and it runs on the render's threads (`--threads`).
-    let t1 = std::time::Instant::now();
-    if a.photons > 0.0 {
-        pool.install(|| world.aim_caustics(&cam, w, h, a.seed));
+    let stop: relight::render::StopFlag = Default::default();
+    {
+        let stop = stop.clone();
+        if let Err(e) = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst)) {
+            note!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
+        }
     }
-    let pilot = t1.elapsed();
-    let ropts = RenderOptions {
+    let job = Job { a: &a, checked: &checked, pool: &pool, stop: &stop, ntris, build };
+    for k in checked.tasks.frames.clone() {
+        let frame = Frame::new(&a, &checked.tasks, k, &cam, center);
+        world.set_env_rotation(frame.rotate_y);
+        job.render_frame(&mut world, &frame)?;
+    }
+    Ok(())
+}
+
+/// One frame: its view, probe rotation and output file.
+struct Frame {
+    cam: Camera,
+    rotate_y: f32,
+    orbit: f32,
+    output: PathBuf,
+    /// The checkpoint it continues, if any.
+    resume: Option<PathBuf>,
+}
+
+/// The checkpoint an interrupted render of the image `output` leaves.
+fn checkpoint_of(output: &Path) -> PathBuf {
+    PathBuf::from(format!("{}.ckpt", output.display()))
+}
+
+impl Frame {
+    /// Frame `k`: the probe turned by `k · --turntable` past `--rotate-y`, or with
+    /// `--turntable-camera` the camera orbited by as much about the model's centre.
+    fn new(a: &RenderArgs, tasks: &super::tasks::Tasks, k: u32, cam: &Camera, center: Vec3) -> Frame {
+        let turn = a.turntable.map_or(0.0, |t| (k as f64 * t as f64).rem_euclid(360.0) as f32);
+        let (rotate_y, orbit) =
+            if a.turntable_camera { (a.input.rotate_y, turn) } else { (a.input.rotate_y + turn, 0.0) };
+        let cam = if orbit != 0.0 { cam.orbit_y(center, orbit) } else { cam.clone() };
+        let output = a.output_of(tasks, k);
+        Frame { cam, rotate_y, orbit, resume: a.resume_of(tasks, &output), output }
+    }
+}
+
+/// What every frame of a run shares.
+struct Job<'a> {
+    a: &'a RenderArgs,
+    checked: &'a Checked,
+    pool: &'a rayon::ThreadPool,
+    stop: &'a relight::render::StopFlag,
+    ntris: usize,
+    build: std::time::Duration,
+}
+
+impl Job<'_> {
+    /// Renders one frame and writes its output: the image (and a checkpoint if stopped early),
+    /// or the accumulation file.
+    fn render_frame(&self, world: &mut World, frame: &Frame) -> Result<()> {
+        let (a, tasks) = (self.a, &self.checked.tasks);
+        let (w, h) = self.checked.size;
+        // The caustics' pilot is part of the render, as the edge mask is: its time counts
+        // there, and it runs on the render's threads (`--threads`).
+        let t1 = std::time::Instant::now();
+        if a.photons > 0.0 {
+            self.pool.install(|| world.aim_caustics(&frame.cam, w, h, a.seed));
+        }
+        let pilot = t1.elapsed();
+        let share = tasks.shard.share(a.spp);
+        let ropts = render_options(a, (w, h), share.len() as u32);
+        let key = render_key(a, frame, (w, h));
+        let film = self.starting_film(frame, &key, share.start)?;
+        // Said once the handler is in place and the scene is ready: from here a signal saves
+        // what is done (scripts and tests wait for this line).
+        note!(
+            "rendering {} ({}×{}, {} spp): Ctrl-C or SIGTERM saves the passes done",
+            frame.output.display(),
+            tasks.region.width(),
+            tasks.region.height(),
+            ropts.spp
+        );
+        let res = self.pool.install(|| relight::render::render_from(world, &frame.cam, &ropts, film, Some(self.stop)));
+        if res.spp == 0 {
+            // Stopped within the first pass: no whole pass to save.
+            return Err(
+                super::Interrupted("interrupted before the first pass ended: nothing was written".into()).into()
+            );
+        }
+        let saved = self.write_outputs(frame, &res, key)?;
+        self.summary(world, frame, &res, pilot);
+        let Some(resume) = saved else { return Ok(()) };
+        let msg = format!(
+            "saved {} of {} spp to {}; continue with the same command plus --resume {}",
+            res.spp,
+            share.len(),
+            frame.output.display(),
+            resume.display()
+        );
+        if self.stop.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(super::Interrupted(msg).into());
+        }
+        note!("time limit reached: {msg}");
+        Ok(())
+    }
+
+    /// An empty film of the task's region and share, or the checkpoint `--resume` names,
+    /// checked against the render.
+    fn starting_film(&self, frame: &Frame, key: &str, first_sample: u32) -> Result<relight::render::Film> {
+        let (a, tasks) = (self.a, &self.checked.tasks);
+        let (w, h) = self.checked.size;
+        let empty = relight::render::Film::of_region(w, h, tasks.region, first_sample);
+        let Some(p) = &frame.resume else { return Ok(empty) };
+        let acc = relight::render::checkpoint::load(p)?;
+        if acc.key != key {
+            bail!("{}: the checkpoint was made with other settings, or by a relight that renders them differently; resume with the same scene, probe and flags as the interrupted render, and the same relight (it has {})", p.display(), acc.key);
+        }
+        relight::render::checkpoint::check_resume(&acc, p, &empty, tasks.shard, a.spp)?;
+        note!("resuming {} at {} spp", p.display(), acc.film.spp);
+        Ok(acc.film)
+    }
+
+    /// Writes the frame's output; returns the file to resume from when the render stopped
+    /// early.
+    fn write_outputs(
+        &self,
+        frame: &Frame,
+        res: &relight::render::RenderResult,
+        key: String,
+    ) -> Result<Option<PathBuf>> {
+        let (a, tasks) = (self.a, &self.checked.tasks);
+        let acc = |film: relight::render::Film| relight::render::checkpoint::Accumulation {
+            film,
+            key,
+            shard: tasks.shard,
+            spp_total: a.spp,
+        };
+        if tasks.accumulate {
+            // The accumulation file is its own checkpoint.
+            relight::render::checkpoint::save(&frame.output, &acc(res.film.clone()))?;
+            return Ok(res.stopped_early.then(|| frame.output.clone()));
+        }
+        let opts = WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() };
+        write_image(&frame.output, &res.image, &opts)?;
+        let ckpt = checkpoint_of(&frame.output);
+        if res.stopped_early {
+            relight::render::checkpoint::save(&ckpt, &acc(res.film.clone()))?;
+            return Ok(Some(ckpt));
+        }
+        if frame.resume.as_deref() == Some(ckpt.as_path()) {
+            let _ = std::fs::remove_file(&ckpt);
+        }
+        Ok(None)
+    }
+
+    /// The line that says what was written and how fast.
+    fn summary(&self, world: &World, frame: &Frame, res: &relight::render::RenderResult, pilot: std::time::Duration) {
+        let (a, tasks) = (self.a, &self.checked.tasks);
+        let r = tasks.region;
+        let secs = (res.time + pilot).as_secs_f64().max(1e-9);
+        let part =
+            match (tasks.shard.count, r == relight::render::Region::full(self.checked.size.0, self.checked.size.1)) {
+                (1, true) => String::new(),
+                (1, false) => format!(", region {r}"),
+                (_, full) => {
+                    let s = tasks.shard.share(a.spp);
+                    let region = if full { String::new() } else { format!(" of region {r}") };
+                    format!(", shard {} (samples {}..{}){region}", tasks.shard, s.start, s.end)
+                }
+            };
+        note!(
+            "wrote {} ({}×{}{part}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.3} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
+            frame.output.display(),
+            r.width(),
+            r.height(),
+            res.spp,
+            split_summary(a.split, res.edge_pixels, r.area()),
+            a.strategy.name(),
+            self.ntris,
+            world.area_lights().tris.len(),
+            self.build.as_secs_f64(),
+            secs,
+            res.rays as f64 / 1e6,
+            res.rays as f64 / secs / 1e6,
+            r.area() as f64 * res.spp as f64 / secs / 1e6
+        );
+        if res.dropped > 0 {
+            note!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
+        }
+    }
+}
+
+/// The renderer's options for `a` at `size`, `spp` samples per pixel in the film.
+fn render_options(a: &RenderArgs, (w, h): (usize, usize), spp: u32) -> RenderOptions {
+    RenderOptions {
         width: w,
         height: h,
-        spp: a.spp,
+        spp,
         spp_per_pass: a.pass_spp,
         time_limit: a.time_limit.map(std::time::Duration::from_secs_f64),
         seed: a.seed,
@@ -386,23 +685,28 @@ pub fn run(a: RenderArgs) -> Result<()> {
             split: a.split,
             split_edges: !a.uniform_split,
             photons: a.photons,
-            fork,
+            fork: a.fork.unwrap_or(a.split),
             ..Settings::default()
         },
         sampler: a.sampler,
         progress: !a.quiet,
-    };
-    // Everything that changes the image: a checkpoint only resumes the same render.
-    let key = relight::render::checkpoint::RenderKey {
+    }
+}
+
+/// Everything that changes the image of `frame`: a checkpoint resumes, and `relight merge`
+/// puts together, only parts of the same key.
+fn render_key(a: &RenderArgs, frame: &Frame, size: (usize, usize)) -> String {
+    relight::render::checkpoint::RenderKey {
         scene: a.input.scene.as_deref(),
         probe: a.input.probe.as_deref(),
         probe_mapping: a.input.probe_mapping,
-        rotate_y: a.input.rotate_y,
+        rotate_y: frame.rotate_y,
+        orbit_y: frame.orbit,
         probe_intensity: a.input.probe_intensity,
         background: &a.background,
         camera: [a.input.camera.as_deref(), a.input.eye.as_deref(), a.input.target.as_deref()],
         fov: a.input.fov,
-        size: (w, h),
+        size,
         seed: a.seed,
         max_depth: a.max_depth,
         strategy: a.strategy,
@@ -411,77 +715,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         split: a.split,
         split_edges: !a.uniform_split,
         photons: a.photons,
-        fork,
+        fork: a.fork.unwrap_or(a.split),
     }
-    .to_key_string();
-    let film = match &a.resume {
-        Some(p) => {
-            let (film, k) = relight::render::checkpoint::load(p)?;
-            if k != key {
-                bail!("{}: the checkpoint was made with other settings, or by a relight that renders them differently; resume with the same scene, probe and flags as the interrupted render, and the same relight (it has {k})", p.display());
-            }
-            relight::render::checkpoint::check_resume(&film, p, w, h, a.spp)?;
-            note!("resuming {} at {} spp", p.display(), film.spp);
-            film
-        }
-        None => relight::render::Film::new(w, h),
-    };
-    let stop: relight::render::StopFlag = Default::default();
-    {
-        let stop = stop.clone();
-        if let Err(e) = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::SeqCst)) {
-            note!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
-        }
-    }
-    let res = pool.install(|| relight::render::render_from(&world, &cam, &ropts, film, Some(&stop)));
-    if res.spp == 0 {
-        // Stopped within the first pass: no whole pass to save.
-        return Err(super::Interrupted("interrupted before the first pass ended: nothing was written".into()).into());
-    }
-    write_image(
-        &a.output,
-        &res.image,
-        &WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() },
-    )?;
-    let ckpt = PathBuf::from(format!("{}.ckpt", a.output.display()));
-    if res.stopped_early {
-        relight::render::checkpoint::save(&ckpt, &res.film, &key)?;
-    } else if a.resume.as_deref() == Some(ckpt.as_path()) {
-        let _ = std::fs::remove_file(&ckpt);
-    }
-    let secs = (res.time + pilot).as_secs_f64().max(1e-9);
-    note!(
-        "wrote {} ({}×{}, {} spp{}, {} strategy): {} triangles, {} area lights, BVH {:.2} s; render {:.3} s, {:.1} M rays, {:.2} Mrays/s, {:.2} M samples/s",
-        a.output.display(),
-        w,
-        h,
-        res.spp,
-        split_summary(a.split, res.edge_pixels, w * h),
-        a.strategy.name(),
-        ntris,
-        world.area_lights().tris.len(),
-        build.as_secs_f64(),
-        secs,
-        res.rays as f64 / 1e6,
-        res.rays as f64 / secs / 1e6,
-        (w * h) as f64 * res.spp as f64 / secs / 1e6
-    );
-    if res.dropped > 0 {
-        note!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
-    }
-    if res.stopped_early {
-        let msg = format!(
-            "saved {} of {} spp to {} and a checkpoint to {}; continue with the same command plus --resume {}",
-            res.spp,
-            a.spp,
-            a.output.display(),
-            ckpt.display(),
-            ckpt.display()
-        );
-        if stop.load(std::sync::atomic::Ordering::SeqCst) {
-            return Err(super::Interrupted(msg).into());
-        }
-        note!("time limit reached: {msg}");
-    }
-    Ok(())
+    .to_key_string()
 }

@@ -70,7 +70,7 @@ impl Image {
                 if v.is_nan() {
                     counts.nan += 1;
                     p[c] = 0.0;
-                } else if v.is_infinite() {
+                } else if v.is_infinite() || v > MAX_VALUE {
                     counts.inf += 1;
                     p[c] = 0.0;
                 } else if v < 0.0 {
@@ -89,6 +89,12 @@ impl Image {
         }
     }
 }
+
+/// The largest channel value kept: larger ones count as infinite. A radiance above it times a
+/// throughput, a solid angle or an inverse pdf could overflow f32 (3.4e38) in the integrator
+/// and turn a whole render black or NaN; real probes stay below 1e10 (the sun's disk, in
+/// W/(sr·m²), is about 2e7).
+pub const MAX_VALUE: f32 = 1e20;
 
 /// Numbers of channel values that `Image::sanitize` replaced.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
@@ -109,27 +115,41 @@ impl SanitizeCounts {
 }
 
 /// Limits that protect against hostile headers. Checked before any pixel allocation.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Limits {
     /// Maximum number of pixels (width × height) of any image read.
     pub max_pixels: u64,
+    /// The run's memory budget, which every decoded image is charged to
+    /// ([`DECODED_BYTES_PER_PIXEL`] each pixel).
+    pub budget: std::sync::Arc<crate::budget::MemoryBudget>,
 }
+
+/// Memory a decoded image takes per pixel at its peak: the f32 RGB [`Image`] (12 B) and the
+/// decoder's own buffer until it is converted (at most RGBA f32, 16 B).
+pub const DECODED_BYTES_PER_PIXEL: u64 = 28;
 
 impl Limits {
     /// The default pixel cap: 2^27 = 134,217,728 pixels (a 16384 × 8192 lat-long, 1.5 GiB as f32 RGB).
     /// Override with `--max-pixels` or the `RELIGHT_MAX_PIXELS` environment variable.
     pub const DEFAULT_MAX_PIXELS: u64 = 1 << 27;
 
-    /// The limits in force: the default, or `RELIGHT_MAX_PIXELS` if set to a number.
+    /// The limits in force: the default, or `RELIGHT_MAX_PIXELS` if set to a number, with the
+    /// budget of [`MemoryBudget::from_env`](crate::budget::MemoryBudget::from_env).
     pub fn from_env() -> Self {
         let max_pixels = std::env::var("RELIGHT_MAX_PIXELS")
             .ok()
             .and_then(|s| s.trim().parse().ok())
             .unwrap_or(Self::DEFAULT_MAX_PIXELS);
-        Limits { max_pixels }
+        Limits { max_pixels, budget: crate::budget::MemoryBudget::from_env() }
     }
 
-    /// Checks a claimed image size against the cap.
+    /// A pixel cap of `max_pixels` with a budget of its own of `max_bytes`.
+    pub fn new(max_pixels: u64, max_bytes: u64) -> Self {
+        Limits { max_pixels, budget: crate::budget::MemoryBudget::new(max_bytes) }
+    }
+
+    /// Checks a claimed image size against the pixel cap, and charges its decoding to the
+    /// memory budget.
     pub fn check(&self, path: &std::path::Path, width: u64, height: u64) -> crate::Result<()> {
         if width == 0 || height == 0 {
             return Err(crate::Error::format(path, format!("image is empty ({width}×{height})")));
@@ -143,7 +163,8 @@ impl Limits {
                 flag: "--max-pixels or RELIGHT_MAX_PIXELS",
             });
         }
-        Ok(())
+        let what = format!("decoding the {width}×{height} image");
+        self.budget.charge(path, &what, n.saturating_mul(DECODED_BYTES_PER_PIXEL))
     }
 }
 

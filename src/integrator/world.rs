@@ -89,6 +89,20 @@ impl World {
         World { scene, accel, env, area, p_env, background, eps, opaque, casters, bounds }
     }
 
+    /// Rotates the environment about +Y by `rotate_y_deg` and scales it by `intensity`, without
+    /// rebuilding its distributions (a turntable's frames). Light selection keeps its
+    /// probabilities: rotation does not change the probe's power, and they were made for the
+    /// intensity the world was built with.
+    pub fn set_env_rotation(&mut self, rotate_y_deg: f32) {
+        let scale = self.env.intensity();
+        self.env.set_transform(rotate_y_deg, scale);
+    }
+
+    /// The probability that light sampling picks the environment rather than an area light.
+    pub fn env_probability(&self) -> f32 {
+        self.p_env
+    }
+
     /// The scene, its triangles in the BVH's order.
     pub fn scene(&self) -> &Scene {
         &self.scene

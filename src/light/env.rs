@@ -34,6 +34,12 @@ use crate::sampling::alias::AliasTable;
 use crate::sampling::distrib::Distribution2D;
 use glam::{Vec2, Vec3};
 
+/// Memory an environment light takes per cube texel at most, beyond the cube map itself: the
+/// texel weights (4 B), the texel sampler (pmf and CDF or alias entries, 12 B), the normal
+/// bins' per-cell texel distributions (12 B) and a cleaned copy of the cube when it holds
+/// NaN, infinite or negative texels (12 B), rounded up.
+pub const ENV_BYTES_PER_TEXEL: u64 = 48;
+
 /// How the environment light is built.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnvLightOptions {
@@ -324,6 +330,11 @@ impl EnvLight {
     pub fn set_transform(&mut self, rotate_y_deg: f32, intensity: f32) {
         self.rot_deg = rotate_y_deg;
         self.scale = intensity.max(0.0);
+    }
+
+    /// The radiance scale ([`EnvLightOptions::intensity`]).
+    pub fn intensity(&self) -> f32 {
+        self.scale
     }
 
     /// True if the environment is black everywhere: `sample` then returns `None`.

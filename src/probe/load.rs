@@ -44,7 +44,7 @@ impl RawStats {
                     let v = p[c];
                     if v.is_nan() {
                         s.bad.nan += 1;
-                    } else if v.is_infinite() {
+                    } else if v.is_infinite() || v > crate::image::MAX_VALUE {
                         s.bad.inf += 1;
                     } else {
                         if v < 0.0 {
@@ -285,6 +285,16 @@ impl ProbeSource {
             Mapping::Sphere => Source::Sphere(&self.image),
             _ => Source::Strip(&self.image),
         }
+    }
+
+    /// Charges the cube map of face size `size` (default: [`Self::default_face_size`]) and the
+    /// environment light built over it to `budget`, before either is made.
+    pub fn charge_light(&self, size: Option<usize>, budget: &crate::budget::MemoryBudget) -> Result<()> {
+        let n = size.unwrap_or_else(|| self.default_face_size()).max(1) as u64;
+        let texels = 6 * n * n;
+        let per_texel = std::mem::size_of::<glam::Vec3>() as u64 + crate::light::env::ENV_BYTES_PER_TEXEL;
+        let what = format!("the {n}×{n}×6 cube map and its light distributions");
+        budget.charge(&self.path, &what, texels.saturating_mul(per_texel))
     }
 
     /// The cube face size that keeps the source's texel density (lat-long width / 4, etc.).

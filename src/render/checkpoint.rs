@@ -1,62 +1,285 @@
-//! Checkpoints: the film's sums and sample count with a key of the render settings, so that a
-//! resumed render continues exactly where it stopped. Format (little-endian): `RLCKPT02`,
-//! key length u32, key bytes (UTF-8 JSON), width u32, height u32, spp u32, first sample u32,
-//! `3 · width · height` f64 sums, then a u64 checksum (FNV-1a, 64 bits) of every byte before
-//! it, so that a damaged or edited file is refused rather than resumed into a wrong image.
+//! Accumulation files: a film's exact sums ([`super::film`]) with the key of the render
+//! settings and the share of the samples and pixels they hold. A checkpoint (`OUT.ckpt`, so
+//! that an interrupted render resumes exactly where it stopped) and a shard (`--shard K/M`,
+//! put together by `relight merge`) are both such files.
+//!
+//! Format (little-endian):
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 8 | magic `RLCKPT03` |
+//! | 4 + n | key length n, then the key (UTF-8 JSON of the settings, [`RenderKey`]) |
+//! | 4 × 2 | the whole image's width and height |
+//! | 4 × 4 | the region held: x0, y0, x1, y1 (`[x0, x1) × [y0, y1)`) |
+//! | 4 × 3 | shard index K, shard count M, the render's samples per pixel N |
+//! | 4 × 2 | first sample held, samples held (per pixel) |
+//! | 48 per pixel | the region's sums, row by row: three `i128` per pixel, counts of 2^-40 |
+//! | 8 | FNV-1a (64-bit) checksum of every byte before it |
+//!
+//! Shard K of M holds samples `[K·N/M, (K+1)·N/M)` ([`Shard::share`]) when complete; a plain
+//! render's checkpoint is shard 0 of 1. The checksum makes a damaged or edited file an error
+//! rather than a wrong image.
+use super::film::{FixedRgb, Region};
 use super::Film;
 use crate::integrator::{Strategy, ESTIMATOR_VERSION};
 use crate::light::LightSelect;
 use crate::probe::InputMapping;
 use crate::sampling::sobol::SamplerKind;
 use crate::{Error, Result};
-use glam::DVec3;
 use std::io::Write;
+use std::ops::Range;
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"RLCKPT02";
+const MAGIC: &[u8; 8] = b"RLCKPT03";
 
-/// The checkpoint format before it had a checksum.
-const MAGIC_V1: &[u8; 8] = b"RLCKPT01";
+/// Earlier formats: without a checksum (01), with f64 sums (02).
+const OLDER: [&[u8; 8]; 2] = [b"RLCKPT01", b"RLCKPT02"];
+
+/// Bytes per pixel of the sums.
+const PIXEL_BYTES: usize = 48;
+
+/// Which of a render's M independent tasks a film is: task `index` of `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Shard {
+    /// K, from 0.
+    pub index: u32,
+    /// M, at least 1.
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole render as one task.
+    pub const WHOLE: Shard = Shard { index: 0, count: 1 };
+
+    /// The sample indices shard K of M takes of a render of `spp` samples per pixel:
+    /// `[K·N/M, (K+1)·N/M)`, so that the M shares are disjoint, cover `0..N` and differ in
+    /// size by at most one.
+    pub fn share(&self, spp: u32) -> Range<u32> {
+        let at = |k: u32| (k as u64 * spp as u64 / self.count.max(1) as u64) as u32;
+        at(self.index)..at(self.index + 1)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// A film with what it is part of: the contents of an accumulation file.
+#[derive(Clone, Debug)]
+pub struct Accumulation {
+    /// The sums, region and samples held.
+    pub film: Film,
+    /// The render settings' key ([`RenderKey::to_key_string`]).
+    pub key: String,
+    /// Which task of the render this is.
+    pub shard: Shard,
+    /// The render's samples per pixel (`--spp`), of which the shard's share is
+    /// [`Shard::share`].
+    pub spp_total: u32,
+}
+
+impl Accumulation {
+    /// Whether the film holds the whole of its shard's share.
+    pub fn is_complete(&self) -> bool {
+        let share = self.shard.share(self.spp_total);
+        self.film.first_sample == share.start && self.film.spp == share.len() as u32
+    }
+}
 
 /// FNV-1a, 64 bits (Fowler, Noll and Vo; offset basis 0xcbf29ce484222325, prime
-/// 0x100000001b3): the checkpoint's checksum. Not cryptographic: it catches damage and edits
-/// that forget it.
+/// 0x100000001b3): the file's checksum. Not cryptographic: it catches damage and edits that
+/// forget it.
 pub fn checksum(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+    checksum_more(0xcbf2_9ce4_8422_2325, bytes)
 }
 
-/// Writes a checkpoint atomically.
-pub fn save(path: &Path, film: &Film, key: &str) -> Result<()> {
-    crate::image::atomic::write_atomic(path, |w| {
-        let mut b = Vec::with_capacity(32 + key.len() + film.sum.len() * 24);
-        b.extend_from_slice(MAGIC);
-        b.extend_from_slice(&(key.len() as u32).to_le_bytes());
-        b.extend_from_slice(key.as_bytes());
-        for v in [film.width as u32, film.height as u32, film.spp, film.first_sample] {
-            b.extend_from_slice(&v.to_le_bytes());
-        }
-        for s in &film.sum {
-            for c in s.to_array() {
-                b.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-        b.extend_from_slice(&checksum(&b).to_le_bytes());
-        w.write_all(&b).map_err(|e| Error::io(path, e))
-    })
+/// The checksum of the bytes hashed into `hash`, then `bytes`.
+fn checksum_more(hash: u64, bytes: &[u8]) -> u64 {
+    bytes.iter().fold(hash, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
-/// Reads a checkpoint; returns the film and its key. Sizes are checked against the file's
-/// length before anything is allocated.
-pub fn load(path: &Path) -> Result<(Film, String)> {
+/// The bytes of a file's header: everything before the sums.
+fn header_bytes(h: &Header, capacity: usize) -> Vec<u8> {
+    let r = h.region;
+    let mut b = Vec::with_capacity(56 + h.key.len() + capacity);
+    b.extend_from_slice(MAGIC);
+    b.extend_from_slice(&(h.key.len() as u32).to_le_bytes());
+    b.extend_from_slice(h.key.as_bytes());
+    let fields = [h.size.0, h.size.1, r.x0, r.y0, r.x1, r.y1].map(|v| v as u32);
+    let more = [h.shard.index, h.shard.count, h.spp_total, h.first_sample, h.spp];
+    for v in fields.into_iter().chain(more) {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b
+}
+
+/// The file's bytes.
+pub fn to_bytes(acc: &Accumulation) -> Vec<u8> {
+    let film = &acc.film;
+    let h = Header {
+        path: Default::default(),
+        key: acc.key.clone(),
+        size: (film.width, film.height),
+        region: film.region,
+        shard: acc.shard,
+        spp_total: acc.spp_total,
+        first_sample: film.first_sample,
+        spp: film.spp,
+    };
+    let mut b = header_bytes(&h, film.sum.len() * PIXEL_BYTES + 8);
+    for s in &film.sum {
+        for c in s.0 {
+            b.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    b.extend_from_slice(&checksum(&b).to_le_bytes());
+    b
+}
+
+/// Writes an accumulation file atomically.
+pub fn save(path: &Path, acc: &Accumulation) -> Result<()> {
+    let b = to_bytes(acc);
+    crate::image::atomic::write_atomic(path, |w| w.write_all(&b).map_err(|e| Error::io(path, e)))
+}
+
+/// Reads an accumulation file. Sizes are checked against the file's length before anything
+/// is allocated.
+pub fn load(path: &Path) -> Result<Accumulation> {
     let b = crate::input::read_input(path)?;
     load_bytes(&b, path)
 }
 
-/// Reads a checkpoint held in memory; `path` is used in messages.
-pub fn load_bytes(b: &[u8], path: &Path) -> Result<(Film, String)> {
-    let bad = |m: &str| Error::format(path, format!("not a relight checkpoint: {m}"));
-    if b.len() >= 8 && &b[..8] == MAGIC_V1 {
-        return Err(bad("made by an older relight (no checksum): render again without --resume"));
+/// What an accumulation file holds, without its sums: read from the file's first bytes, so that
+/// `relight merge` can check a whole set of files before it reads any in full.
+#[derive(Clone, Debug)]
+pub struct Header {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// The render settings' key.
+    pub key: String,
+    /// The whole image's width and height.
+    pub size: (usize, usize),
+    /// The pixels held.
+    pub region: Region,
+    /// Which task of the render.
+    pub shard: Shard,
+    /// The render's samples per pixel.
+    pub spp_total: u32,
+    /// The first sample held.
+    pub first_sample: u32,
+    /// Samples held per pixel.
+    pub spp: u32,
+}
+
+impl Header {
+    /// Whether the file holds the whole of its shard's share.
+    pub fn is_complete(&self) -> bool {
+        let share = self.shard.share(self.spp_total);
+        self.first_sample == share.start && self.spp == share.len() as u32
+    }
+}
+
+/// The longest key read (a key is a few hundred bytes of JSON).
+const MAX_KEY: usize = 1 << 20;
+
+/// Reads an accumulation file's header, checking that the file's length is the one the header
+/// implies (the checksum is checked when the file is read in full).
+pub fn read_header(path: &Path) -> Result<Header> {
+    use std::io::Read;
+    let bad = |m: &str| Error::format(path, format!("not a relight accumulation file: {m}"));
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(Error::format(path, "is not a regular file: give an accumulation file (.rla)"));
+    }
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut head = [0u8; 12];
+    f.read_exact(&mut head).map_err(|_| bad("truncated"))?;
+    if OLDER.iter().any(|m| head[..8] == **m) {
+        return Err(bad("made by an older relight: render it again"));
+    }
+    if &head[..8] != MAGIC {
+        return Err(bad("wrong magic"));
+    }
+    let klen = u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize;
+    if klen > MAX_KEY {
+        return Err(bad("the key is too long"));
+    }
+    let mut rest = vec![0u8; klen + 44];
+    f.read_exact(&mut rest).map_err(|_| bad("truncated"))?;
+    let key = String::from_utf8(rest[..klen].to_vec()).map_err(|_| bad("key is not UTF-8"))?;
+    let v: Vec<u32> = rest[klen..].chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    let h = header_of(path, key, &v).map_err(|m| bad(&m))?;
+    check_counts(h.shard, h.spp_total, h.first_sample, h.spp).map_err(|m| bad(&m))?;
+    let want =
+        (h.region.area() as u64).checked_mul(PIXEL_BYTES as u64).and_then(|n| n.checked_add(12 + klen as u64 + 44 + 8));
+    if want != Some(meta.len()) {
+        return Err(bad(&format!("the file has {} bytes, its header implies {want:?}", meta.len())));
+    }
+    Ok(h)
+}
+
+/// The header of the 11 fields after the key (size, region, shard, counts), its region checked
+/// to lie inside the image.
+fn header_of(path: &Path, key: String, v: &[u32]) -> Result<Header, String> {
+    let size = (v[0] as usize, v[1] as usize);
+    let region = Region { x0: v[2] as usize, y0: v[3] as usize, x1: v[4] as usize, y1: v[5] as usize };
+    if !region.is_inside(size.0, size.1) {
+        return Err(format!("region {region} is not inside the {}×{} image", size.0, size.1));
+    }
+    let (shard, spp_total, first_sample, spp) = (Shard { index: v[6], count: v[7] }, v[8], v[9], v[10]);
+    Ok(Header { path: path.to_path_buf(), key, size, region, shard, spp_total, first_sample, spp })
+}
+
+/// One pixel's sums from its 48 bytes.
+fn pixel_sum(p: &[u8]) -> FixedRgb {
+    FixedRgb(std::array::from_fn(|c| i128::from_le_bytes(p[16 * c..16 * c + 16].try_into().unwrap_or([0; 16]))))
+}
+
+/// Adds the sums of the file `h` was read from to `sum` (its region's pixels, row by row),
+/// reading it a piece at a time, so that merging needs no copy of a whole part. The header
+/// must still be `h`; the checksum is checked at the end, so after an error `sum` holds part
+/// of a damaged file and must be thrown away.
+pub fn add_sums(h: &Header, sum: &mut [FixedRgb]) -> Result<()> {
+    use std::io::Read;
+    let path = h.path.as_path();
+    let bad = |m: &str| Error::format(path, format!("not a relight accumulation file: {m}"));
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut f = std::io::BufReader::with_capacity(1 << 20, file);
+    let want = header_bytes(h, 0);
+    let mut head = vec![0u8; want.len()];
+    f.read_exact(&mut head).map_err(|_| bad("truncated"))?;
+    if head != want || sum.len() != h.region.area() {
+        return Err(Error::format(path, "changed while it was being merged"));
+    }
+    let mut hash = checksum(&head);
+    let mut chunk = vec![0u8; 4096 * PIXEL_BYTES];
+    for (i, block) in sum.chunks_mut(4096).enumerate() {
+        let bytes = &mut chunk[..block.len() * PIXEL_BYTES];
+        f.read_exact(bytes).map_err(|_| bad("truncated"))?;
+        hash = checksum_more(hash, bytes);
+        for (j, (s, p)) in block.iter_mut().zip(bytes.chunks_exact(PIXEL_BYTES)).enumerate() {
+            let v = pixel_sum(p);
+            if !v.is_plausible() {
+                return Err(bad(&format!("pixel {} has a sum no {} samples can make", i * 4096 + j, h.spp)));
+            }
+            s.merge(&v);
+        }
+    }
+    let mut stored = [0u8; 8];
+    f.read_exact(&mut stored).map_err(|_| bad("truncated"))?;
+    if hash.to_le_bytes() != stored {
+        return Err(bad("the checksum does not match: the file is damaged or was edited"));
+    }
+    Ok(())
+}
+
+/// Reads an accumulation file held in memory; `path` is used in messages.
+pub fn load_bytes(b: &[u8], path: &Path) -> Result<Accumulation> {
+    let bad = |m: &str| Error::format(path, format!("not a relight accumulation file: {m}"));
+    if b.len() >= 8 && OLDER.iter().any(|m| &b[..8] == *m) {
+        return Err(bad("made by an older relight: render again without --resume"));
     }
     if b.len() < 12 || &b[..8] != MAGIC {
         return Err(bad("wrong magic"));
@@ -65,48 +288,87 @@ pub fn load_bytes(b: &[u8], path: &Path) -> Result<(Film, String)> {
         b.get(o..o + 4).map(|s| u32::from_le_bytes([s[0], s[1], s[2], s[3]])).ok_or_else(|| bad("truncated"))
     };
     let klen = u32_at(8)? as usize;
-    let key = b.get(12..12 + klen).ok_or_else(|| bad("truncated key"))?;
+    let key = b.get(12..12usize.saturating_add(klen)).ok_or_else(|| bad("truncated key"))?;
     let key = String::from_utf8(key.to_vec()).map_err(|_| bad("key is not UTF-8"))?;
     let o = 12 + klen;
-    let (w, h, spp, first) = (u32_at(o)? as usize, u32_at(o + 4)? as usize, u32_at(o + 8)?, u32_at(o + 12)?);
+    let f: Vec<u32> = (0..11).map(|i| u32_at(o + 4 * i)).collect::<Result<_>>()?;
+    let hd = header_of(path, key, &f).map_err(|m| bad(&m))?;
+    let ((w, h), region, shard) = (hd.size, hd.region, hd.shard);
+    let (spp_total, first, spp) = (hd.spp_total, hd.first_sample, hd.spp);
     // Checked: a hostile size whose byte count wraps around must not pass the length test
     // (found by fuzzing: 2^31 × 0x72758080 pixels × 24 bytes wrapped to the file's length).
-    let need = w.checked_mul(h).and_then(|n| n.checked_mul(24)).ok_or_else(|| bad("size overflows"))?;
-    let n = need / 24;
-    let data = b.get(o + 16..).unwrap_or(&[]);
-    if n == 0 || data.len() != need + 8 {
-        return Err(bad(&format!("{w}×{h} needs {need} bytes of sums and 8 of checksum, the file has {}", data.len())));
+    let n = region.area();
+    let need = n.checked_mul(PIXEL_BYTES).ok_or_else(|| bad("size overflows"))?;
+    let data = b.get(o + 44..).unwrap_or(&[]);
+    if data.len() != need.saturating_add(8) {
+        return Err(bad(&format!(
+            "{n} pixels need {need} bytes of sums and 8 of checksum, the file has {}",
+            data.len()
+        )));
     }
     let (data, stored) = data.split_at(need);
-    let sealed = b.len() - 8;
-    if checksum(&b[..sealed]).to_le_bytes() != stored {
+    if checksum(&b[..b.len() - 8]).to_le_bytes() != stored {
         return Err(bad("the checksum does not match: the file is damaged or was edited"));
     }
-    let f = |i: usize| f64::from_le_bytes(data[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
-    let sum: Vec<DVec3> = (0..n).map(|i| DVec3::new(f(3 * i), f(3 * i + 1), f(3 * i + 2))).collect();
-    if let Some(i) = sum.iter().position(|s| !s.is_finite()) {
-        return Err(bad(&format!("pixel {i} has a sum that is not finite")));
+    check_counts(shard, spp_total, first, spp).map_err(|m| bad(&m))?;
+    let sum: Vec<FixedRgb> = data.chunks_exact(PIXEL_BYTES).map(pixel_sum).collect();
+    if let Some(i) = sum.iter().position(|s| !s.is_plausible()) {
+        return Err(bad(&format!("pixel {i} has a sum no {spp} samples can make")));
     }
-    if spp == 0 {
-        return Err(bad("it holds no samples"));
-    }
-    Ok((Film { width: w, height: h, sum, spp, first_sample: first }, key))
+    let film = Film { width: w, height: h, region, sum, spp, first_sample: first };
+    Ok(Accumulation { film, key: hd.key, shard, spp_total })
 }
 
-/// Checks that a loaded checkpoint continues the render asked for: the same image size, and
-/// fewer samples than `--spp` (more would not be a continuation).
-pub fn check_resume(film: &Film, path: &Path, width: usize, height: usize, spp: u32) -> Result<()> {
-    if (film.width, film.height) != (width, height) {
-        return Err(Error::format(
-            path,
-            format!("the checkpoint is {}×{}, the render is {width}×{height} (--size)", film.width, film.height),
+/// Checks the sample counts of a file: a shard index within its count, at least one sample,
+/// and the samples held inside the shard's share.
+fn check_counts(shard: Shard, spp_total: u32, first: u32, spp: u32) -> Result<(), String> {
+    if shard.count == 0 || shard.index >= shard.count {
+        return Err(format!("shard {shard} does not exist"));
+    }
+    if spp == 0 {
+        return Err("it holds no samples".into());
+    }
+    let share = shard.share(spp_total);
+    if first != share.start || first.checked_add(spp).is_none_or(|end| end > share.end) {
+        return Err(format!(
+            "it holds samples {first}..{} but shard {shard} of {spp_total} spp is samples {}..{}",
+            first as u64 + spp as u64,
+            share.start,
+            share.end
         ));
     }
-    if film.spp > spp {
-        return Err(Error::format(
-            path,
-            format!("the checkpoint already holds {} spp, more than --spp {spp}", film.spp),
+    Ok(())
+}
+
+/// Checks that a loaded checkpoint continues the render asked for (of `film`'s size and region,
+/// as shard `shard` of `spp` samples per pixel): the same image size, region and shard, and
+/// no more samples than asked for.
+pub fn check_resume(acc: &Accumulation, path: &Path, film: &Film, shard: Shard, spp: u32) -> Result<()> {
+    let f = &acc.film;
+    let refuse = |m: String| Err(Error::format(path, m));
+    if (f.width, f.height) != (film.width, film.height) {
+        return refuse(format!(
+            "the checkpoint is {}×{}, the render is {}×{} (--size)",
+            f.width, f.height, film.width, film.height
         ));
+    }
+    if f.region != film.region {
+        return refuse(format!(
+            "the checkpoint holds region {}, the render is of {} (--region)",
+            f.region, film.region
+        ));
+    }
+    // A whole render may resume towards more samples than it first asked for; a shard's
+    // share depends on the render's count, which must then be the same.
+    let whole = acc.shard == Shard::WHOLE && shard == Shard::WHOLE;
+    if acc.shard != shard || (!whole && acc.spp_total != spp) {
+        return refuse(format!(
+            "the checkpoint is shard {} of a {}-spp render, the render is shard {shard} of {spp} spp (--shard, --spp)",
+            acc.shard, acc.spp_total
+        ));
+    }
+    if f.spp > spp {
+        return refuse(format!("the checkpoint already holds {} spp, more than --spp {spp}", f.spp));
     }
     Ok(())
 }
@@ -124,6 +386,8 @@ pub struct RenderKey<'a> {
     pub probe_mapping: InputMapping,
     /// Probe rotation about +Y, degrees.
     pub rotate_y: f32,
+    /// Camera orbit about the vertical axis through the model's centre, degrees (a turntable).
+    pub orbit_y: f32,
     /// Probe radiance scale.
     pub probe_intensity: f32,
     /// The background as given (`probe`, `black`, `R,G,B`).
@@ -172,6 +436,9 @@ impl RenderKey<'_> {
             if self.split_edges {
                 key["split_edges"] = true.into();
             }
+        }
+        if self.orbit_y != 0.0 {
+            key["orbit_y"] = self.orbit_y.into();
         }
         key["estimator"] = ESTIMATOR_VERSION.into();
         key["photons"] = self.photons.into();

@@ -1,21 +1,24 @@
 //! Rendering: builds the [`World`], then renders progressive passes of samples over the whole
-//! image in parallel rows. Each pixel sample's random numbers depend only on (seed, pixel,
-//! sample index) and each pixel sums its samples in order (in f64), so the image is
-//! bit-identical whatever the thread count or scheduling. Non-finite samples are dropped and
-//! counted.
+//! image (or a region of it) in parallel rows. Each pixel sample's random numbers depend only
+//! on (seed, pixel, sample index) and each pixel sums its samples exactly ([`film`]), so the
+//! image is bit-identical whatever the thread count, the scheduling, the passes, or how the
+//! samples and pixels were shared among separate renders that are then merged. Non-finite
+//! samples are dropped and counted.
 
 use crate::accel::PACKET;
 use crate::image::Image;
 use crate::integrator::{Settings, World};
 use crate::sampling::sobol::{PixelSampler, SamplerKind};
 use crate::scene::Camera;
-use glam::{DVec3, Vec2, Vec3};
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 pub mod edges;
+pub mod film;
 pub use edges::EdgeMask;
+pub use film::{Film, FixedRgb, Region};
 
 /// Render settings.
 #[derive(Clone, Debug)]
@@ -63,43 +66,6 @@ pub struct RenderResult {
     pub edge_pixels: usize,
 }
 
-/// Accumulated sums per pixel.
-pub struct Film {
-    /// Width.
-    pub width: usize,
-    /// Height.
-    pub height: usize,
-    /// Sum of samples per pixel.
-    pub sum: Vec<DVec3>,
-    /// Samples taken per pixel.
-    pub spp: u32,
-    /// Index of the first sample this film holds (films of disjoint sample ranges are
-    /// independent estimates of the same image).
-    pub first_sample: u32,
-}
-
-impl Film {
-    /// An empty film.
-    pub fn new(width: usize, height: usize) -> Film {
-        Film::starting_at(width, height, 0)
-    }
-
-    /// An empty film whose samples start at index `first_sample`.
-    pub(crate) fn starting_at(width: usize, height: usize, first_sample: u32) -> Film {
-        Film { width, height, sum: vec![DVec3::ZERO; width * height], spp: 0, first_sample }
-    }
-
-    /// The mean image.
-    pub fn image(&self) -> Image {
-        let inv = 1.0 / self.spp.max(1) as f64;
-        Image {
-            width: self.width,
-            height: self.height,
-            pixels: self.sum.iter().map(|s| (*s * inv).as_vec3()).collect(),
-        }
-    }
-}
-
 /// The edge pixels of an image of `opts`' size, where a split render takes camera samples
 /// instead of paths ([`edges`]); `None` when every pixel is split alike (one path per camera
 /// sample, or `split_edges` off).
@@ -123,6 +89,7 @@ pub(crate) fn render_pass(
 ) -> Option<(u64, u64)> {
     let Pass { edges, bar, stop } = *pass;
     let (w, h) = (film.width, film.height);
+    let region = film.region;
     let camera = cam.rays(w as f32 / h as f32);
     let first = film.first_sample + film.spp;
     let rays = AtomicU64::new(0);
@@ -131,7 +98,8 @@ pub(crate) fn render_pass(
     let caustics = world.traces_caustics(&opts.settings, &camera);
     let st = &Settings { caustics, ..opts.settings };
     let skipped = AtomicBool::new(false);
-    film.sum.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+    film.sum.par_chunks_mut(region.width()).enumerate().for_each(|(row_index, row)| {
+        let y = region.y0 + row_index;
         let (mut r, mut dr) = (0u64, 0u64);
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
         // A sample's camera rays for up to `PACKET` neighbouring pixels at a time, traced as
@@ -140,13 +108,13 @@ pub(crate) fn render_pass(
         let mut cam_rays: Vec<(Vec3, Vec3)> = Vec::with_capacity(PACKET * split as usize);
         let mut samplers = Vec::with_capacity(PACKET * split as usize);
         let mut hits = vec![None; PACKET * split as usize];
-        for (x0, accs) in (0..w).step_by(PACKET).zip(row.chunks_mut(PACKET)) {
+        for (x0, accs) in (region.x0..region.x1).step_by(PACKET).zip(row.chunks_mut(PACKET)) {
             // Each pixel's samplers, camera samples and paths per camera sample: one camera
             // sample of `split` paths per sample, or in an edge pixel `split` camera samples
             // (samples `s · split + k` whole, as stratified as the other pixels' paths) of one
             // path each. (Slots past the row's end repeat its last pixel and go unused.)
             let pixels: [(PixelSampler, u32, u32); PACKET] = std::array::from_fn(|i| {
-                let x = (x0 + i).min(w - 1);
+                let x = (x0 + i).min(region.x1 - 1);
                 let (cams, paths) = if edges.is_some_and(|e| e.is_edge(x, y)) { (split, 1) } else { (1, split) };
                 (PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64), cams, paths)
             });
@@ -183,7 +151,7 @@ pub(crate) fn render_pass(
                     next += cams as usize;
                     let l = l / cams as f32;
                     if l.is_finite() {
-                        *acc += l.as_dvec3();
+                        acc.add(l);
                     } else {
                         dr += 1;
                     }
@@ -249,6 +217,7 @@ fn caustic_pass(
     opts: &RenderOptions,
 ) -> u64 {
     let (w, h) = (film.width, film.height);
+    let region = film.region;
     let m = photons_per_sample(w, h, opts.settings.photons);
     let pixels = (w * h) as f32;
     let total = m as u64 * n as u64;
@@ -271,7 +240,10 @@ fn caustic_pass(
                     rays += world.caustic_photon(camera, pixels, &mut rng, |p, v| {
                         let x = ((p.x * w as f32) as usize).min(w - 1);
                         let y = ((p.y * h as f32) as usize).min(h - 1);
-                        splats.push((y * w + x, v));
+                        // A region's film keeps the splats that land in it.
+                        if let Some(i) = region.index(x, y) {
+                            splats.push((i, v));
+                        }
                     });
                 }
                 (rays, splats)
@@ -280,7 +252,7 @@ fn caustic_pass(
         for (r, splats) in out {
             rays += r;
             for (i, v) in splats {
-                film.sum[i] += v.as_dvec3() * inv;
+                film.sum[i].add_f64(v.as_dvec3() * inv);
             }
         }
     }
@@ -304,7 +276,7 @@ pub fn render_from(
 ) -> RenderResult {
     let mut film = film;
     let bar = opts.progress.then(|| {
-        let b = indicatif::ProgressBar::new(opts.height as u64 * opts.spp as u64);
+        let b = indicatif::ProgressBar::new(film.region.height() as u64 * opts.spp.saturating_sub(film.spp) as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {percent}% {msg} eta {eta}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
@@ -358,3 +330,4 @@ pub fn render_from(
 }
 
 pub mod checkpoint;
+pub mod merge;

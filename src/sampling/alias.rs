@@ -127,7 +127,10 @@ mod tests {
             counts[i] += 1;
             rem[(r * 8.0) as usize] += 1;
         }
-        assert!(chi2_discrete(&counts, &probs).p_value > 0.01);
-        assert!(chi2_discrete(&rem, &[0.125; 8]).p_value > 0.01, "remapped u not uniform");
+        assert!(chi2_discrete(&counts, &probs).p_value > crate::sampling::chi2::SIGNIFICANCE);
+        assert!(
+            chi2_discrete(&rem, &[0.125; 8]).p_value > crate::sampling::chi2::SIGNIFICANCE,
+            "remapped u not uniform"
+        );
     }
 }

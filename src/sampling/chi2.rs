@@ -7,8 +7,18 @@ use super::rng::Rng;
 use glam::{Vec2, Vec3};
 use std::f64::consts::PI;
 
-/// The significance level used by the tests: a sampler passes when p > 0.01.
-pub const SIGNIFICANCE: f64 = 0.01;
+/// The chance that any of the suite's chi-square tests of a correct sampler fails: 1%.
+pub const FAMILY_SIGNIFICANCE: f64 = 0.01;
+
+/// The chi-square tests of samplers the suite runs, at most (counted: 169, negative controls
+/// included, most of them in loops over parameters).
+pub const SUITE_TESTS: u32 = 170;
+
+/// The level each test uses: a sampler passes when p > this. Šidák's correction of
+/// [`FAMILY_SIGNIFICANCE`] over [`SUITE_TESTS`] independent tests, `1 − (1 − 0.01)^(1/170)` =
+/// 5.91e-5, so that the whole suite false-alarms with probability 1% (as Mitsuba 3's tests
+/// correct theirs), not each test.
+pub const SIGNIFICANCE: f64 = 5.9118e-5;
 
 /// The outcome of a chi-square test.
 #[derive(Clone, Debug)]
@@ -285,6 +295,12 @@ mod tests {
         assert!((gamma_q(1.0, 5.991 / 2.0) - 0.05).abs() < 1e-4);
         assert!((gamma_q(5.0, 23.209 / 2.0) - 0.01).abs() < 1e-4);
         assert!((gamma_q(50.0, 50.0) - 0.4811).abs() < 1e-3);
+    }
+
+    #[test]
+    fn the_level_is_sidaks_correction() {
+        let want = 1.0 - (1.0 - FAMILY_SIGNIFICANCE).powf(1.0 / SUITE_TESTS as f64);
+        assert!((SIGNIFICANCE / want - 1.0).abs() < 1e-4, "{want}");
     }
 
     #[test]

@@ -473,7 +473,7 @@ mod tests {
             counts[i] += 1;
         }
         let res = chi2_discrete(&counts, &probs);
-        assert!(res.p_value > 0.01, "{res:?}");
+        assert!(res.p_value > crate::sampling::chi2::SIGNIFICANCE, "{res:?}");
     }
 
     #[test]
@@ -488,7 +488,7 @@ mod tests {
             rem[(r * 10.0) as usize] += 1;
         }
         let res = chi2_discrete(&rem, &[0.1; 10]);
-        assert!(res.p_value > 0.01, "remapped u is not uniform: {res:?}");
+        assert!(res.p_value > crate::sampling::chi2::SIGNIFICANCE, "remapped u is not uniform: {res:?}");
     }
 
     #[test]
@@ -533,6 +533,6 @@ mod tests {
             counts[r * nu + c] += 1;
         }
         let res = chi2_discrete(&counts, &probs);
-        assert!(res.p_value > 0.01, "{res:?}");
+        assert!(res.p_value > crate::sampling::chi2::SIGNIFICANCE, "{res:?}");
     }
 }

@@ -325,7 +325,7 @@ mod tests {
                 counts[(p.y * 16.0) as usize * 16 + (p.x * 16.0) as usize] += 1;
             }
         }
-        assert!(chi2_discrete(&counts, &[1.0 / 256.0; 256]).p_value > 0.01);
+        assert!(chi2_discrete(&counts, &[1.0 / 256.0; 256]).p_value > crate::sampling::chi2::SIGNIFICANCE);
         // Stratification: the first 16 points of any seed put exactly one point in each cell
         // of a 4×4 grid (a (0,2)-sequence property, kept by Owen scrambling).
         for s in [1u32, 77, 123456] {

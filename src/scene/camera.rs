@@ -32,6 +32,21 @@ impl Camera {
         Camera { name: name.into(), eye, forward, up, right, yfov, ortho: None }
     }
 
+    /// The camera orbited about the vertical axis through `center` by `degrees`,
+    /// counter-clockwise seen from above (the probe's `--rotate-y` sense,
+    /// [`crate::probe::mapping::rotate_y`]): eye and orientation turn together, so the camera
+    /// keeps looking at what it looked at, from the side.
+    pub fn orbit_y(&self, center: Vec3, degrees: f32) -> Camera {
+        use crate::probe::mapping::rotate_y;
+        Camera {
+            eye: center + rotate_y(self.eye - center, degrees),
+            forward: rotate_y(self.forward, degrees),
+            up: rotate_y(self.up, degrees),
+            right: rotate_y(self.right, degrees),
+            ..self.clone()
+        }
+    }
+
     /// A camera that frames a bounding sphere from a 3/4 view looking slightly down.
     pub fn framing(center: Vec3, radius: f32, aspect: f32) -> Camera {
         let yfov = 40f32.to_radians();

@@ -128,7 +128,7 @@ pub fn shipped_cube(name: &str, n: usize) -> relight::probe::CubeMap {
     relight::probe::read_probe_source(
         &p,
         relight::probe::InputMapping::Auto,
-        &relight::image::Limits { max_pixels: 1 << 27 },
+        &relight::image::Limits::new(1 << 27, 16 << 30),
     )
     .unwrap()
     .to_cube(Some(n), 0.0)
@@ -236,4 +236,52 @@ pub fn seeds_mean_se(k: u64, mut f: impl FnMut(u64) -> f64) -> (f64, f64) {
     let m = ms.iter().sum::<f64>() / k as f64;
     let var = ms.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1) as f64;
     (m, (var / k as f64).sqrt())
+}
+
+/// A running `relight` whose stderr has said it is rendering (its signal handler is in place).
+pub struct Ready {
+    /// The process.
+    pub child: std::process::Child,
+    /// The rest of its stderr.
+    pub stderr: std::io::BufReader<std::process::ChildStderr>,
+    /// What it printed before.
+    pub before: String,
+}
+
+/// Starts relight with `args` and waits until it prints its `rendering …` line. (The child is
+/// returned, and [`Ready::signal_and_wait`] waits for it.)
+#[allow(clippy::zombie_processes)]
+pub fn spawn_ready(args: &[&str]) -> Ready {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run relight");
+    let mut stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
+    let mut before = String::new();
+    loop {
+        let mut line = String::new();
+        if stderr.read_line(&mut line).unwrap_or(0) == 0 {
+            let status = child.wait();
+            panic!("relight ended ({status:?}) before it said it was rendering: {before}");
+        }
+        before.push_str(&line);
+        if line.starts_with("rendering ") {
+            return Ready { child, stderr, before };
+        }
+    }
+}
+
+impl Ready {
+    /// Sends `signal` (`INT`, `TERM`), then waits: the exit code and all of stderr.
+    pub fn signal_and_wait(mut self, signal: &str) -> (Option<i32>, String) {
+        use std::io::Read;
+        let ok = Command::new("kill").args([&format!("-{signal}"), &self.child.id().to_string()]).status();
+        assert!(ok.is_ok_and(|s| s.success()), "kill -{signal}");
+        let mut rest = String::new();
+        let _ = self.stderr.read_to_string(&mut rest);
+        let status = self.child.wait().expect("wait");
+        (status.code(), self.before + &rest)
+    }
 }

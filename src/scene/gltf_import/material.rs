@@ -56,6 +56,10 @@ pub(super) enum Decoded {
     },
 }
 
+/// Memory a texture image takes per pixel at its peak: the decoder's image (at most RGBA f32,
+/// 16 B) and the copy kept for textures ([`Decoded`]: RGBA bytes or RGBA f32, 16 B at most).
+const TEXTURE_BYTES_PER_PIXEL: u64 = 32;
+
 impl Decoded {
     pub(super) fn new(img: image::DynamicImage) -> Decoded {
         let (w, h) = (img.width() as usize, img.height() as usize);
@@ -123,15 +127,7 @@ impl Importer<'_> {
                 }
                 gltf::image::Source::Uri { uri, .. } => load_uri(uri, &self.base, self.path, self.opts),
             };
-            let decoded = bytes.and_then(|b| {
-                let mut r = image::ImageReader::new(std::io::Cursor::new(&b))
-                    .with_guessed_format()
-                    .map_err(|e| fmt_err(self.path, e))?;
-                let mut l = image::Limits::default();
-                l.max_alloc = Some(self.limits.max_pixels.saturating_mul(16));
-                r.limits(l);
-                r.decode().map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))
-            });
+            let decoded = bytes.and_then(|b| self.decode(idx, &b));
             let v = match decoded {
                 Ok(d) => Some(Decoded::new(d)),
                 Err(e) => {
@@ -142,6 +138,30 @@ impl Importer<'_> {
             self.images.insert(idx, v);
         }
         self.images.get(&idx).and_then(|o| o.as_ref())
+    }
+
+    /// Decodes image `idx` after checking its size against the pixel cap and charging it to
+    /// the memory budget (a failed charge is an error for the import, not a warning).
+    fn decode(&mut self, idx: usize, b: &[u8]) -> Result<image::DynamicImage> {
+        let reader = || {
+            image::ImageReader::new(std::io::Cursor::new(b)).with_guessed_format().map_err(|e| fmt_err(self.path, e))
+        };
+        let (w, h) = reader()?.into_dimensions().map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))?;
+        let pixels = w as u64 * h as u64;
+        let limits = &self.caps.images;
+        if pixels > limits.max_pixels || pixels == 0 {
+            return Err(fmt_err(self.path, format!("image {idx} is {w}×{h}, over --max-pixels {}", limits.max_pixels)));
+        }
+        let what = format!("decoding texture image {idx} ({w}×{h})");
+        if let Err(e) = limits.budget.charge(self.path, &what, pixels * TEXTURE_BYTES_PER_PIXEL) {
+            self.error.get_or_insert(e);
+            return Err(fmt_err(self.path, format!("image {idx}: over the memory budget")));
+        }
+        let mut r = reader()?;
+        let mut l = image::Limits::default();
+        l.max_alloc = Some(limits.max_pixels.saturating_mul(16));
+        r.limits(l);
+        r.decode().map_err(|e| fmt_err(self.path, format!("image {idx}: {e}")))
     }
 
     pub(super) fn texture(&mut self, tex: gltf::Texture, srgb: bool) -> Option<u32> {

@@ -209,39 +209,39 @@ impl Importer<'_> {
         // The BVH's own ceiling holds whatever the caps say.
         let ceiling = crate::accel::MAX_TRIANGLES as u64;
         let max_triangles = self.caps.max_triangles.min(ceiling);
-        if self.claimed > max_triangles || bytes > self.caps.max_bytes {
-            if self.error.is_none() && self.claimed > ceiling && self.caps.max_triangles >= ceiling {
-                self.error = Some(fmt_err(
+        if self.error.is_some() {
+            return false;
+        }
+        if self.claimed > max_triangles {
+            self.error = Some(if self.claimed > ceiling && self.caps.max_triangles >= ceiling {
+                fmt_err(
                     self.path,
                     format!(
                         "the scene has at least {} triangles, more than the {ceiling} (2^27) relight's BVH can hold",
                         self.claimed
                     ),
-                ));
-            }
-            if self.error.is_none() {
-                let (msg, limit, flag) = if self.claimed > max_triangles {
-                    (
-                        format!("the scene has at least {} triangles", self.claimed),
-                        max_triangles,
-                        "--max-triangles or RELIGHT_MAX_TRIANGLES",
-                    )
-                } else {
-                    (
-                        format!(
-                            "the scene needs at least {:.1} MiB ({} triangles × {BYTES_PER_TRIANGLE} B + {} vertices × {BYTES_PER_VERTEX} B)",
-                            bytes as f64 / (1u64 << 20) as f64,
-                            self.claimed,
-                            self.claimed_vertices
-                        ),
-                        self.caps.max_bytes >> 20,
-                        "--max-memory (MiB) or RELIGHT_MAX_MEMORY_MB",
-                    )
-                };
-                self.error = Some(Error::Limit { path: self.path.to_path_buf(), msg, limit, flag });
-            }
+                )
+            } else {
+                Error::Limit {
+                    path: self.path.to_path_buf(),
+                    msg: format!("the scene has at least {} triangles", self.claimed),
+                    limit: max_triangles,
+                    flag: "--max-triangles or RELIGHT_MAX_TRIANGLES",
+                }
+            });
             return false;
         }
+        // The growth of the claim goes to the run's memory budget, where textures, the
+        // probe and the film are charged too.
+        let what = format!(
+            "the scene ({} triangles × {BYTES_PER_TRIANGLE} B + {} vertices × {BYTES_PER_VERTEX} B)",
+            self.claimed, self.claimed_vertices
+        );
+        if let Err(e) = self.caps.images.budget.charge(self.path, &what, bytes.saturating_sub(self.charged)) {
+            self.error = Some(e);
+            return false;
+        }
+        self.charged = bytes;
         true
     }
 

@@ -48,15 +48,15 @@ pub struct ImportOptions {
 }
 
 /// Caps on the size of a scene, checked from the accessors' counts before their data is read.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct SceneLimits {
     /// Most triangles (after instancing). Default 2^26 (67 million); `--max-triangles` or
     /// `RELIGHT_MAX_TRIANGLES`.
     pub max_triangles: u64,
-    /// Most bytes of the estimated scene memory (triangles × [`BYTES_PER_TRIANGLE`] + vertices
-    /// × [`BYTES_PER_VERTEX`]).
-    /// Default 16 GiB; `--max-memory` (in MiB) or `RELIGHT_MAX_MEMORY_MB`.
-    pub max_bytes: u64,
+    /// The pixel cap of textures, and the memory budget that textures and the estimated scene
+    /// memory (triangles × [`BYTES_PER_TRIANGLE`] + vertices × [`BYTES_PER_VERTEX`]) are
+    /// charged to.
+    pub images: crate::image::Limits,
 }
 
 /// Memory per triangle of the flattened scene: BVH and intersection data (46 B measured by
@@ -74,7 +74,7 @@ impl SceneLimits {
         let get = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<u64>().ok());
         SceneLimits {
             max_triangles: get("RELIGHT_MAX_TRIANGLES").unwrap_or(1 << 26),
-            max_bytes: get("RELIGHT_MAX_MEMORY_MB").map(|m| m.saturating_mul(1 << 20)).unwrap_or(16 << 30),
+            images: crate::image::Limits::from_env(),
         }
     }
 }
@@ -265,10 +265,11 @@ struct Importer<'a> {
     images: HashMap<usize, Option<Decoded>>,
     textures: HashMap<(usize, bool), Option<u32>>,
     scene: Scene,
-    limits: crate::image::Limits,
     caps: SceneLimits,
     /// Total triangles claimed so far (from accessor counts).
     claimed: u64,
+    /// Bytes of the claimed meshes charged to the memory budget so far.
+    charged: u64,
     /// Total vertices claimed so far.
     claimed_vertices: u64,
     /// The first limit exceeded: import stops with this error.
@@ -318,9 +319,9 @@ pub fn import_gltf_bytes(bytes: &[u8], path: &Path, opts: &ImportOptions) -> Res
         images: HashMap::new(),
         textures: HashMap::new(),
         scene: Scene::default(),
-        limits: crate::image::Limits::from_env(),
-        caps: opts.limits.unwrap_or_else(SceneLimits::from_env),
+        caps: opts.limits.clone().unwrap_or_else(SceneLimits::from_env),
         claimed: 0,
+        charged: 0,
         claimed_vertices: 0,
         error: None,
     };
