@@ -58,4 +58,6 @@ done
 step bash benches/assemble.sh
 # 6. Shards: their total cost against one render, and merging a 4K image.
 step bash benches/shards.sh 4
+# 7. The data passes' cost per sample (instruction counts).
+step bash benches/aov.sh
 echo "wrote $log"

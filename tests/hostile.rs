@@ -253,7 +253,7 @@ fn checkpoints_are_sealed_and_checked_against_the_command() {
             "holds samples 0..100 but shard 0/1 of 8 spp is samples 0..8",
         ),
         (
-            edit("huge.ckpt", &|b| b[at + 44..at + 60].copy_from_slice(&i128::MAX.to_le_bytes()), true),
+            edit("huge.ckpt", &|b| b[at + 48..at + 64].copy_from_slice(&i128::MAX.to_le_bytes()), true),
             "pixel 0 has a sum no 2 samples can make",
         ),
     ];

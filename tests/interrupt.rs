@@ -60,8 +60,8 @@ fn sigint_saves_a_checkpoint_and_resume_is_bit_identical() {
     let res = Command::new(env!("CARGO_BIN_EXE_relight")).args(args(&full, k + 64, "1")).output().unwrap();
     assert!(res.status.success());
     assert_eq!(
-        std::fs::read(&a).unwrap(),
-        std::fs::read(&full).unwrap(),
+        exr_channels(a.as_ref()),
+        exr_channels(full.as_ref()),
         "resumed render differs from the uninterrupted one"
     );
 }
@@ -186,7 +186,7 @@ fn sigint_within_a_long_pass_drops_the_pass_and_keeps_the_checkpoint_exact() {
     first.extend(["--spp", "4", "--pass-spp", "2", "--time-limit", "0"]);
     assert_eq!(relight(&first).0, 0);
     let ckpt = format!("{out}.ckpt");
-    let (ckpt_before, image_before) = (std::fs::read(&ckpt).unwrap(), std::fs::read(&out).unwrap());
+    let (ckpt_before, image_before) = (std::fs::read(&ckpt).unwrap(), exr_channels(out.as_ref()));
     let mut long = base.to_vec();
     long.extend(["--spp", "4000000", "--pass-spp", "4000000", "--resume", &ckpt]);
     let interrupt = |args: &[&str]| {
@@ -207,7 +207,7 @@ fn sigint_within_a_long_pass_drops_the_pass_and_keeps_the_checkpoint_exact() {
     let (now, before) = (relight::render::checkpoint::load(ckpt.as_ref()).unwrap(), load_bytes(&ckpt_before));
     assert_eq!((now.film.sum, now.film.spp, now.film.first_sample), (before.film.sum, 2, 0), "the checkpoint changed");
     assert_eq!(now.spp_total, 4_000_000);
-    assert_eq!(std::fs::read(&out).unwrap(), image_before, "the image changed");
+    assert_eq!(exr_channels(out.as_ref()), image_before, "the image changed");
     // Interrupted within the first pass of a new render: nothing to save, nothing written.
     let fresh = p("fresh.exr");
     let (code, err) =

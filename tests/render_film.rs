@@ -26,14 +26,14 @@ fn same_image_with_one_and_two_threads() {
             relight(&["render", "--size", "64x36", "--spp", "4", "--threads", t, "--quiet", "-o", p.to_str().unwrap()]);
         assert_eq!(r.0, 0, "{}", r.2);
     }
-    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "renders differ between 1 and 2 threads");
+    assert_eq!(exr_channels(&a), exr_channels(&b), "renders differ between 1 and 2 threads");
     // A different seed gives a different image (the comparison can fail).
     let c = dir.path().join("c.exr");
     assert_eq!(
         relight(&["render", "--size", "64x36", "--spp", "4", "--seed", "1", "--quiet", "-o", c.to_str().unwrap()]).0,
         0
     );
-    assert_ne!(std::fs::read(&a).unwrap(), std::fs::read(&c).unwrap());
+    assert_ne!(exr_channels(&a), exr_channels(&c));
 }
 
 #[test]

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{assert_clean_error, relight};
+use common::{assert_clean_error, exr_channels, relight};
 use std::path::{Path, PathBuf};
 
 /// The demo at a small size with caustic photons, splitting and edge pixels on (the CLI's
@@ -39,7 +39,7 @@ fn shards_merge_to_the_single_render_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let whole = dir.path().join("whole.exr");
     render(&whole, &[]);
-    let want = std::fs::read(&whole).unwrap();
+    let want = exr_channels(&whole);
     for m in [1usize, 2, 3, 7] {
         let mut parts: Vec<PathBuf> = (0..m)
             .map(|k| {
@@ -61,7 +61,7 @@ fn shards_merge_to_the_single_render_bit_for_bit() {
             let r = merge(&parts, &out, &[]);
             assert_eq!(r.0, 0, "{}", r.2);
             assert!(r.2.contains(&format!("7 of 7 spp, from {m} part")), "{}", r.2);
-            assert_eq!(std::fs::read(&out).unwrap(), want, "{m} shards, order {order}: not the single render");
+            assert_eq!(exr_channels(&out), want, "{m} shards, order {order}: not the single render");
         }
     }
     // PNG output is the single render's PNG.
@@ -91,7 +91,7 @@ fn tiles_and_sharded_tiles_merge_to_the_single_render() {
     let r = merge(&parts, &out, &[]);
     assert_eq!(r.0, 0, "{}", r.2);
     assert!(r.2.contains("from 6 parts in 3 regions"), "{}", r.2);
-    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&whole).unwrap());
+    assert_eq!(exr_channels(&out), exr_channels(&whole));
     // A tile's file holds its pixels only: 48 bytes each, plus the header.
     let tile = std::fs::metadata(dir.path().join("t0_0.rla")).unwrap().len();
     assert!(tile > 40 * 10 * 48 && tile < 40 * 10 * 48 + 2048, "{tile}");
@@ -179,10 +179,10 @@ fn a_partial_shard_resumed_merges_bit_identically() {
     assert!(p("frame.exr.ckpt").is_file());
     render(&img, &["--resume", "auto"]);
     assert!(!p("frame.exr.ckpt").exists());
-    assert_eq!(std::fs::read(&img).unwrap(), std::fs::read(p("whole.exr")).unwrap());
+    assert_eq!(exr_channels(img.as_ref()), exr_channels(p("whole.exr").as_ref()));
     let out = p("o.exr");
     assert_eq!(merge(&[p("s0.rla"), cut], &out, &[]).0, 0);
-    assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(p("whole.exr")).unwrap());
+    assert_eq!(exr_channels(out.as_ref()), exr_channels(p("whole.exr").as_ref()));
     // A checkpoint of another task is refused.
     let (s1, x) = (p("s1.rla"), p("x.rla"));
     let mut a = RENDER.to_vec();
@@ -226,22 +226,22 @@ fn turntable_frames_are_the_renders_of_their_rotation() {
     // Frame 5 alone, and the plain render at its rotation (10 + 5 · 30 degrees): the same.
     go(&["--frame", "5", "--turntable", "30", "--rotate-y", "10"], &p("g_#.exr"));
     go(&["--rotate-y", "160"], &p("h.exr"));
-    let f5 = std::fs::read(p("f_0005.exr")).unwrap();
-    assert_eq!(f5, std::fs::read(p("g_5.exr")).unwrap());
-    assert_eq!(f5, std::fs::read(p("h.exr")).unwrap());
-    assert_ne!(f5, std::fs::read(p("f_0004.exr")).unwrap());
+    let f5 = exr_channels(p("f_0005.exr").as_ref());
+    assert_eq!(f5, exr_channels(p("g_5.exr").as_ref()));
+    assert_eq!(f5, exr_channels(p("h.exr").as_ref()));
+    assert_ne!(f5, exr_channels(p("f_0004.exr").as_ref()));
     // An orbiting camera: frame 0 is the plain render; the others differ from it.
     go(&["--frames", "0..1", "--turntable", "90", "--turntable-camera"], &p("c_#.exr"));
     go(&[], &p("plain.exr"));
-    assert_eq!(std::fs::read(p("c_0.exr")).unwrap(), std::fs::read(p("plain.exr")).unwrap());
-    assert_ne!(std::fs::read(p("c_1.exr")).unwrap(), std::fs::read(p("plain.exr")).unwrap());
+    assert_eq!(exr_channels(p("c_0.exr").as_ref()), exr_channels(p("plain.exr").as_ref()));
+    assert_ne!(exr_channels(p("c_1.exr").as_ref()), exr_channels(p("plain.exr").as_ref()));
     // Frames of shards merge per frame.
     for k in 0..2 {
         go(&["--frame", "1", "--turntable", "30", "--shard", &format!("{k}/2")], &p(&format!("s{k}_f#.rla")));
     }
     go(&["--rotate-y", "30"], &p("r30.exr"));
     assert_eq!(merge(&[p("s0_f1.rla"), p("s1_f1.rla")], &p("m.exr"), &[]).0, 0);
-    assert_eq!(std::fs::read(p("m.exr")).unwrap(), std::fs::read(p("r30.exr")).unwrap());
+    assert_eq!(exr_channels(p("m.exr").as_ref()), exr_channels(p("r30.exr").as_ref()));
 }
 
 #[test]

@@ -125,7 +125,7 @@ wait_for() { # JOBID...: until none is pending or running
 scene=(--size 96x54 --spp 64 --pass-spp 2 --seed 7)
 out="$tmp/shards"
 mkdir -p "$out"
-ids=$(bash deploy/slurm/submit.sh 4 "$out" "$out/final.exr" "${scene[@]}")
+ids=$(bash deploy/slurm/submit.sh 4 "$out" "$out/final.pfm" "${scene[@]}")
 echo "== $ids"
 array=$(echo "$ids" | sed -n 's/^shards: job \([0-9]*\).*/\1/p')
 merge=$(echo "$ids" | sed -n 's/.*merge: job \([0-9]*\)$/\1/p')
@@ -144,8 +144,9 @@ wait_for "$array" "$merge"
 [ "$(state "$merge")" = COMPLETED ] || { cat "$out"/*.log >&2; echo "error: the merge job did not complete" >&2; exit 1; }
 grep -h "resuming" "$out"/relight-shard_"${array}"_1.log ||
   { cat "$out"/*.log >&2; echo "error: the requeued task did not resume its part" >&2; exit 1; }
-"$RELIGHT" render "${scene[@]}" --quiet -o "$tmp/one_machine.exr" 2>/dev/null
-cmp "$out/final.exr" "$tmp/one_machine.exr"
+"$RELIGHT" render "${scene[@]}" --quiet -o "$tmp/one_machine.pfm" 2>/dev/null
+# PFM has no header attributes (an EXR records the render time), so the bytes are the pixels.
+cmp "$out/final.pfm" "$tmp/one_machine.pfm"
 echo "== PASS: 4 shards on Slurm, one requeued mid-render, merged bit-identical to one machine"
 
 # 2. A 3-frame turntable as a job array of frames.

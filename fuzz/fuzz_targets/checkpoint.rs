@@ -8,6 +8,7 @@
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use relight::render::checkpoint::{self, Accumulation, Header, Shard};
+use relight::render::aov::Layout;
 use relight::render::{Film, FixedRgb, Region};
 use std::path::{Path, PathBuf};
 
@@ -49,7 +50,8 @@ fn sealed(r: &mut Recipe) -> Vec<u8> {
     let shard = Shard { index: r.small(), count: r.small() };
     let (spp_total, first, spp) = (r.small(), r.small(), r.small());
     let pixels = region.x1.saturating_sub(region.x0).saturating_mul(region.y1.saturating_sub(region.y0)).min(4096);
-    let sum = (0..pixels)
+    let layout = Layout::from_mask(r.byte() as u32 % 4 * 3).unwrap_or_default();
+    let sum = (0..pixels * layout.stride())
         .map(|_| {
             FixedRgb([0; 3].map(|_| match r.byte() % 4 {
                 0 => i128::MAX - r.byte() as i128,
@@ -58,7 +60,7 @@ fn sealed(r: &mut Recipe) -> Vec<u8> {
             }))
         })
         .collect();
-    let film = Film { width: w as usize, height: h as usize, region, sum, spp, first_sample: first };
+    let film = Film { width: w as usize, height: h as usize, region, sum, layout, spp, first_sample: first };
     let key = String::from_utf8_lossy(&[0; 8].map(|_| r.byte())).into_owned();
     let mut b = checkpoint::to_bytes(&Accumulation { film, key, shard, spp_total });
     // Sometimes cut or grow the file and seal it again.
@@ -91,6 +93,7 @@ fn headers(r: &mut Recipe) -> Vec<Header> {
                 spp_total,
                 first_sample: share.start,
                 spp: if cut { (share.len() as u32).saturating_sub(1) } else { share.len() as u32 },
+                layout: Layout::from_mask(r.byte() as u32 % 4 * 3).unwrap_or_default(),
             }
         })
         .collect()
@@ -107,9 +110,10 @@ fuzz_target!(|data: &[u8]| {
             let b = sealed(&mut r);
             if let Ok(acc) = checkpoint::load_bytes(&b, p) {
                 assert_eq!(checkpoint::to_bytes(&acc), b, "a file that loads saves to the same bytes");
-                let film = Film::of_region(acc.film.width, acc.film.height, acc.film.region, 0);
+                let film = Film::of_region(acc.film.width, acc.film.height, acc.film.region, 0)
+                    .with_layout(acc.film.layout);
                 let _ = checkpoint::check_resume(&acc, p, &film, acc.shard, acc.spp_total);
-                let _ = acc.film.image();
+                let _ = relight::render::aov::Output::of_film(&acc.film);
             }
         }
         _ => {

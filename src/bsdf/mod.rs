@@ -208,6 +208,27 @@ impl Bsdf {
         self
     }
 
+    /// Where a **sharp** BSDF sends light seen along `wo` (local frame), for guides that look
+    /// through mirrors and glass ([`crate::render::aov`]): a GGX lobe sharper than
+    /// [`CAUSTIC_ALPHA`] that is mostly metal reflects `wo` about the normal, one that mostly
+    /// transmits refracts it (a thin wall passes it straight through; total internal
+    /// reflection mirrors it). Returns the direction and the tint (the base colour, which
+    /// both tint by); `None` for every other BSDF.
+    pub fn sharp_turn(&self, wo: Vec3) -> Option<(Vec3, Vec3)> {
+        if self.alpha >= CAUSTIC_ALPHA {
+            return None;
+        }
+        let mirror = Vec3::new(-wo.x, -wo.y, wo.z);
+        match &self.layers {
+            Some(l) if l.glass.weight > 0.5 => {
+                let wi = if l.glass.thin { -wo } else { fresnel::refract(wo, Vec3::Z, l.glass.eta).unwrap_or(mirror) };
+                Some((wi, self.base))
+            }
+            _ if self.metallic > 0.5 => Some((mirror, self.base)),
+            _ => None,
+        }
+    }
+
     /// True if the BSDF transmits light (directions below the surface have `f > 0`).
     #[inline]
     pub fn transmits(&self) -> bool {

@@ -142,7 +142,7 @@ fn run_in_pool(a: CompareArgs) -> Result<()> {
     let c = check(&a)?;
     let (w, h) = c.size;
     let limits = a.limits.limits();
-    super::render::check_film_memory((w, h), &limits)?;
+    super::render::check_film_memory((w, h), relight::render::aov::Layout::BEAUTY, &limits)?;
     let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
     let cam = a.input.camera(&scene, w as f32 / h as f32)?;
     // Check a given reference before any rendering.

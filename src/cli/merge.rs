@@ -2,9 +2,10 @@
 
 use super::heading;
 use anyhow::{bail, Result};
-use relight::image::io::{write_image, WriteOptions};
+use relight::image::io::WriteOptions;
 use relight::render::checkpoint::read_header;
 use relight::render::merge::{merge, plan};
+use relight::render::output::{write_output, OutputOptions};
 use std::path::PathBuf;
 
 /// Put a render's shards and tiles together into its image
@@ -37,6 +38,9 @@ pub struct MergeArgs {
     /// reported.
     #[arg(long, help_heading = heading::OUTPUT)]
     pub allow_partial: bool,
+    /// Write OpenEXR samples as half floats (half the size; 11 bits of precision).
+    #[arg(long, help_heading = heading::OUTPUT)]
+    pub exr_half: bool,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub limits: super::ImageLimitArgs,
@@ -57,9 +61,14 @@ pub fn run(a: MergeArgs) -> Result<()> {
     let (w, h) = plan.size;
     let limits = a.limits.limits();
     limits.check(&a.output, w as u64, h as u64)?;
-    let image = merge(&headers, &plan, &limits.budget)?;
-    let opts = WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() };
-    write_image(&a.output, &image, &opts)?;
+    relight::render::output::check_format(&a.output, headers[0].layout)?;
+    let out = merge(&headers, &plan, &limits.budget)?;
+    let opts = OutputOptions {
+        write: WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() },
+        half: a.exr_half,
+        metadata: super::metadata(&headers[0].key, plan.tiles.iter().map(|t| t.spp).min().unwrap_or(0), None),
+    };
+    write_output(&a.output, &out, &opts)?;
     let spp: Vec<u64> = plan.tiles.iter().map(|t| t.spp).collect();
     let (lo, hi) = (spp.iter().min().copied().unwrap_or(0), spp.iter().max().copied().unwrap_or(0));
     note!(

@@ -242,6 +242,31 @@ impl SceneLimitArgs {
 }
 
 /// Checks that a number given with `flag` is finite.
+/// The OpenEXR header attributes of a render whose settings' key is `key` (JSON, from
+/// [`relight::render::checkpoint::RenderKey`]): each setting as `relight/NAME` (scene and probe
+/// files, seed, strategy, probe rotation and intensity, camera, ...), the relight version, the
+/// samples per pixel `spp` and the render time when known.
+pub(crate) fn metadata(key: &str, spp: u64, time: Option<std::time::Duration>) -> Vec<(String, String)> {
+    let mut out = vec![
+        ("relight/version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("relight/spp".to_string(), spp.to_string()),
+    ];
+    if let Ok(serde_json::Value::Object(m)) = serde_json::from_str::<serde_json::Value>(key) {
+        for (k, v) in m {
+            let text = match v {
+                serde_json::Value::String(s) => s,
+                serde_json::Value::Null => continue,
+                v => v.to_string(),
+            };
+            out.push((format!("relight/{k}"), text));
+        }
+    }
+    if let Some(t) = time {
+        out.push(("relight/render_seconds".into(), format!("{:.3}", t.as_secs_f64())));
+    }
+    out
+}
+
 pub(crate) fn check_finite(flag: &str, v: f64) -> anyhow::Result<()> {
     if !v.is_finite() {
         bail!("{flag} must be a finite number, not {v}");

@@ -3,11 +3,13 @@
 use super::heading;
 use anyhow::{bail, Context, Result};
 use glam::Vec3;
-use relight::image::io::{decode_image, write_image, WriteOptions};
+use relight::image::io::{decode_image, WriteOptions};
 use relight::integrator::{Background, Settings, Strategy, World};
 use relight::light::{EnvLight, EnvLightOptions, LightSelect};
 use relight::probe::load::probe_from_image;
 use relight::probe::{read_probe_source, InputMapping};
+use relight::render::aov::Output;
+use relight::render::output::{write_output, OutputOptions};
 use relight::render::RenderOptions;
 use relight::scene::demo::{DEMO_GLB, DEMO_PROBE_HDR};
 use relight::scene::gltf_import::{import_gltf, import_gltf_bytes, ImportOptions};
@@ -35,10 +37,12 @@ pub struct RenderArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub input: super::SceneArgs,
-    /// What camera rays that miss the scene see: probe, black, or a colour R,G,B.
+    /// What camera rays that miss the scene see: probe, black, transparent or R,G,B.
     ///
-    /// The lighting is the probe's either way.
-    #[arg(long, default_value = "probe", value_name = "probe|black|R,G,B", allow_hyphen_values = true, help_heading = heading::LIGHTING)]
+    /// The lighting is the probe's either way. transparent leaves those rays black and gives
+    /// the image an alpha, the share of each pixel's camera samples that hit the model
+    /// (premultiplied in EXR, straight in PNG), to composite over a plate.
+    #[arg(long, default_value = "probe", value_name = "WHAT", allow_hyphen_values = true, help_heading = heading::LIGHTING)]
     pub background: String,
     /// Output file: .png (tonemapped sRGB) or .exr, .pfm, .hdr (linear).
     #[arg(short, long, default_value = "relight.png", value_name = "FILE", help_heading = heading::OUTPUT)]
@@ -60,6 +64,31 @@ pub struct RenderArgs {
     /// The image does not depend on it.
     #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::OUTPUT)]
     pub threads: Option<usize>,
+    /// Also write data pass NAME as a layer of the EXR output (repeatable, or comma-separated).
+    ///
+    /// albedo (base colour at the first hit past mirrors and clear glass, as denoisers take
+    /// it), normal (world-space shading normal there), position (world-space first hit),
+    /// depth (camera-space depth of the first hit; 1e10 where nothing is hit), alpha
+    /// (coverage), or all. Layers are named NAME.R/G/B, NAME.X/Y/Z, depth.Z and alpha.A;
+    /// the beauty is R, G, B, A.
+    #[arg(long, value_name = "NAME", help_heading = heading::OUTPUT)]
+    pub aov: Vec<String>,
+    /// Write OpenEXR samples as half floats (half the size; 11 bits of precision).
+    #[arg(long, help_heading = heading::OUTPUT, hide_short_help = true)]
+    pub exr_half: bool,
+    /// Rewrite the output with the image so far every SECONDS (between passes).
+    ///
+    /// Each preview replaces the output atomically, with its passes and metadata (an
+    /// accumulation file, resumable, for --shard and --region), so a viewer that reloads the
+    /// file shows the render converging.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, help_heading = heading::OUTPUT, hide_short_help = true)]
+    pub preview_every: Option<f64>,
+    /// Show the render as it converges in the tev HDR viewer at HOST[:PORT] (default port 14158).
+    ///
+    /// Start tev first; relight connects before loading anything and sends the image with its
+    /// passes after each pass (at most twice a second) and at the end, over tev's TCP protocol.
+    #[arg(long, value_name = "HOST[:PORT]", help_heading = heading::OUTPUT, hide_short_help = true)]
+    pub tev: Option<String>,
     #[command(flatten)]
     #[allow(missing_docs)]
     pub display: super::DisplayArgs,
@@ -201,11 +230,16 @@ impl RenderArgs {
                 bail!("--time-limit must be 0 (one pass) to {MAX_TIME_LIMIT} seconds, not {t:e}");
             }
         }
+        if let Some(t) = self.preview_every {
+            super::check_range("--preview-every", t, 0.1, MAX_TIME_LIMIT)?;
+        }
         let background = parse_background(&self.background)?;
+        let passes = relight::render::aov::parse_passes(&self.aov)?;
+        let layout = relight::render::aov::Layout::new(&passes, self.background == "transparent");
         let tasks = self.tasks(size)?;
-        self.check_outputs(&tasks)?;
-        check_film_memory((tasks.region.width(), tasks.region.height()), limits)?;
-        Ok(Checked { size, background, tasks })
+        self.check_outputs(&tasks, layout)?;
+        check_film_memory((tasks.region.width(), tasks.region.height()), layout, limits)?;
+        Ok(Checked { size, background, tasks, passes, layout })
     }
 
     /// The shard, region and frames asked for, checked against each other.
@@ -246,7 +280,7 @@ impl RenderArgs {
 
     /// The output of every frame can be written, and is none of the inputs (an accumulation
     /// file may be its own checkpoint: `--resume part.rla -o part.rla`).
-    fn check_outputs(&self, tasks: &super::tasks::Tasks) -> Result<()> {
+    fn check_outputs(&self, tasks: &super::tasks::Tasks, layout: relight::render::aov::Layout) -> Result<()> {
         let (first, last) = (self.output_of(tasks, *tasks.frames.start()), self.output_of(tasks, *tasks.frames.end()));
         for out in [&first, &last] {
             if tasks.accumulate {
@@ -256,6 +290,7 @@ impl RenderArgs {
                 relight::image::atomic::check_writable(out)?;
             } else {
                 relight::image::io::check_output(out)?;
+                relight::render::output::check_format(out, layout)?;
             }
         }
         let own_part = |r: &PathBuf| tasks.accumulate && r == &first;
@@ -299,16 +334,26 @@ pub(crate) struct Checked {
     size: (usize, usize),
     background: Background,
     tasks: super::tasks::Tasks,
+    passes: Vec<relight::render::aov::DataPass>,
+    layout: relight::render::aov::Layout,
 }
 
-/// Bytes per pixel the film and its outputs take: the fixed-point sums (48) and their copy from
-/// before the pass in flight (48, kept so that an interrupted pass can be dropped), the mean
-/// image (12), the written copy (12) and the edge mask and per-pixel counts (8).
-const FILM_BYTES_PER_PIXEL: u64 = 128;
+/// Bytes per pixel the film and its outputs take besides each layer's sums: the edge mask and
+/// per-pixel counts (8).
+const FILM_BYTES_PER_PIXEL: u64 = 8;
 
-/// Charges the film to the memory budget (`--max-memory`), before the scene is loaded.
-pub(crate) fn check_film_memory(size: (usize, usize), limits: &relight::image::Limits) -> Result<()> {
-    let need = (size.0 as u64).saturating_mul(size.1 as u64).saturating_mul(FILM_BYTES_PER_PIXEL);
+/// Charges the film to the memory budget (`--max-memory`), before the scene is loaded: per
+/// pixel, each layer's fixed-point sums (48) and their copy from before the pass in flight
+/// (48, kept so that an interrupted pass can be dropped), the outputs twice (the means and the
+/// written copy) and [`FILM_BYTES_PER_PIXEL`].
+pub(crate) fn check_film_memory(
+    size: (usize, usize),
+    layout: relight::render::aov::Layout,
+    limits: &relight::image::Limits,
+) -> Result<()> {
+    let per_pixel =
+        96 * layout.stride() as u64 + 2 * relight::render::aov::Output::bytes_per_pixel(layout) + FILM_BYTES_PER_PIXEL;
+    let need = (size.0 as u64).saturating_mul(size.1 as u64).saturating_mul(per_pixel);
     let what = format!("the {}x{} film", size.0, size.1);
     limits.budget.charge(Path::new("--size"), &what, need)?;
     Ok(())
@@ -320,7 +365,7 @@ const MAX_TIME_LIMIT: f64 = 365.0 * 86400.0;
 fn parse_background(s: &str) -> Result<Background> {
     Ok(match s {
         "probe" => Background::Probe,
-        "black" => Background::Color(Vec3::ZERO),
+        "black" | "transparent" => Background::Color(Vec3::ZERO),
         s => {
             let c = parse_vec3(s, "--background").context("--background: probe, black or R,G,B")?;
             if c.min_element() < 0.0 {
@@ -465,6 +510,7 @@ const MAX_PHOTONS: f32 = 64.0;
 pub fn run(a: RenderArgs) -> Result<()> {
     let limits = a.limits.limits();
     let checked = a.check(&limits)?;
+    let tev = a.tev.as_deref().map(relight::render::tev::Tev::connect).transpose()?;
     let (w, h) = checked.size;
     let pool = super::thread_pool(a.threads)?;
     let (scene, cube) = a.input.load(&limits, &a.scene_limits)?;
@@ -487,7 +533,8 @@ pub fn run(a: RenderArgs) -> Result<()> {
             note!("warning: cannot catch Ctrl-C ({e}); an interrupted render will not be saved");
         }
     }
-    let job = Job { a: &a, checked: &checked, pool: &pool, stop: &stop, ntris, build };
+    let tev = std::sync::Mutex::new(tev);
+    let job = Job { a: &a, checked: &checked, pool: &pool, stop: &stop, ntris, build, tev };
     for k in checked.tasks.frames.clone() {
         let frame = Frame::new(&a, &checked.tasks, k, &cam, center);
         world.set_env_rotation(frame.rotate_y);
@@ -524,6 +571,25 @@ impl Frame {
     }
 }
 
+/// How often the image is sent to tev at most: a pass of a small image can take milliseconds.
+const TEV_INTERVAL: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// When the preview was last written and sent.
+struct Preview {
+    /// `--preview-every`; `None` after a preview failed.
+    every: Option<std::time::Duration>,
+    start: std::time::Instant,
+    last_file: std::time::Instant,
+    last_tev: std::time::Instant,
+}
+
+impl Preview {
+    fn new(every: Option<f64>) -> Preview {
+        let now = std::time::Instant::now();
+        Preview { every: every.map(std::time::Duration::from_secs_f64), start: now, last_file: now, last_tev: now }
+    }
+}
+
 /// What every frame of a run shares.
 struct Job<'a> {
     a: &'a RenderArgs,
@@ -532,6 +598,8 @@ struct Job<'a> {
     stop: &'a relight::render::StopFlag,
     ntris: usize,
     build: std::time::Duration,
+    /// The tev viewer the image goes to (`--tev`).
+    tev: std::sync::Mutex<Option<relight::render::tev::Tev>>,
 }
 
 impl Job<'_> {
@@ -549,7 +617,7 @@ impl Job<'_> {
         let pilot = t1.elapsed();
         let share = tasks.shard.share(a.spp);
         let ropts = render_options(a, (w, h), share.len() as u32);
-        let key = render_key(a, frame, (w, h));
+        let key = render_key(a, frame, (w, h), &self.checked.passes);
         let film = self.starting_film(frame, &key, share.start)?;
         // Said once the handler is in place and the scene is ready: from here a signal saves
         // what is done (scripts and tests wait for this line).
@@ -560,14 +628,19 @@ impl Job<'_> {
             tasks.region.height(),
             ropts.spp
         );
-        let res = self.pool.install(|| relight::render::render_from(world, &frame.cam, &ropts, film, Some(self.stop)));
+        let mut preview = Preview::new(a.preview_every);
+        let mut after_pass = |film: &relight::render::Film| self.preview(frame, film, &key, &mut preview);
+        let res = self.pool.install(|| {
+            relight::render::render_observed(world, &frame.cam, &ropts, film, Some(self.stop), &mut after_pass)
+        });
+        self.send_to_tev(frame, &res.film);
         if res.spp == 0 {
             // Stopped within the first pass: no whole pass to save.
             return Err(
                 super::Interrupted("interrupted before the first pass ended: nothing was written".into()).into()
             );
         }
-        let saved = self.write_outputs(frame, &res, key)?;
+        let saved = self.write_outputs(frame, &res, &key)?;
         self.summary(world, frame, &res, pilot);
         let Some(resume) = saved else { return Ok(()) };
         let msg = format!(
@@ -589,7 +662,7 @@ impl Job<'_> {
     fn starting_film(&self, frame: &Frame, key: &str, first_sample: u32) -> Result<relight::render::Film> {
         let (a, tasks) = (self.a, &self.checked.tasks);
         let (w, h) = self.checked.size;
-        let empty = relight::render::Film::of_region(w, h, tasks.region, first_sample);
+        let empty = relight::render::Film::of_region(w, h, tasks.region, first_sample).with_layout(self.checked.layout);
         let Some(p) = &frame.resume else { return Ok(empty) };
         let acc = relight::render::checkpoint::load(p)?;
         if acc.key != key {
@@ -602,35 +675,87 @@ impl Job<'_> {
 
     /// Writes the frame's output; returns the file to resume from when the render stopped
     /// early.
-    fn write_outputs(
-        &self,
-        frame: &Frame,
-        res: &relight::render::RenderResult,
-        key: String,
-    ) -> Result<Option<PathBuf>> {
-        let (a, tasks) = (self.a, &self.checked.tasks);
-        let acc = |film: relight::render::Film| relight::render::checkpoint::Accumulation {
-            film,
-            key,
-            shard: tasks.shard,
-            spp_total: a.spp,
-        };
+    fn write_outputs(&self, frame: &Frame, res: &relight::render::RenderResult, key: &str) -> Result<Option<PathBuf>> {
+        let tasks = &self.checked.tasks;
+        self.write_film(frame, &res.film, key, Some(res.time))?;
         if tasks.accumulate {
             // The accumulation file is its own checkpoint.
-            relight::render::checkpoint::save(&frame.output, &acc(res.film.clone()))?;
             return Ok(res.stopped_early.then(|| frame.output.clone()));
         }
-        let opts = WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() };
-        write_image(&frame.output, &res.image, &opts)?;
         let ckpt = checkpoint_of(&frame.output);
         if res.stopped_early {
-            relight::render::checkpoint::save(&ckpt, &acc(res.film.clone()))?;
+            relight::render::checkpoint::save(&ckpt, &self.accumulation(&res.film, key))?;
             return Ok(Some(ckpt));
         }
         if frame.resume.as_deref() == Some(ckpt.as_path()) {
             let _ = std::fs::remove_file(&ckpt);
         }
         Ok(None)
+    }
+
+    /// After a pass: rewrites the output if `--preview-every` says it is time, and sends the
+    /// image to tev at most every [`TEV_INTERVAL`]. A preview that cannot be written or sent
+    /// is a warning, and the render goes on without it.
+    fn preview(&self, frame: &Frame, film: &relight::render::Film, key: &str, state: &mut Preview) {
+        if state.every.is_some_and(|e| state.last_file.elapsed() >= e) {
+            if let Err(e) = self.write_film(frame, film, key, Some(state.start.elapsed())) {
+                note!("warning: the preview could not be written ({e:#}); rendering on without previews");
+                state.every = None;
+            }
+            state.last_file = std::time::Instant::now();
+        }
+        if state.last_tev.elapsed() >= TEV_INTERVAL {
+            self.send_to_tev(frame, film);
+            state.last_tev = std::time::Instant::now();
+        }
+    }
+
+    /// Sends `film`'s image and passes to tev, if connected; a failure is a warning and ends
+    /// the connection.
+    fn send_to_tev(&self, frame: &Frame, film: &relight::render::Film) {
+        let Ok(mut guard) = self.tev.lock() else { return };
+        let Some(tev) = guard.as_mut() else { return };
+        if film.spp == 0 {
+            return;
+        }
+        let list = relight::render::output::channels(&Output::of_film(film));
+        let chans: Vec<(&str, &[f32])> = list.iter().map(|(n, d)| (n.as_str(), d.as_slice())).collect();
+        let size = (film.region.width(), film.region.height());
+        if let Err(e) = tev.send(&frame.output.display().to_string(), size, &chans) {
+            note!("warning: tev stopped taking the image ({e}); rendering on without it");
+            *guard = None;
+        }
+    }
+
+    /// The film with what it is part of, as an accumulation file holds it.
+    fn accumulation(&self, film: &relight::render::Film, key: &str) -> relight::render::checkpoint::Accumulation {
+        relight::render::checkpoint::Accumulation {
+            film: film.clone(),
+            key: key.to_string(),
+            shard: self.checked.tasks.shard,
+            spp_total: self.a.spp,
+        }
+    }
+
+    /// Writes `film` to the frame's output, atomically: the image with its passes and
+    /// metadata, or the accumulation file. `time`: the render time so far, for the metadata.
+    fn write_film(
+        &self,
+        frame: &Frame,
+        film: &relight::render::Film,
+        key: &str,
+        time: Option<std::time::Duration>,
+    ) -> Result<()> {
+        if self.checked.tasks.accumulate {
+            return Ok(relight::render::checkpoint::save(&frame.output, &self.accumulation(film, key))?);
+        }
+        let a = self.a;
+        let opts = OutputOptions {
+            write: WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() },
+            half: a.exr_half,
+            metadata: super::metadata(key, film.spp as u64, time),
+        };
+        Ok(write_output(&frame.output, &Output::of_film(film), &opts)?)
     }
 
     /// The line that says what was written and how fast.
@@ -695,7 +820,12 @@ fn render_options(a: &RenderArgs, (w, h): (usize, usize), spp: u32) -> RenderOpt
 
 /// Everything that changes the image of `frame`: a checkpoint resumes, and `relight merge`
 /// puts together, only parts of the same key.
-fn render_key(a: &RenderArgs, frame: &Frame, size: (usize, usize)) -> String {
+fn render_key(
+    a: &RenderArgs,
+    frame: &Frame,
+    size: (usize, usize),
+    passes: &[relight::render::aov::DataPass],
+) -> String {
     relight::render::checkpoint::RenderKey {
         scene: a.input.scene.as_deref(),
         probe: a.input.probe.as_deref(),
@@ -716,6 +846,7 @@ fn render_key(a: &RenderArgs, frame: &Frame, size: (usize, usize)) -> String {
         split_edges: !a.uniform_split,
         photons: a.photons,
         fork: a.fork.unwrap_or(a.split),
+        aovs: passes,
     }
     .to_key_string()
 }

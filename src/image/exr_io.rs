@@ -164,3 +164,50 @@ pub fn write_exr(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
     }
     atomic::write_atomic(path, |wr| image.write().to_buffered(wr).map_err(|e| exr_err(path, e)))
 }
+
+/// One channel of an OpenEXR file to write ([`write_exr_channels`]): its full name
+/// (`R`, `albedo.G`) and its samples, row by row.
+pub struct ExrChannel<'a> {
+    /// The channel's name.
+    pub name: String,
+    /// Its samples.
+    pub data: &'a [f32],
+}
+
+/// Writes a `width × height` OpenEXR of any channels (ZIP, scanlines) atomically, as half or
+/// float samples, with the string attributes `metadata` in its header (UTF-8, as OpenEXR's
+/// own library stores strings).
+pub fn write_exr_channels(
+    path: &Path,
+    (width, height): (usize, usize),
+    channels: &[ExrChannel],
+    half: bool,
+    metadata: &[(String, String)],
+) -> Result<()> {
+    use exr::prelude::{AnyChannel, AnyChannels, AttributeValue, FlatSamples, SmallVec, Text};
+    let text = |s: &str| Text::from_bytes_unchecked(SmallVec::from_slice(s.as_bytes()));
+    let list: SmallVec<[AnyChannel<FlatSamples>; 4]> = channels
+        .iter()
+        .map(|c| {
+            let samples = if half {
+                FlatSamples::F16(c.data.iter().map(|&x| exr::prelude::f16::from_f32(x)).collect())
+            } else {
+                FlatSamples::F32(c.data.to_vec())
+            };
+            AnyChannel::new(text(&c.name), samples)
+        })
+        .collect();
+    let mut attrs = ex::LayerAttributes::default();
+    for (k, v) in metadata {
+        attrs.other.insert(text(k), AttributeValue::Text(text(v)));
+    }
+    attrs.software_name = Some(text(&format!("relight {}", env!("CARGO_PKG_VERSION"))));
+    let enc = ex::Encoding {
+        compression: ex::Compression::ZIP16,
+        blocks: ex::Blocks::ScanLines,
+        line_order: ex::LineOrder::Increasing,
+    };
+    let layer = ex::Layer::new((width, height), attrs, enc, AnyChannels::sort(list));
+    let image = ex::Image::from_layer(layer);
+    atomic::write_atomic(path, |wr| image.write().to_buffered(wr).map_err(|e| exr_err(path, e)))
+}

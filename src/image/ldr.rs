@@ -59,3 +59,26 @@ pub(crate) fn write_png_rgb8(path: &Path, width: usize, height: usize, rgb: &[u8
             .map_err(|e| Error::format(path, format!("PNG encoder: {e}")))
     })
 }
+
+/// Writes a tonemapped, sRGB-encoded 8-bit PNG with alpha atomically. `img` is premultiplied
+/// by `alpha` (as a render over a transparent background is); PNG's alpha is straight, so each
+/// colour is divided by its alpha before it is tonemapped.
+pub(crate) fn write_png_rgba(path: &Path, img: &Image, alpha: &[f32], exposure: f32, tonemap: Tonemap) -> Result<()> {
+    let s = exposure.exp2();
+    let bytes: Vec<u8> = img
+        .pixels
+        .iter()
+        .zip(alpha)
+        .flat_map(|(&p, &a)| {
+            let a = if a.is_finite() { a.clamp(0.0, 1.0) } else { 0.0 };
+            let c = if a > 0.0 { p / a } else { Vec3::ZERO };
+            let [r, g, b] = to_srgb8(c, s, tonemap);
+            [r, g, b, (a * 255.0 + 0.5) as u8]
+        })
+        .collect();
+    atomic::write_atomic(path, |w| {
+        image::codecs::png::PngEncoder::new(w)
+            .write_image(&bytes, img.width as u32, img.height as u32, image::ExtendedColorType::Rgba8)
+            .map_err(|e| Error::format(path, format!("PNG encoder: {e}")))
+    })
+}

@@ -18,12 +18,14 @@
 //! - `cosine`: cosine-weighted hemisphere directions; `uniform`: uniform hemisphere directions.
 
 pub mod caustics;
+mod data;
 mod direct;
 mod path;
 mod shading;
 mod world;
 
 pub use direct::{metal_lobe_share, METAL_LOBE_SHARE};
+pub(crate) use path::CameraRay;
 pub use world::{Appearance, World};
 
 use glam::Vec3;

@@ -16,6 +16,13 @@ pub(super) struct PathStart<'a> {
     pub wo_l: Vec3,
 }
 
+/// A camera ray's unit direction and its closest hit ([`World::camera_hit`]).
+#[derive(Clone, Copy)]
+pub(crate) struct CameraRay {
+    pub d: Vec3,
+    pub first: Option<Hit>,
+}
+
 /// The state of a path between vertices: what the next vertex needs from the ones before. A
 /// fork keeps a copy for each of its paths to start from.
 #[derive(Clone)]
@@ -63,6 +70,22 @@ impl World {
         st: &Settings,
         rays: &mut u64,
     ) -> Vec3 {
+        self.li_seen(CameraRay { d, first }, paths, sampler, st, rays, |_| {})
+    }
+
+    /// [`Self::li`], handing the first hit's surface to `seen` (for the data passes, which
+    /// then need no surface evaluation of their own).
+    #[inline]
+    pub(crate) fn li_seen(
+        &self,
+        ray: CameraRay,
+        paths: u32,
+        sampler: impl Fn(u32) -> Sampler,
+        st: &Settings,
+        rays: &mut u64,
+        seen: impl FnOnce(&Surface),
+    ) -> Vec3 {
+        let CameraRay { d, first } = ray;
         *rays += 1;
         let Some(hit) = first else {
             return match self.background {
@@ -72,6 +95,7 @@ impl World {
         };
         let wo = -d;
         let sf = self.surface(hit.tri, hit.uv, wo);
+        seen(&sf);
         // Seen directly: light sampling never competes for it.
         let mut l = sf.emission;
         if st.max_depth <= 1 || sf.unlit {

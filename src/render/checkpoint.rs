@@ -7,18 +7,20 @@
 //!
 //! | bytes | field |
 //! |---|---|
-//! | 8 | magic `RLCKPT03` |
+//! | 8 | magic `RLCKPT04` |
 //! | 4 + n | key length n, then the key (UTF-8 JSON of the settings, [`RenderKey`]) |
 //! | 4 × 2 | the whole image's width and height |
 //! | 4 × 4 | the region held: x0, y0, x1, y1 (`[x0, x1) × [y0, y1)`) |
 //! | 4 × 3 | shard index K, shard count M, the render's samples per pixel N |
 //! | 4 × 2 | first sample held, samples held (per pixel) |
-//! | 48 per pixel | the region's sums, row by row: three `i128` per pixel, counts of 2^-40 |
+//! | 4 | the layers held per pixel: the mask of [`Layout::mask`] (0: the beauty alone) |
+//! | 48 × L per pixel | the region's sums, row by row: L layers ([`Layout::stride`]) per pixel, each three `i128`, counts of 2^-40 |
 //! | 8 | FNV-1a (64-bit) checksum of every byte before it |
 //!
 //! Shard K of M holds samples `[K·N/M, (K+1)·N/M)` ([`Shard::share`]) when complete; a plain
 //! render's checkpoint is shard 0 of 1. The checksum makes a damaged or edited file an error
 //! rather than a wrong image.
+use super::aov::Layout;
 use super::film::{FixedRgb, Region};
 use super::Film;
 use crate::integrator::{Strategy, ESTIMATOR_VERSION};
@@ -30,13 +32,16 @@ use std::io::Write;
 use std::ops::Range;
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"RLCKPT03";
+const MAGIC: &[u8; 8] = b"RLCKPT04";
 
-/// Earlier formats: without a checksum (01), with f64 sums (02).
-const OLDER: [&[u8; 8]; 2] = [b"RLCKPT01", b"RLCKPT02"];
+/// Earlier formats: without a checksum (01), with f64 sums (02), without layers (03).
+const OLDER: [&[u8; 8]; 3] = [b"RLCKPT01", b"RLCKPT02", b"RLCKPT03"];
 
-/// Bytes per pixel of the sums.
+/// Bytes per layer of a pixel's sums.
 const PIXEL_BYTES: usize = 48;
+
+/// The u32 fields after the key.
+const FIELDS: usize = 12;
 
 /// Which of a render's M independent tasks a film is: task `index` of `count`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -108,7 +113,7 @@ fn header_bytes(h: &Header, capacity: usize) -> Vec<u8> {
     b.extend_from_slice(&(h.key.len() as u32).to_le_bytes());
     b.extend_from_slice(h.key.as_bytes());
     let fields = [h.size.0, h.size.1, r.x0, r.y0, r.x1, r.y1].map(|v| v as u32);
-    let more = [h.shard.index, h.shard.count, h.spp_total, h.first_sample, h.spp];
+    let more = [h.shard.index, h.shard.count, h.spp_total, h.first_sample, h.spp, h.layout.mask()];
     for v in fields.into_iter().chain(more) {
         b.extend_from_slice(&v.to_le_bytes());
     }
@@ -127,6 +132,7 @@ pub fn to_bytes(acc: &Accumulation) -> Vec<u8> {
         spp_total: acc.spp_total,
         first_sample: film.first_sample,
         spp: film.spp,
+        layout: film.layout,
     };
     let mut b = header_bytes(&h, film.sum.len() * PIXEL_BYTES + 8);
     for s in &film.sum {
@@ -171,6 +177,8 @@ pub struct Header {
     pub first_sample: u32,
     /// Samples held per pixel.
     pub spp: u32,
+    /// The layers held per pixel.
+    pub layout: Layout,
 }
 
 impl Header {
@@ -206,22 +214,23 @@ pub fn read_header(path: &Path) -> Result<Header> {
     if klen > MAX_KEY {
         return Err(bad("the key is too long"));
     }
-    let mut rest = vec![0u8; klen + 44];
+    let mut rest = vec![0u8; klen + 4 * FIELDS];
     f.read_exact(&mut rest).map_err(|_| bad("truncated"))?;
     let key = String::from_utf8(rest[..klen].to_vec()).map_err(|_| bad("key is not UTF-8"))?;
     let v: Vec<u32> = rest[klen..].chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     let h = header_of(path, key, &v).map_err(|m| bad(&m))?;
     check_counts(h.shard, h.spp_total, h.first_sample, h.spp).map_err(|m| bad(&m))?;
-    let want =
-        (h.region.area() as u64).checked_mul(PIXEL_BYTES as u64).and_then(|n| n.checked_add(12 + klen as u64 + 44 + 8));
+    let want = (h.region.area() as u64)
+        .checked_mul((PIXEL_BYTES * h.layout.stride()) as u64)
+        .and_then(|n| n.checked_add(12 + klen as u64 + 4 * FIELDS as u64 + 8));
     if want != Some(meta.len()) {
         return Err(bad(&format!("the file has {} bytes, its header implies {want:?}", meta.len())));
     }
     Ok(h)
 }
 
-/// The header of the 11 fields after the key (size, region, shard, counts), its region checked
-/// to lie inside the image.
+/// The header of the [`FIELDS`] fields after the key (size, region, shard, counts, layers), its
+/// region checked to lie inside the image and its layers known.
 fn header_of(path: &Path, key: String, v: &[u32]) -> Result<Header, String> {
     let size = (v[0] as usize, v[1] as usize);
     let region = Region { x0: v[2] as usize, y0: v[3] as usize, x1: v[4] as usize, y1: v[5] as usize };
@@ -229,7 +238,9 @@ fn header_of(path: &Path, key: String, v: &[u32]) -> Result<Header, String> {
         return Err(format!("region {region} is not inside the {}×{} image", size.0, size.1));
     }
     let (shard, spp_total, first_sample, spp) = (Shard { index: v[6], count: v[7] }, v[8], v[9], v[10]);
-    Ok(Header { path: path.to_path_buf(), key, size, region, shard, spp_total, first_sample, spp })
+    let layout =
+        Layout::from_mask(v[11]).ok_or_else(|| format!("it holds layers {:#x} this relight does not know", v[11]))?;
+    Ok(Header { path: path.to_path_buf(), key, size, region, shard, spp_total, first_sample, spp, layout })
 }
 
 /// One pixel's sums from its 48 bytes.
@@ -250,7 +261,7 @@ pub fn add_sums(h: &Header, sum: &mut [FixedRgb]) -> Result<()> {
     let want = header_bytes(h, 0);
     let mut head = vec![0u8; want.len()];
     f.read_exact(&mut head).map_err(|_| bad("truncated"))?;
-    if head != want || sum.len() != h.region.area() {
+    if head != want || sum.len() != h.region.area() * h.layout.stride() {
         return Err(Error::format(path, "changed while it was being merged"));
     }
     let mut hash = checksum(&head);
@@ -262,7 +273,8 @@ pub fn add_sums(h: &Header, sum: &mut [FixedRgb]) -> Result<()> {
         for (j, (s, p)) in block.iter_mut().zip(bytes.chunks_exact(PIXEL_BYTES)).enumerate() {
             let v = pixel_sum(p);
             if !v.is_plausible() {
-                return Err(bad(&format!("pixel {} has a sum no {} samples can make", i * 4096 + j, h.spp)));
+                let pixel = (i * 4096 + j) / h.layout.stride();
+                return Err(bad(&format!("pixel {pixel} has a sum no {} samples can make", h.spp)));
             }
             s.merge(&v);
         }
@@ -291,15 +303,15 @@ pub fn load_bytes(b: &[u8], path: &Path) -> Result<Accumulation> {
     let key = b.get(12..12usize.saturating_add(klen)).ok_or_else(|| bad("truncated key"))?;
     let key = String::from_utf8(key.to_vec()).map_err(|_| bad("key is not UTF-8"))?;
     let o = 12 + klen;
-    let f: Vec<u32> = (0..11).map(|i| u32_at(o + 4 * i)).collect::<Result<_>>()?;
+    let f: Vec<u32> = (0..FIELDS).map(|i| u32_at(o + 4 * i)).collect::<Result<_>>()?;
     let hd = header_of(path, key, &f).map_err(|m| bad(&m))?;
     let ((w, h), region, shard) = (hd.size, hd.region, hd.shard);
     let (spp_total, first, spp) = (hd.spp_total, hd.first_sample, hd.spp);
     // Checked: a hostile size whose byte count wraps around must not pass the length test
     // (found by fuzzing: 2^31 × 0x72758080 pixels × 24 bytes wrapped to the file's length).
     let n = region.area();
-    let need = n.checked_mul(PIXEL_BYTES).ok_or_else(|| bad("size overflows"))?;
-    let data = b.get(o + 44..).unwrap_or(&[]);
+    let need = n.checked_mul(PIXEL_BYTES * hd.layout.stride()).ok_or_else(|| bad("size overflows"))?;
+    let data = b.get(o + 4 * FIELDS..).unwrap_or(&[]);
     if data.len() != need.saturating_add(8) {
         return Err(bad(&format!(
             "{n} pixels need {need} bytes of sums and 8 of checksum, the file has {}",
@@ -313,9 +325,9 @@ pub fn load_bytes(b: &[u8], path: &Path) -> Result<Accumulation> {
     check_counts(shard, spp_total, first, spp).map_err(|m| bad(&m))?;
     let sum: Vec<FixedRgb> = data.chunks_exact(PIXEL_BYTES).map(pixel_sum).collect();
     if let Some(i) = sum.iter().position(|s| !s.is_plausible()) {
-        return Err(bad(&format!("pixel {i} has a sum no {spp} samples can make")));
+        return Err(bad(&format!("pixel {} has a sum no {spp} samples can make", i / hd.layout.stride())));
     }
-    let film = Film { width: w, height: h, region, sum, spp, first_sample: first };
+    let film = Film { width: w, height: h, region, sum, layout: hd.layout, spp, first_sample: first };
     Ok(Accumulation { film, key: hd.key, shard, spp_total })
 }
 
@@ -370,6 +382,9 @@ pub fn check_resume(acc: &Accumulation, path: &Path, film: &Film, shard: Shard, 
     if f.spp > spp {
         return refuse(format!("the checkpoint already holds {} spp, more than --spp {spp}", f.spp));
     }
+    if f.layout != film.layout {
+        return refuse("the checkpoint holds other passes than the render asks for (--aov, --background)".into());
+    }
     Ok(())
 }
 
@@ -416,6 +431,8 @@ pub struct RenderKey<'a> {
     pub photons: f32,
     /// Paths past sharp chains.
     pub fork: u32,
+    /// The data passes asked for.
+    pub aovs: &'a [super::aov::DataPass],
 }
 
 impl RenderKey<'_> {
@@ -443,6 +460,9 @@ impl RenderKey<'_> {
         key["estimator"] = ESTIMATOR_VERSION.into();
         key["photons"] = self.photons.into();
         key["fork"] = self.fork.into();
+        if !self.aovs.is_empty() {
+            key["aovs"] = self.aovs.iter().map(|p| p.name()).collect::<Vec<_>>().into();
+        }
         key.to_string()
     }
 }

@@ -13,6 +13,7 @@
 //! ±[`MAX_SAMPLE`] (radiance 1.8e16; a probe's texels are capped at 1e20 and real ones stay
 //! below 1e10), which, with at most 2^32 samples, keeps every sum within an `i128`.
 
+use super::aov::Layout;
 use crate::image::Image;
 use glam::{DVec3, Vec3};
 
@@ -142,8 +143,11 @@ pub struct Film {
     pub height: usize,
     /// The pixels this film holds (the whole image unless a region was asked for).
     pub region: Region,
-    /// Sum of samples per pixel of the region, row by row.
+    /// Sum of samples per pixel of the region, row by row: [`Layout::stride`] layers per
+    /// pixel, the beauty first ([`super::aov`]).
     pub sum: Vec<FixedRgb>,
+    /// The layers each pixel holds.
+    pub layout: Layout,
     /// Samples taken per pixel.
     pub spp: u32,
     /// Index of the first sample this film holds: its samples are
@@ -164,17 +168,29 @@ impl Film {
 
     /// An empty film of `region` of a `width × height` image, from sample `first_sample`.
     pub fn of_region(width: usize, height: usize, region: Region, first_sample: u32) -> Film {
-        Film { width, height, region, sum: vec![FixedRgb::default(); region.area()], spp: 0, first_sample }
+        let sum = vec![FixedRgb::default(); region.area()];
+        Film { width, height, region, sum, layout: Layout::BEAUTY, spp: 0, first_sample }
     }
 
-    /// The mean image of the region.
+    /// The film with the layers of `layout`, empty.
+    pub fn with_layout(self, layout: Layout) -> Film {
+        let sum = vec![FixedRgb::default(); self.region.area() * layout.stride()];
+        Film { sum, layout, ..self }
+    }
+
+    /// The mean image of the region: the beauty.
     pub fn image(&self) -> Image {
         let inv = 1.0 / self.spp.max(1) as f64;
         Image {
             width: self.region.width(),
             height: self.region.height(),
-            pixels: self.sum.iter().map(|s| (s.to_dvec3() * inv).as_vec3()).collect(),
+            pixels: self.sum.iter().step_by(self.layout.stride()).map(|s| (s.to_dvec3() * inv).as_vec3()).collect(),
         }
+    }
+
+    /// The means of the data passes, and the beauty's alpha if it has one.
+    pub fn passes(&self) -> super::aov::Passes {
+        super::aov::pass_images(&self.sum, self.layout, self.spp)
     }
 }
 

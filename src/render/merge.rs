@@ -8,10 +8,10 @@
 //! (the same key, size and sample count), regions that tile the image, every shard of every
 //! region present once, and complete unless partial parts are allowed.
 
+use super::aov::Output;
 use super::checkpoint::{self, Header};
 use super::film::{FixedRgb, Region};
 use super::Film;
-use crate::image::Image;
 use crate::{Error, Result};
 
 /// One region of the image and the parts that hold it.
@@ -223,30 +223,31 @@ fn check_coverage(size: (usize, usize), tiles: &[Tile], headers: &[Header]) -> R
 }
 
 /// Reads the parts of `plan` one at a time, a piece at a time, and puts them together into the
-/// image, with the formula of a render on one machine. Each part's checksum is checked, and
-/// its header must still say what it said. Memory: the image and one tile's sums.
-pub fn merge(headers: &[Header], plan: &Plan, budget: &crate::budget::MemoryBudget) -> Result<Image> {
+/// image and its passes, with the formula of a render on one machine. Each part's checksum is
+/// checked, and its header must still say what it said. Memory: the outputs and one tile's
+/// sums.
+pub fn merge(headers: &[Header], plan: &Plan, budget: &crate::budget::MemoryBudget) -> Result<Output> {
     let (w, h) = plan.size;
+    let layout = headers[0].layout;
+    if let Some(o) = headers.iter().find(|o| o.layout != layout) {
+        return Err(refuse(format!("{} holds other passes than {} (--aov)", name(o), name(&headers[0]))));
+    }
     let what = format!("the merged {w}×{h} image");
-    budget.charge(&headers[0].path, &what, (w * h) as u64 * 12)?;
-    let mut image = Image::new(w, h);
+    budget.charge(&headers[0].path, &what, (w * h) as u64 * Output::bytes_per_pixel(layout))?;
+    let mut out = Output::empty(w, h, layout);
     for t in &plan.tiles {
         let r = t.region;
         let what = format!("the sums of region {r}");
-        budget.charge(&headers[t.parts[0]].path, &what, r.area() as u64 * 48)?;
-        let mut sum = vec![FixedRgb::default(); r.area()];
+        budget.charge(&headers[t.parts[0]].path, &what, r.area() as u64 * 48 * layout.stride() as u64)?;
+        let mut sum = vec![FixedRgb::default(); r.area() * layout.stride()];
         for &i in &t.parts {
             checkpoint::add_sums(&headers[i], &mut sum)?;
         }
         let spp = u32::try_from(t.spp).map_err(|_| refuse(format!("region {r} holds more than 2^32 samples")))?;
-        let film = Film { width: w, height: h, region: r, sum, spp, first_sample: 0 };
-        let tile = film.image();
-        for y in 0..r.height() {
-            let dst = (r.y0 + y) * w + r.x0;
-            image.pixels[dst..dst + r.width()].copy_from_slice(&tile.pixels[y * r.width()..(y + 1) * r.width()]);
-        }
+        let film = Film { width: w, height: h, region: r, sum, layout, spp, first_sample: 0 };
+        out.paste(&Output::of_film(&film), r);
     }
-    Ok(image)
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -265,6 +266,7 @@ mod tests {
             spp_total: 8,
             first_sample: share.start,
             spp,
+            layout: Default::default(),
         }
     }
 

@@ -7,7 +7,7 @@
 
 use crate::accel::PACKET;
 use crate::image::Image;
-use crate::integrator::{Settings, World};
+use crate::integrator::{CameraRay, Settings, World};
 use crate::sampling::sobol::{PixelSampler, SamplerKind};
 use crate::scene::Camera;
 use glam::{Vec2, Vec3};
@@ -15,6 +15,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+pub mod aov;
 pub mod edges;
 pub mod film;
 pub use edges::EdgeMask;
@@ -98,7 +99,9 @@ pub(crate) fn render_pass(
     let caustics = world.traces_caustics(&opts.settings, &camera);
     let st = &Settings { caustics, ..opts.settings };
     let skipped = AtomicBool::new(false);
-    film.sum.par_chunks_mut(region.width()).enumerate().for_each(|(row_index, row)| {
+    let layout = film.layout;
+    let stride = layout.stride();
+    film.sum.par_chunks_mut(region.width() * stride).enumerate().for_each(|(row_index, row)| {
         let y = region.y0 + row_index;
         let (mut r, mut dr) = (0u64, 0u64);
         let film_point = |x: usize, j: Vec2| Vec2::new((x as f32 + j.x) / w as f32, (y as f32 + j.y) / h as f32);
@@ -108,7 +111,7 @@ pub(crate) fn render_pass(
         let mut cam_rays: Vec<(Vec3, Vec3)> = Vec::with_capacity(PACKET * split as usize);
         let mut samplers = Vec::with_capacity(PACKET * split as usize);
         let mut hits = vec![None; PACKET * split as usize];
-        for (x0, accs) in (region.x0..region.x1).step_by(PACKET).zip(row.chunks_mut(PACKET)) {
+        for (x0, accs) in (region.x0..region.x1).step_by(PACKET).zip(row.chunks_mut(PACKET * stride)) {
             // Each pixel's samplers, camera samples and paths per camera sample: one camera
             // sample of `split` paths per sample, or in an edge pixel `split` camera samples
             // (samples `s · split + k` whole, as stratified as the other pixels' paths) of one
@@ -118,7 +121,7 @@ pub(crate) fn render_pass(
                 let (cams, paths) = if edges.is_some_and(|e| e.is_edge(x, y)) { (split, 1) } else { (1, split) };
                 (PixelSampler::new(opts.sampler, opts.seed, (y * w + x) as u64), cams, paths)
             });
-            let pixels = &pixels[..accs.len()];
+            let pixels = &pixels[..accs.len() / stride];
             for s in first..first + n {
                 // A stop request ends the row here, before its next sample (a row of a long pass
                 // can take minutes); the caller then drops the whole pass.
@@ -140,18 +143,32 @@ pub(crate) fn render_pass(
                     world.camera_hits(rays, out);
                 }
                 let mut next = 0;
-                for (acc, &(pixel, cams, paths)) in accs.iter_mut().zip(pixels.iter()) {
+                for (acc, &(pixel, cams, paths)) in accs.chunks_mut(stride).zip(pixels.iter()) {
                     let mut l = Vec3::ZERO;
+                    let mut data = aov::DataSample::default();
                     for j in next..next + cams as usize {
                         let (ci, rng) = &samplers[j];
                         // One path: the sample's own stream goes on (it is `pixel.split(ci, 0, 1)`).
                         let sampler = |k| if paths == 1 { rng.clone() } else { pixel.split(*ci, k, paths) };
-                        l += world.li(cam_rays[j].1, hits[j], paths, sampler, st, &mut r);
+                        let ray = CameraRay { d: cam_rays[j].1, first: hits[j] };
+                        l += if layout.has_data() {
+                            // The data passes read the surface the path evaluated at the hit.
+                            let seen = |sf: &_| {
+                                let t = hits[j].map_or(0.0, |h| h.t);
+                                data.add(&world.data_at(sf, ray.d, t, cam.forward));
+                            };
+                            world.li_seen(ray, paths, sampler, st, &mut r, seen)
+                        } else {
+                            world.li(ray.d, ray.first, paths, sampler, st, &mut r)
+                        };
+                    }
+                    if layout.has_data() {
+                        add_data(acc, layout, &data.scaled(1.0 / cams as f32));
                     }
                     next += cams as usize;
                     let l = l / cams as f32;
                     if l.is_finite() {
-                        acc.add(l);
+                        acc[0].add(l);
                     } else {
                         dr += 1;
                     }
@@ -173,6 +190,20 @@ pub(crate) fn render_pass(
     }
     film.spp += n;
     Some((rays, dropped.into_inner()))
+}
+
+/// Adds a camera sample's data-pass record to its pixel's layers `acc`, laid out as `layout`.
+#[inline]
+fn add_data(acc: &mut [FixedRgb], layout: aov::Layout, d: &aov::DataSample) {
+    let mut put = |k: Option<usize>, v: Vec3| {
+        if let Some(k) = k {
+            acc[k].add(v);
+        }
+    };
+    put(layout.albedo(), d.albedo);
+    put(layout.normal(), d.normal);
+    put(layout.position(), d.position);
+    put(layout.coverage(), Vec3::new(d.hit, d.depth, 0.0));
 }
 
 /// What a pass reports to and listens for, besides the film.
@@ -252,7 +283,7 @@ fn caustic_pass(
         for (r, splats) in out {
             rays += r;
             for (i, v) in splats {
-                film.sum[i].add_f64(v.as_dvec3() * inv);
+                film.sum[i * film.layout.stride()].add_f64(v.as_dvec3() * inv);
             }
         }
     }
@@ -273,6 +304,19 @@ pub fn render_from(
     opts: &RenderOptions,
     film: Film,
     stop: Option<&StopFlag>,
+) -> RenderResult {
+    render_observed(world, cam, opts, film, stop, &mut |_| {})
+}
+
+/// [`render_from`], calling `after_pass` with the film after each whole pass (for previews),
+/// but the last.
+pub fn render_observed(
+    world: &World,
+    cam: &Camera,
+    opts: &RenderOptions,
+    film: Film,
+    stop: Option<&StopFlag>,
+    after_pass: &mut dyn FnMut(&Film),
 ) -> RenderResult {
     let mut film = film;
     let bar = opts.progress.then(|| {
@@ -311,6 +355,9 @@ pub fn render_from(
         if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
             break;
         }
+        if film.spp < opts.spp {
+            after_pass(&film);
+        }
     }
     if let Some(b) = bar {
         b.finish_and_clear();
@@ -331,3 +378,5 @@ pub fn render_from(
 
 pub mod checkpoint;
 pub mod merge;
+pub mod output;
+pub mod tev;

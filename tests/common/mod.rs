@@ -285,3 +285,15 @@ impl Ready {
         (status.code(), self.before + &rest)
     }
 }
+
+/// An OpenEXR file's channels (name, sample bits) as `relight` wrote them: what two renders
+/// must agree on bit for bit (the header differs in the render time).
+pub fn exr_channels(path: &std::path::Path) -> Vec<(String, Vec<u32>)> {
+    let img = exr::prelude::read_all_flat_layers_from_file(path).expect("the EXR reads back");
+    img.layer_data[0]
+        .channel_data
+        .list
+        .iter()
+        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().map(f32::to_bits).collect()))
+        .collect()
+}
