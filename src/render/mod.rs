@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 pub mod aov;
 pub mod edges;
 pub mod film;
+pub mod lpe;
 pub use edges::EdgeMask;
 pub use film::{Film, FixedRgb, Region};
 
