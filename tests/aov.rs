@@ -198,6 +198,11 @@ fn the_exr_holds_layers_and_metadata() {
     assert_eq!(attribute(&img, "relight/strategy").as_deref(), Some("mis-normal"));
     assert_eq!(attribute(&img, "relight/background").as_deref(), Some("transparent"));
     assert!(attribute(&img, "relight/render_seconds").is_some());
+    // The camera actually used, whatever chose it: the demo's glTF camera here.
+    let eye = attribute(&img, "relight/camera_eye").expect("the camera's position");
+    assert_eq!(eye.split(',').filter(|c| c.parse::<f32>().is_ok()).count(), 3, "{eye}");
+    let fov: f32 = attribute(&img, "relight/camera_yfov_degrees").unwrap().parse().unwrap();
+    assert!(fov > 1.0 && fov < 179.0, "{fov}");
     let samples = |img: &exr::prelude::FlatImage, name: &str| -> Vec<f32> {
         let c = img.layer_data[0].channel_data.list.iter().find(|c| c.name.to_string() == name).unwrap();
         c.sample_data.values_as_f32().collect()

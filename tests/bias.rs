@@ -113,6 +113,67 @@ fn the_core_brdf_matches_the_published_formulas() {
     }
 }
 
+/// The clearcoat layering of KHR_materials_clearcoat as relight documents it (`bsdf/coat.rs`),
+/// written out here from the published pieces: the core BRDF above (`gltf_brdf`) seen through
+/// the coat, `base · (1 − c·F)` with `F` the larger of Schlick's terms (f0 0.04) of the two
+/// directions, plus the coat's own GGX lobe `c · F(v·h) · D · V` of α = clearcoatRoughness².
+fn coated_brdf(base: [f64; 3], c: f64, coat_roughness: f64, v: [f64; 3], l: [f64; 3]) -> [f64; 3] {
+    let schlick = |x: f64| 0.04 + 0.96 * (1.0 - x.abs()).powi(5);
+    let through = 1.0 - c * schlick(v[2]).max(schlick(l[2]));
+    let hv = [v[0] + l[0], v[1] + l[1], v[2] + l[2]];
+    let len = (hv[0] * hv[0] + hv[1] * hv[1] + hv[2] * hv[2]).sqrt();
+    let h = hv.map(|x| x / len);
+    let (nv, nl, nh) = (v[2], l[2], h[2]);
+    let a2 = (coat_roughness * coat_roughness).powi(2);
+    let d = a2 / (PI * (nh * nh * (a2 - 1.0) + 1.0).powi(2));
+    let vis = 0.5 / (nl * (nv * nv * (1.0 - a2) + a2).sqrt() + nv * (nl * nl * (1.0 - a2) + a2).sqrt());
+    let coat = c * schlick(v[0] * h[0] + v[1] * h[1] + v[2] * h[2]) * d * vis;
+    base.map(|b| b * through + coat)
+}
+
+/// relight's clearcoat over dielectric and metal bases has the directional albedo of the
+/// formula above to 0.5%, from 0 to 78 degrees, and agrees with it pointwise to 1e-3 relative;
+/// a coat 1.5 times as strong is told apart. (The furnace test's floor of 0.6 would pass a
+/// coat 1.5 times too dark.)
+#[test]
+fn the_clearcoat_layer_matches_its_formula() {
+    use relight::bsdf::Layers;
+    let c = [0.9, 0.6, 0.3];
+    for (metallic, roughness, coat, coat_roughness) in [(0.0, 0.8, 1.0, 0.2), (0.0, 0.4, 0.6, 0.5), (1.0, 0.5, 1.0, 0.3)] {
+        let l = Layers { clearcoat: coat as f32, clearcoat_roughness: coat_roughness as f32, ..Layers::default() };
+        let bsdf = Bsdf::new(Vec3::new(0.9, 0.6, 0.3), metallic as f32, roughness as f32, 1.0, Vec3::ONE, 1.5)
+            .with_layers(&l, Vec3::ONE);
+        let reference = |v: [f64; 3], w: [f64; 3], k: f64| {
+            coated_brdf(gltf_brdf(c, metallic, roughness, v, w), k * coat, coat_roughness, v, w)
+        };
+        for cos_v in [1.0f64, 0.7, 0.4, 0.2] {
+            let v = [(1.0 - cos_v * cos_v).sqrt(), 0.0, cos_v];
+            let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
+            let mut worst = 0.0f64;
+            let ours = albedo(512, |w| {
+                let f = bsdf.eval(vv, Vec3::new(w[0] as f32, w[1] as f32, w[2] as f32));
+                let want = reference(v, w, 1.0);
+                for k in 0..3 {
+                    if want[k] > 1e-3 {
+                        worst = worst.max((f[k] as f64 / want[k] - 1.0).abs());
+                    }
+                }
+                [f.x as f64, f.y as f64, f.z as f64]
+            });
+            let theirs = albedo(512, |w| reference(v, w, 1.0));
+            let what = format!("metallic {metallic}, roughness {roughness}, coat {coat} r={coat_roughness}, cos {cos_v}");
+            for k in 0..3 {
+                assert!((ours[k] / theirs[k] - 1.0).abs() < 5e-3, "{what}, channel {k}: {} vs {}", ours[k], theirs[k]);
+            }
+            assert!(worst < 1e-3, "{what}: pointwise {worst}");
+            if cos_v == 0.7 {
+                let stronger = albedo(512, |w| reference(v, w, 1.5));
+                assert!((ours[0] / stronger[0] - 1.0).abs() > 5e-3, "{what}: a 1.5× coat passes");
+            }
+        }
+    }
+}
+
 /// A closed sphere of inward-looking emissive Lambertian walls: every wall point has radiance
 /// `L = Le + ρ·L`, so `L = Le / (1 − ρ)` everywhere, at any depth, with Russian roulette on.
 fn closed_sphere(rho: f32, le: f32) -> Scene {
@@ -297,6 +358,70 @@ fn area_lights_are_chosen_by_power_and_sampled_by_area() {
     let mean = sum / n as f64;
     let se = ((sum2 / n as f64 - mean * mean) / n as f64).sqrt();
     assert!((mean - exact).abs() < 6.0 * se.max(1e-9 * exact), "∫ Le dA: {mean} ± {se}, exact {exact}");
+}
+
+/// The cell of barycentrics `(b1, b2)` among the `n²` congruent triangles that cut a triangle
+/// into an `n × n` grid: `(i, j)` = floor of `n·b1`, `n·b2`, and whether the point is in the
+/// upright or the inverted triangle of that square. Every cell has the same area.
+fn triangle_cell(b1: f32, b2: f32, n: usize) -> usize {
+    let (x, y) = (b1.clamp(0.0, 1.0) * n as f32, b2.clamp(0.0, 1.0) * n as f32);
+    let (i, j) = ((x as usize).min(n - 1), (y as usize).min(n - 1));
+    let inverted = (x - i as f32) + (y - j as f32) > 1.0;
+    // Upright cells have i + j ≤ n − 1, inverted ones i + j ≤ n − 2: index both in one list.
+    (2 * (i * n + j) + inverted as usize).min(2 * n * n - 1)
+}
+
+/// Points on an area light are uniform over its triangle: a χ² over the 144 congruent cells of
+/// a skewed triangle at the suite's level, with the sample's point at its barycentrics; the
+/// naive warp `(u, (1 − u)·v)`, which crowds vertex 2, fails the same test.
+#[test]
+fn points_on_an_area_light_are_uniform_over_the_triangle() {
+    use relight::sampling::chi2::{chi2_discrete, SIGNIFICANCE};
+    use relight::sampling::rng::Rng;
+    let mut s = Scene::default();
+    s.materials.push(Material { emissive: Vec3::ONE, ..lambert(0.5) });
+    let v = [Vec3::ZERO, Vec3::new(3.0, 0.0, 0.5), Vec3::new(1.0, 0.0, 2.0)];
+    let mesh = relight::scene::demo::MeshData {
+        pos: v.to_vec(),
+        nrm: vec![Vec3::Y; 3],
+        uv: vec![glam::Vec2::ZERO; 3],
+        idx: vec![0, 2, 1],
+    };
+    mesh.add_to(&mut s, 0);
+    let area = relight::light::area::AreaLights::new(&s);
+    let n = 12;
+    // The cells of the grid that lie inside the triangle: n² of the 2n² indices.
+    let inside = |c: usize| {
+        let (ij, inverted) = (c / 2, c % 2 == 1);
+        let (i, j) = (ij / n, ij % n);
+        if inverted {
+            i + j + 2 <= n
+        } else {
+            i + j < n
+        }
+    };
+    let probs: Vec<f64> = (0..2 * n * n).map(|c| if inside(c) { 1.0 / (n * n) as f64 } else { 0.0 }).collect();
+    let mut rng = Rng::new(17);
+    let samples = 100_000;
+    let mut counts = vec![0u64; 2 * n * n];
+    let p = s.mesh.positions(0);
+    for _ in 0..samples {
+        let smp = area.sample(&s, rng.next_f32(), rng.next_vec2()).expect("the light");
+        let (b1, b2) = (smp.uv.x, smp.uv.y);
+        let at = p[0] * (1.0 - b1 - b2) + p[1] * b1 + p[2] * b2;
+        assert!((at - smp.p).length() < 1e-5, "the point is not at its barycentrics");
+        counts[triangle_cell(b1, b2, n)] += 1;
+    }
+    let r = chi2_discrete(&counts, &probs);
+    assert!(r.p_value > SIGNIFICANCE, "points on the triangle: {r:?}");
+    // The negative control.
+    let mut wrong = vec![0u64; 2 * n * n];
+    for _ in 0..samples {
+        let u = rng.next_vec2();
+        wrong[triangle_cell(u.x, (1.0 - u.x) * u.y, n)] += 1;
+    }
+    let r = chi2_discrete(&wrong, &probs);
+    assert!(r.p_value < SIGNIFICANCE, "the naive warp passed: {r:?}");
 }
 
 /// `scene`'s triangles (positions only, one vertex per corner) as a glTF document with one

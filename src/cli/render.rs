@@ -750,10 +750,12 @@ impl Job<'_> {
             return Ok(relight::render::checkpoint::save(&frame.output, &self.accumulation(film, key))?);
         }
         let a = self.a;
+        let mut metadata = super::metadata(key, film.spp as u64, time);
+        metadata.extend(camera_metadata(&frame.cam));
         let opts = OutputOptions {
             write: WriteOptions { exposure: a.display.exposure, tonemap: a.display.tonemap, ..Default::default() },
             half: a.exr_half,
-            metadata: super::metadata(key, film.spp as u64, time),
+            metadata,
         };
         Ok(write_output(&frame.output, &Output::of_film(film), &opts)?)
     }
@@ -793,6 +795,23 @@ impl Job<'_> {
             note!("warning: {} samples with NaN or infinite radiance were dropped", res.dropped);
         }
     }
+}
+
+/// The camera a frame was rendered with, as OpenEXR header attributes: its position, view
+/// axis and up vector in world space (glTF's: metres, +Y up) and its vertical field of view
+/// in degrees (or the orthographic half height, metres), whatever flags or glTF camera chose it.
+fn camera_metadata(cam: &Camera) -> Vec<(String, String)> {
+    let v = |v: Vec3| format!("{},{},{}", v.x, v.y, v.z);
+    let mut out = vec![
+        ("relight/camera_eye".to_string(), v(cam.eye)),
+        ("relight/camera_forward".to_string(), v(cam.forward)),
+        ("relight/camera_up".to_string(), v(cam.up)),
+    ];
+    match cam.ortho {
+        None => out.push(("relight/camera_yfov_degrees".into(), format!("{}", cam.yfov.to_degrees()))),
+        Some((_, ymag)) => out.push(("relight/camera_ortho_ymag".into(), format!("{ymag}"))),
+    }
+    out
 }
 
 /// The renderer's options for `a` at `size`, `spp` samples per pixel in the film.

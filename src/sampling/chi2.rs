@@ -10,15 +10,15 @@ use std::f64::consts::PI;
 /// The chance that any of the suite's chi-square tests of a correct sampler fails: 1%.
 pub const FAMILY_SIGNIFICANCE: f64 = 0.01;
 
-/// The chi-square tests of samplers the suite runs, at most (counted: 169, negative controls
+/// The chi-square tests of samplers the suite runs, at most (counted: 171, negative controls
 /// included, most of them in loops over parameters).
-pub const SUITE_TESTS: u32 = 170;
+pub const SUITE_TESTS: u32 = 171;
 
 /// The level each test uses: a sampler passes when p > this. Šidák's correction of
-/// [`FAMILY_SIGNIFICANCE`] over [`SUITE_TESTS`] independent tests, `1 − (1 − 0.01)^(1/170)` =
-/// 5.91e-5, so that the whole suite false-alarms with probability 1% (as Mitsuba 3's tests
+/// [`FAMILY_SIGNIFICANCE`] over [`SUITE_TESTS`] independent tests, `1 − (1 − 0.01)^(1/171)` =
+/// 5.88e-5, so that the whole suite false-alarms with probability 1% (as Mitsuba 3's tests
 /// correct theirs), not each test.
-pub const SIGNIFICANCE: f64 = 5.9118e-5;
+pub const SIGNIFICANCE: f64 = 5.8772e-5;
 
 /// The outcome of a chi-square test.
 #[derive(Clone, Debug)]
