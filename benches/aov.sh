@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The cost of the data passes: instructions per sample (valgrind's callgrind, repeatable
-# whatever else the machine runs) of the built-in demo with and without --aov all, from the
-# difference between two sample counts, so that loading and writing cancel out.
+# The cost of the passes: instructions per sample (valgrind's callgrind, repeatable whatever
+# else the machine runs) of the built-in demo without passes, with the data passes and with
+# --aov all, from the difference between two sample counts, so that loading and writing
+# cancel out.
 #
-#   bash benches/aov.sh [SIZE]        # default 96x54; about 2 minutes
+#   bash benches/aov.sh [SIZE]        # default 96x54; about 3 minutes
 set -euo pipefail
 cd "$(dirname "$0")/.."
 size=${1:-96x54}
@@ -17,7 +18,9 @@ count() {
     sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
 }
 base=$(($(count 12) - $(count 4)))
-aov=$(($(count 12 --aov all) - $(count 4 --aov all)))
-echo "| size | instructions per 8 spp, beauty | with --aov all | ratio |"
-echo "|---|---|---|---|"
-awk -v s="$size" -v b="$base" -v a="$aov" 'BEGIN { printf "| %s | %.1f M | %.1f M | %.3f |\n", s, b / 1e6, a / 1e6, a / b }'
+data=$(($(count 12 --aov albedo,normal,position,depth,alpha) - $(count 4 --aov albedo,normal,position,depth,alpha)))
+all=$(($(count 12 --aov all) - $(count 4 --aov all)))
+echo "| size | instructions per 8 spp, beauty | data passes | ratio | --aov all (data and 7 light passes) | ratio |"
+echo "|---|---|---|---|---|---|"
+awk -v s="$size" -v b="$base" -v d="$data" -v a="$all" \
+  'BEGIN { printf "| %s | %.1f M | %.1f M | %.3f | %.1f M | %.3f |\n", s, b / 1e6, d / 1e6, d / b, a / 1e6, a / b }'

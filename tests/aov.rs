@@ -170,7 +170,7 @@ fn the_exr_holds_layers_and_metadata() {
         let r = relight(&args);
         assert_eq!(r.0, 0, "{}", r.2);
     };
-    with(&["--aov", "all", "--background", "transparent"], &full);
+    with(&["--aov", "albedo,normal,position,depth,alpha", "--background", "transparent"], &full);
     with(&["--background", "transparent"], &plain);
     let img = read_exr(&full);
     let mut names = channels(&img);
@@ -211,6 +211,14 @@ fn the_exr_holds_layers_and_metadata() {
     for c in ["R", "G", "B", "A"] {
         assert_eq!(samples(&img, c), samples(&plain_img, c), "channel {c}");
     }
+    // The light-path passes too take no random number: the beauty of `--aov all` is the same.
+    let every = dir.path().join("every.exr");
+    with(&["--aov", "all", "--background", "transparent"], &every);
+    let every = read_exr(&every);
+    for c in ["R", "G", "B", "A"] {
+        assert_eq!(samples(&every, c), samples(&plain_img, c), "channel {c} with the light-path passes");
+    }
+    assert_eq!(channels(&every).len(), want.len() + 3 * relight::render::lpe::BUILT_IN.len());
     assert_eq!(samples(&img, "A"), samples(&img, "alpha.A"));
     // The demo's camera sees sky at the top left and the floor at the bottom centre.
     let a = samples(&img, "A");
@@ -257,8 +265,18 @@ fn a_png_over_a_transparent_background_has_alpha() {
 fn shards_with_passes_merge_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let base =
-        ["render", "--size", "20x12", "--spp", "4", "--quiet", "--aov", "albedo,depth", "--background", "transparent"];
+    let base = [
+        "render",
+        "--size",
+        "20x12",
+        "--spp",
+        "4",
+        "--quiet",
+        "--aov",
+        "albedo,depth,diffuse_direct,caustic=LS+DE",
+        "--background",
+        "transparent",
+    ];
     let run = |extra: &[&str]| {
         let mut args = base.to_vec();
         args.extend_from_slice(extra);
@@ -282,7 +300,11 @@ fn shards_with_passes_merge_bit_for_bit() {
             a.name
         );
     }
-    assert_eq!(attribute(&merged, "relight/aovs").as_deref(), Some("[\"albedo\",\"depth\"]"));
+    assert_eq!(
+        attribute(&merged, "relight/aovs").as_deref(),
+        Some("[\"albedo\",\"depth\",\"diffuse_direct=LRDE\",\"caustic=LS+DE\"]")
+    );
+    assert!(channels(&merged).iter().any(|c| c == "caustic.G"));
 }
 
 /// Bad requests fail before any rendering, naming the problem.
@@ -451,4 +473,99 @@ fn previews_appear_while_rendering() {
     assert_eq!(channels.len(), 4);
     let (code, err) = ready.signal_and_wait("INT");
     assert_eq!(code, Some(130), "the render was still going when the preview appeared: {err}");
+}
+
+/// The channels of an EXR written by the binary, by name, as f32.
+fn exr_floats(path: &std::path::Path) -> std::collections::HashMap<String, Vec<f32>> {
+    exr_channels(path).into_iter().map(|(n, bits)| (n, bits.into_iter().map(f32::from_bits).collect())).collect()
+}
+
+/// The built-in light-path passes add up to the beauty, pixel by pixel and channel by channel,
+/// to f32 rounding (the passes are means of separate exact sums: a few units in the last place
+/// of the largest term), on the demo (area light, polished metal, caustic photons) and on the
+/// materials scene (glass, clearcoat, sheen); and each takes a real share.
+#[test]
+fn built_in_light_passes_add_up_to_the_beauty() {
+    let dir = tempfile::tempdir().unwrap();
+    let materials = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/materials.glb");
+    for (k, scene) in [None, Some(materials)].into_iter().enumerate() {
+        let out = dir.path().join(format!("p{k}.exr"));
+        let mut args =
+            vec!["render", "--size", "40x24", "--spp", "4", "--quiet", "--aov", "all", "-o", out.to_str().unwrap()];
+        args.extend(scene);
+        let r = relight(&args);
+        assert_eq!(r.0, 0, "{}", r.2);
+        let ch = exr_floats(&out);
+        let passes: Vec<&str> = relight::render::lpe::BUILT_IN.iter().map(|(n, _)| *n).collect();
+        let mut share = vec![0.0f64; passes.len()];
+        for (c, name) in ["R", "G", "B"].iter().enumerate() {
+            let beauty = &ch[*name];
+            for (i, &b) in beauty.iter().enumerate() {
+                let parts: Vec<f32> = passes.iter().map(|p| ch[&format!("{p}.{name}")][i]).collect();
+                let sum: f32 = parts.iter().sum();
+                let scale: f32 = b.abs() + parts.iter().map(|x| x.abs()).sum::<f32>();
+                assert!(
+                    (sum - b).abs() <= 1e-5 * scale.max(1e-3),
+                    "scene {k}, pixel {i}, {name}: {sum} vs {b} ({parts:?})"
+                );
+                for (s, p) in share.iter_mut().zip(&parts) {
+                    *s += *p as f64;
+                }
+                let _ = c;
+            }
+        }
+        // Every pass but emission (only the demo has an emitter in view) carries light.
+        for (p, s) in passes.iter().zip(&share) {
+            if *p != "emission" && *p != "transmission" {
+                assert!(*s > 0.0, "scene {k}: pass {p} is empty");
+            }
+        }
+        if k == 1 {
+            assert!(
+                share[passes.iter().position(|p| *p == "transmission").unwrap()] > 0.0,
+                "no transmission through the glass"
+            );
+        }
+    }
+}
+
+/// Expressions pick the paths they name: on the demo, caustics `LS+DE` (the photons' sun
+/// glints off the polished spheres) are nonzero somewhere and no larger than the beauty, and
+/// where the camera sees the sky the environment pass is the beauty.
+#[test]
+fn expressions_pick_their_paths() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.exr");
+    let r = relight(&[
+        "render",
+        "--size",
+        "48x27",
+        "--spp",
+        "4",
+        "--quiet",
+        "--aov",
+        "caustic=LS+DE,environment,sky=LenvE",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.0, 0, "{}", r.2);
+    let ch = exr_floats(&out);
+    let (beauty, caustic) = (&ch["G"], &ch["caustic.G"]);
+    assert!(caustic.iter().any(|&c| c > 0.0), "no caustic");
+    assert!(caustic.iter().zip(beauty).all(|(c, b)| *c <= b * (1.0 + 1e-5) + 1e-6));
+    // The top-left pixel sees the sky only.
+    assert_eq!((ch["environment.G"][0], ch["sky.G"][0]), (beauty[0], beauty[0]));
+}
+
+/// A bad expression or pass name fails before any work, naming the character or the name.
+#[test]
+fn bad_light_path_expressions_are_clear_errors() {
+    let r = relight(&["render", "--aov", "caustic=LS+DX", "-o", "x.exr"]);
+    assert_clean_error(&r, "at character 5: unknown event 'X'");
+    let r = relight(&["render", "--aov", "albedo=LDE", "-o", "x.exr"]);
+    assert_clean_error(&r, "not a built-in pass's");
+    let r = relight(&["render", "--aov", "a=L(DE", "-o", "x.exr"]);
+    assert_clean_error(&r, "is not closed");
+    let r = relight(&["render", "--aov", "diffuse_direct", "-o", "x.png"]);
+    assert_clean_error(&r, "give an .exr output");
 }

@@ -139,7 +139,9 @@ fn coated_brdf(base: [f64; 3], c: f64, coat_roughness: f64, v: [f64; 3], l: [f64
 fn the_clearcoat_layer_matches_its_formula() {
     use relight::bsdf::Layers;
     let c = [0.9, 0.6, 0.3];
-    for (metallic, roughness, coat, coat_roughness) in [(0.0, 0.8, 1.0, 0.2), (0.0, 0.4, 0.6, 0.5), (1.0, 0.5, 1.0, 0.3)] {
+    for (metallic, roughness, coat, coat_roughness) in
+        [(0.0, 0.8, 1.0, 0.2), (0.0, 0.4, 0.6, 0.5), (1.0, 0.5, 1.0, 0.3)]
+    {
         let l = Layers { clearcoat: coat as f32, clearcoat_roughness: coat_roughness as f32, ..Layers::default() };
         let bsdf = Bsdf::new(Vec3::new(0.9, 0.6, 0.3), metallic as f32, roughness as f32, 1.0, Vec3::ONE, 1.5)
             .with_layers(&l, Vec3::ONE);
@@ -161,7 +163,8 @@ fn the_clearcoat_layer_matches_its_formula() {
                 [f.x as f64, f.y as f64, f.z as f64]
             });
             let theirs = albedo(512, |w| reference(v, w, 1.0));
-            let what = format!("metallic {metallic}, roughness {roughness}, coat {coat} r={coat_roughness}, cos {cos_v}");
+            let what =
+                format!("metallic {metallic}, roughness {roughness}, coat {coat} r={coat_roughness}, cos {cos_v}");
             for k in 0..3 {
                 assert!((ours[k] / theirs[k] - 1.0).abs() < 5e-3, "{what}, channel {k}: {} vs {}", ours[k], theirs[k]);
             }

@@ -60,7 +60,7 @@ fn sealed(r: &mut Recipe) -> Vec<u8> {
             }))
         })
         .collect();
-    let film = Film { width: w as usize, height: h as usize, region, sum, layout, spp, first_sample: first };
+    let film = Film { width: w as usize, height: h as usize, region, sum, layout, light: Default::default(), spp, first_sample: first };
     let key = String::from_utf8_lossy(&[0; 8].map(|_| r.byte())).into_owned();
     let mut b = checkpoint::to_bytes(&Accumulation { film, key, shard, spp_total });
     // Sometimes cut or grow the file and seal it again.

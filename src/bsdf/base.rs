@@ -145,6 +145,23 @@ impl Bsdf {
         (1.0 - self.metallic) * diel + self.metallic * metal
     }
 
+    /// [`Self::eval_core`] and the diffuse lobe's part of it ([`Self::eval_diffuse`]) from one
+    /// evaluation of the shared terms; the first is [`Self::eval_core`]'s value to the bit.
+    #[inline]
+    pub(super) fn eval_core_split(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+        if wo.z <= 0.0 || wi.z <= 0.0 {
+            return (Vec3::ZERO, Vec3::ZERO);
+        }
+        if self.only_diffuse() {
+            let f = self.base * FRAC_1_PI;
+            return (f, f);
+        }
+        let (fd, fm, dv) = self.core_terms(wo, wi);
+        let diel = self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)) + self.specular * fd * dv;
+        let f = (1.0 - self.metallic) * diel + self.metallic * (fm * dv);
+        (f, (1.0 - self.metallic) * self.base * FRAC_1_PI * (1.0 - self.specular * max3(fd)))
+    }
+
     /// The core BRDF without its GGX part (both directions above): the diffuse lobe
     /// `(1 − m)·(base/π)·(1 − s·max F_d)`, [`Self::eval`] minus [`Self::eval_glossy`] in one
     /// evaluation.

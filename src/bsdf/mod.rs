@@ -333,6 +333,54 @@ impl Bsdf {
         Some(BsdfSample { wi, f: self.eval(wo, wi), pdf })
     }
 
+    /// The diffuse lobe's share of [`Self::eval`] (seen through the layers above it): what
+    /// light-path expressions call a `D` event, the rest being glossy (`G`) or specular (`S`)
+    /// by [`Self::is_sharp`]. Zero where `wi` is below the surface.
+    pub fn diffuse_part(&self, wo: Vec3, wi: Vec3) -> Vec3 {
+        let Some(l) = &self.layers else { return self.eval_diffuse(wo, wi) };
+        if wo.z <= 0.0 || wi.z <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let fd = (wo + wi).normalize().dot(wo).clamp(0.0, 1.0);
+        let schlick = self.f0 + (Vec3::ONE - self.f0) * (1.0 - fd).powi(5);
+        let diffuse = (1.0 - self.metallic)
+            * (1.0 - l.glass.weight)
+            * self.base
+            * FRAC_1_PI
+            * (1.0 - self.specular * schlick.max_element());
+        // Each layer is `below · attenuation + its own lobe`: linear in `below`, so the
+        // diffuse share through it is the layer over the diffuse part minus the layer over
+        // nothing.
+        let (mut f, mut own) = (diffuse, Vec3::ZERO);
+        if l.sheen.max > 0.0 {
+            f = l.sheen.eval_over(f, wo, wi, true);
+            own = l.sheen.eval_over(own, wo, wi, true);
+        }
+        if l.coat.weight > 0.0 {
+            f = l.coat.eval_over(f, wo, wi, true);
+            own = l.coat.eval_over(own, wo, wi, true);
+        }
+        (f - own).max(Vec3::ZERO)
+    }
+
+    /// [`Self::eval`] (to the bit) and [`Self::diffuse_part`] together, from one evaluation of
+    /// the core's terms.
+    #[inline]
+    pub fn eval_split(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+        match &self.layers {
+            None => self.eval_core_split(wo, wi),
+            Some(_) => (self.eval(wo, wi), self.diffuse_part(wo, wi)),
+        }
+    }
+
+    /// Whether the non-diffuse lobes count as specular (`S`) rather than glossy (`G`) for
+    /// light-path expressions: GGX α below [`CAUSTIC_ALPHA`] (roughness 0.32), the threshold
+    /// of the caustics and of the data passes' sharp chains.
+    #[inline]
+    pub fn is_sharp(&self) -> bool {
+        self.alpha < CAUSTIC_ALPHA
+    }
+
     /// The layered BSDF: the base (core BRDF and dielectric interface), then sheen, then
     /// the coat, each layer over the ones below.
     fn eval_layered(&self, l: &LayerData, wo: Vec3, wi: Vec3) -> Vec3 {

@@ -64,13 +64,19 @@ pub struct RenderArgs {
     /// The image does not depend on it.
     #[arg(allow_negative_numbers = true, long, value_name = "N", help_heading = heading::OUTPUT)]
     pub threads: Option<usize>,
-    /// Also write data pass NAME as a layer of the EXR output (repeatable, or comma-separated).
+    /// Also write pass NAME or NAME=EXPRESSION as an EXR layer (repeatable, comma-separated).
     ///
-    /// albedo (base colour at the first hit past mirrors and clear glass, as denoisers take
-    /// it), normal (world-space shading normal there), position (world-space first hit),
-    /// depth (camera-space depth of the first hit; 1e10 where nothing is hit), alpha
-    /// (coverage), or all. Layers are named NAME.R/G/B, NAME.X/Y/Z, depth.Z and alpha.A;
-    /// the beauty is R, G, B, A.
+    /// Data passes: albedo (base colour at the first hit past mirrors and clear glass, as
+    /// denoisers take it), normal (world-space shading normal there), position (world-space
+    /// first hit), depth (camera-space depth of the first hit; 1e10 where nothing is hit),
+    /// alpha (coverage). Light passes, which add up to the beauty: diffuse_direct (LRDE),
+    /// diffuse_indirect (L.+RDE), glossy_direct (L(RG|RS)E), glossy_indirect (L.+(RG|RS)E),
+    /// transmission (L.*TE), emission (LareaE), environment (LenvE). NAME=EXPRESSION adds a
+    /// light-path expression of your own, read from the light to the eye, e.g.
+    /// caustic=LS+DE: events E, L (Lenv, Larea, Lpoint), D, G, S (R or T in front for
+    /// reflection or transmission; G and S split at GGX roughness 0.32) and '.' for any, with
+    /// the operators *, +, ?, | and parentheses. all: every data and light pass. Layers are
+    /// named NAME.R/G/B, NAME.X/Y/Z, depth.Z and alpha.A; the beauty is R, G, B, A.
     #[arg(long, value_name = "NAME", help_heading = heading::OUTPUT)]
     pub aov: Vec<String>,
     /// Write OpenEXR samples as half floats (half the size; 11 bits of precision).
@@ -235,11 +241,13 @@ impl RenderArgs {
         }
         let background = parse_background(&self.background)?;
         let passes = relight::render::aov::parse_passes(&self.aov)?;
-        let layout = relight::render::aov::Layout::new(&passes, self.background == "transparent");
+        let light = relight::render::aov::LightSet::new(&passes.light)?;
+        let layout = relight::render::aov::Layout::new(&passes.data, self.background == "transparent")
+            .with_light(light.lpes.len());
         let tasks = self.tasks(size)?;
         self.check_outputs(&tasks, layout)?;
         check_film_memory((tasks.region.width(), tasks.region.height()), layout, limits)?;
-        Ok(Checked { size, background, tasks, passes, layout })
+        Ok(Checked { size, background, tasks, passes, layout, light })
     }
 
     /// The shard, region and frames asked for, checked against each other.
@@ -334,8 +342,9 @@ pub(crate) struct Checked {
     size: (usize, usize),
     background: Background,
     tasks: super::tasks::Tasks,
-    passes: Vec<relight::render::aov::DataPass>,
+    passes: relight::render::aov::Requested,
     layout: relight::render::aov::Layout,
+    light: relight::render::aov::LightSet,
 }
 
 /// Bytes per pixel the film and its outputs take besides each layer's sums: the edge mask and
@@ -662,7 +671,8 @@ impl Job<'_> {
     fn starting_film(&self, frame: &Frame, key: &str, first_sample: u32) -> Result<relight::render::Film> {
         let (a, tasks) = (self.a, &self.checked.tasks);
         let (w, h) = self.checked.size;
-        let empty = relight::render::Film::of_region(w, h, tasks.region, first_sample).with_layout(self.checked.layout);
+        let empty = relight::render::Film::of_region(w, h, tasks.region, first_sample)
+            .with_passes(self.checked.layout, self.checked.light.clone());
         let Some(p) = &frame.resume else { return Ok(empty) };
         let acc = relight::render::checkpoint::load(p)?;
         if acc.key != key {
@@ -839,12 +849,8 @@ fn render_options(a: &RenderArgs, (w, h): (usize, usize), spp: u32) -> RenderOpt
 
 /// Everything that changes the image of `frame`: a checkpoint resumes, and `relight merge`
 /// puts together, only parts of the same key.
-fn render_key(
-    a: &RenderArgs,
-    frame: &Frame,
-    size: (usize, usize),
-    passes: &[relight::render::aov::DataPass],
-) -> String {
+fn render_key(a: &RenderArgs, frame: &Frame, size: (usize, usize), passes: &relight::render::aov::Requested) -> String {
+    let aovs = passes.key_entries();
     relight::render::checkpoint::RenderKey {
         scene: a.input.scene.as_deref(),
         probe: a.input.probe.as_deref(),
@@ -865,7 +871,7 @@ fn render_key(
         split_edges: !a.uniform_split,
         photons: a.photons,
         fork: a.fork.unwrap_or(a.split),
-        aovs: passes,
+        aovs: &aovs,
     }
     .to_key_string()
 }

@@ -260,7 +260,7 @@ impl World {
                     let mut rng =
                         Sampler::new(crate::sampling::sobol::SamplerKind::Random, seed ^ 0x7068_6f74, j as u64, 0);
                     let mut hit = 0;
-                    self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _| hit = 1);
+                    self.trace_photon(&casters, cam, 1.0, &mut rng, |_, _, _| hit = 1);
                     hit
                 })
                 .sum::<u32>();
@@ -279,15 +279,17 @@ impl World {
         st.photons > 0.0 && self.casters.is_some() && st.max_depth >= 3 && !self.env.is_black() && cam.is_perspective()
     }
 
-    /// Traces one photon with the numbers of `rng` and calls `splat(film point, estimate)` if
-    /// it reaches the camera, the estimate as in the module's formula without the `1/M`.
-    /// Returns the rays traced.
+    /// Traces one photon with the numbers of `rng` and calls `splat(film point, estimate,
+    /// diffuse share)` if it reaches the camera, the estimate as in the module's formula
+    /// without the `1/M`, the share (per channel) the receiver's diffuse lobe carries of it
+    /// (for the light-path passes: the path is `L S D E` for that share, `L S G E` for the
+    /// rest). Returns the rays traced.
     pub(crate) fn caustic_photon(
         &self,
         cam: &CameraRays,
         pixels: f32,
         rng: &mut Sampler,
-        splat: impl FnMut(Vec2, Vec3),
+        splat: impl FnMut(Vec2, Vec3, Vec3),
     ) -> u64 {
         match &self.casters {
             Some(c) => self.trace_photon(c, cam, pixels, rng, splat),
@@ -302,7 +304,7 @@ impl World {
         cam: &CameraRays,
         pixels: f32,
         rng: &mut Sampler,
-        mut splat: impl FnMut(Vec2, Vec3),
+        mut splat: impl FnMut(Vec2, Vec3, Vec3),
     ) -> u64 {
         let accept = |t: u32, u: f32, v: f32| self.accept(t, u, v);
         // 1. The direction towards the light.
@@ -393,7 +395,9 @@ impl World {
         let at_x1 = wi1.z / to_x2.dot(x1.ng);
         let value = beta * f1 * (at_x1 * cos_eye * importance * pixels / dist2);
         if value.is_finite() {
-            splat(film, value);
+            let fd = x1.bsdf.diffuse_part(wo1, wi1);
+            let share = |d: f32, f: f32| if f > 0.0 { (d / f).clamp(0.0, 1.0) } else { 0.0 };
+            splat(film, value, Vec3::new(share(fd.x, f1.x), share(fd.y, f1.y), share(fd.z, f1.z)));
         }
         rays
     }

@@ -2,9 +2,11 @@
 //! punctual lights, the distribution light sampling draws from at a surface, and the MIS
 //! weights of every strategy in one place ([`mis_weight`]).
 
+use super::observe::{add_split, Lobes, Observer};
 use super::shading::{transmittance, Surface};
 use super::{Strategy, World};
 use crate::light::{EnvSample, Facing};
+use crate::render::lpe::Event;
 use crate::sampling::power_heuristic;
 use crate::sampling::sobol::Sampler;
 use crate::sampling::warp::{cosine_hemisphere, uniform_hemisphere, UNIFORM_HEMISPHERE_PDF};
@@ -89,6 +91,42 @@ pub(super) struct LightNumbers {
     pub env: Option<Option<EnvSample>>,
 }
 
+/// A light sample's contribution, with what the light-path passes need of it.
+#[derive(Clone, Copy)]
+pub(super) struct Lit {
+    pub c: Vec3,
+    /// The light: `Lenv` or `Larea`.
+    pub light: Event,
+    /// The BSDF value split by lobe (only when asked for; else zero).
+    pub lobes: Lobes,
+}
+
+impl Lit {
+    const NONE: Lit = Lit { c: Vec3::ZERO, light: Event::Lenv, lobes: Lobes::ZERO };
+
+    /// Contribution `c` of `light` through `f` (whose diffuse part is `fd`) at `sf`, towards
+    /// `wi_l`, split by lobe when `O` takes labels.
+    #[inline(always)]
+    fn new<O: Observer>(c: Vec3, light: Event, sf: &Surface, wi_l: Vec3, f: Vec3, fd: Vec3) -> Lit {
+        let lobes = if O::LABELS {
+            Lobes { f, diffuse: fd, other: super::observe::other_lobes(&sf.bsdf, wi_l.z < 0.0) }
+        } else {
+            Lobes::ZERO
+        };
+        Lit { c, light, lobes }
+    }
+}
+
+/// `bsdf`'s value at (`wo`, `wi`) and, when `O` takes labels, its diffuse part.
+#[inline(always)]
+fn eval<O: Observer>(bsdf: &crate::bsdf::Bsdf, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+    if O::LABELS {
+        bsdf.eval_split(wo, wi)
+    } else {
+        (bsdf.eval(wo, wi), Vec3::ZERO)
+    }
+}
+
 /// A sampled direction at a surface, in its shading frame.
 pub(super) struct DirectionSample {
     pub wi_l: Vec3,
@@ -145,7 +183,15 @@ impl World {
 
     /// Light from punctual lights (delta: only explicit sampling reaches them, in every
     /// strategy) reflected at `sf` towards local `wo_l`, `sigma` the medium on the `wo` side.
-    pub(super) fn punctual(&self, sf: &Surface, wo_l: Vec3, sigma: Vec3, rays: &mut u64) -> Vec3 {
+    pub(super) fn punctual<O: Observer>(
+        &self,
+        v: &Shading,
+        beta: Vec3,
+        rays: &mut u64,
+        labels: &O::Labels,
+        obs: &mut O,
+    ) -> Vec3 {
+        let (sf, wo_l, sigma) = (v.sf, v.wo_l, v.sigma);
         let mut sum = Vec3::ZERO;
         for pl in &self.scene.lights {
             let crate::light::punctual::Incident { wi, dist, li } = pl.incident(sf.p);
@@ -162,7 +208,11 @@ impl World {
             let tmax = if dist.is_finite() { dist * (1.0 - 1e-4) } else { f32::INFINITY };
             if !self.occluded(org, wi, tmax) {
                 let tr = transmittance(sf.medium_after(wi, sigma), dist);
-                sum += f * tr * wi_l.z.abs() * li;
+                let c = beta * f * tr * wi_l.z.abs() * li;
+                sum += c;
+                if O::LABELS {
+                    add_split(obs, labels, Event::Lpoint, c, Lobes::of(&sf.bsdf, wo_l, wi_l, f));
+                }
             }
         }
         sum
@@ -185,57 +235,63 @@ impl World {
     /// (the environment from distribution `facing`, or a point on an area light), weighted by
     /// MIS against BSDF sampling; `rays` counts the shadow ray.
     #[inline(always)]
-    pub(super) fn light_sample(
+    pub(super) fn light_sample<O: Observer>(
         &self,
         v: &Shading,
         beta: Vec3,
         facing: Facing,
         n: LightNumbers,
         rays: &mut u64,
-    ) -> Vec3 {
+    ) -> Lit {
         if n.u_sel < self.p_env {
             let s = match n.env {
                 Some(s) => s,
                 None => self.env.sample_facing(facing, n.u_sel / self.p_env, n.u),
             };
             match s {
-                Some(s) => self.env_light_sample(v, beta, s, rays),
-                None => Vec3::ZERO,
+                Some(s) => self.env_light_sample::<O>(v, beta, s, rays),
+                None => Lit::NONE,
             }
         } else {
-            self.area_light_sample(v, beta, (n.u_sel - self.p_env) / (1.0 - self.p_env), n.u, rays)
+            self.area_light_sample::<O>(v, beta, (n.u_sel - self.p_env) / (1.0 - self.p_env), n.u, rays)
         }
     }
 
     /// The environment sample `s` at `v`.
     #[inline(always)]
-    fn env_light_sample(&self, v: &Shading, beta: Vec3, s: EnvSample, rays: &mut u64) -> Vec3 {
+    fn env_light_sample<O: Observer>(&self, v: &Shading, beta: Vec3, s: EnvSample, rays: &mut u64) -> Lit {
         let sf = v.sf;
         let wi_l = sf.to_local(s.dir);
         if !sf.side_ok(s.dir, wi_l) {
-            return Vec3::ZERO;
+            return Lit::NONE;
         }
-        let f = if v.cut { sf.bsdf.eval_diffuse(v.wo_l, wi_l) } else { sf.bsdf.eval(v.wo_l, wi_l) };
+        let (f, fd) = if v.cut {
+            let f = sf.bsdf.eval_diffuse(v.wo_l, wi_l);
+            (f, f)
+        } else {
+            eval::<O>(&sf.bsdf, v.wo_l, wi_l)
+        };
         if f == Vec3::ZERO {
-            return Vec3::ZERO;
+            return Lit::NONE;
         }
         *rays += 1;
         let org = self.offset(sf.p, sf.ng, s.dir);
         if self.occluded(org, s.dir, f32::INFINITY) {
-            return Vec3::ZERO;
+            return Lit::NONE;
         }
         let pl = self.p_env * s.pdf;
         let w = mis_weight(v.strategy, Technique::Light, pl, sf.bsdf.pdf(v.wo_l, wi_l));
         let tr = transmittance(sf.medium_after(s.dir, v.sigma), f32::INFINITY);
-        beta * f * tr * wi_l.z.abs() * s.radiance * (w / pl)
+        let c = beta * f * tr * wi_l.z.abs() * s.radiance * (w / pl);
+        Lit::new::<O>(c, Event::Lenv, sf, wi_l, f, fd)
     }
 
     /// A point on an area light, chosen by numbers `u_sel` (rescaled to [0, 1)) and `u`, at `v`.
     #[inline(always)]
-    fn area_light_sample(&self, v: &Shading, beta: Vec3, u_sel: f32, u: Vec2, rays: &mut u64) -> Vec3 {
+    fn area_light_sample<O: Observer>(&self, v: &Shading, beta: Vec3, u_sel: f32, u: Vec2, rays: &mut u64) -> Lit {
         let sf = v.sf;
         let Some(s) = self.area.sample(&self.scene, u_sel, u) else {
-            return Vec3::ZERO;
+            return Lit::NONE;
         };
         let dvec = s.p - sf.p;
         let dist2 = dvec.length_squared();
@@ -245,28 +301,29 @@ impl World {
         let facing = cos_l > 0.0 || m.double_sided;
         let wi_l = sf.to_local(dir);
         if !(facing && sf.side_ok(dir, wi_l)) {
-            return Vec3::ZERO;
+            return Lit::NONE;
         }
         let mut le = m.emissive;
         if let Some(tx) = &m.emissive_tex {
             let vi = self.scene.mesh.tri(s.tri).v;
             le *= self.texture_at(vi, Vec3::new(1.0 - s.uv.x - s.uv.y, s.uv.x, s.uv.y), tx).truncate();
         }
-        let f = sf.bsdf.eval(v.wo_l, wi_l);
+        let (f, fd) = eval::<O>(&sf.bsdf, v.wo_l, wi_l);
         if f == Vec3::ZERO || le == Vec3::ZERO {
-            return Vec3::ZERO;
+            return Lit::NONE;
         }
         *rays += 1;
         let org = self.offset(sf.p, sf.ng, dir);
         let dist = dist2.sqrt();
         let tmax = dist * (1.0 - 1e-4) - self.eps;
         if self.occluded(org, dir, tmax) {
-            return Vec3::ZERO;
+            return Lit::NONE;
         }
         let pl = (1.0 - self.p_env) * s.pdf_area * dist2 / cos_l.abs();
         let w = mis_weight(v.strategy, Technique::Light, pl, sf.bsdf.pdf(v.wo_l, wi_l));
         let tr = transmittance(sf.medium_after(dir, v.sigma), dist);
-        beta * f * tr * wi_l.z.abs() * le * (w / pl)
+        let c = beta * f * tr * wi_l.z.abs() * le * (w / pl);
+        Lit::new::<O>(c, Event::Larea, sf, wi_l, f, fd)
     }
 
     /// Whether anything that counts blocks the segment from `org` along `dir` up to `tmax`.

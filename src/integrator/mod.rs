@@ -20,6 +20,7 @@
 pub mod caustics;
 mod data;
 mod direct;
+pub(crate) mod observe;
 mod path;
 mod shading;
 mod world;
@@ -215,7 +216,8 @@ mod tests {
                 let paths = 1 + i % MAX_STAGED as u32;
                 let start = path::PathStart { sf: &sf, wo: -d, wo_l };
                 let sum = |staged: bool, rays: &mut u64| {
-                    world.split_paths(&start, paths, |k| pixel.split(3, k, paths), &st, staged, rays)
+                    let mut out = path::Sink { rays, obs: &mut observe::Unobserved };
+                    world.split_paths(&start, paths, |k| pixel.split(3, k, paths), &st, staged, &mut out)
                 };
                 let (mut r1, mut r2) = (0, 0);
                 let (a, b) = (sum(true, &mut r1), sum(false, &mut r2));

@@ -2,10 +2,12 @@
 //! path vertex by vertex, with forks past sharp chains and Russian roulette.
 
 use super::direct::{mis_weight, FirstNee, LightNumbers, Shading, Technique, MAX_STAGED};
+use super::observe::{add_split, Lobes, Observer, Unobserved};
 use super::shading::{transmittance, Surface};
 use super::{Background, Settings, World};
 use crate::accel::Hit;
 use crate::light::Facing;
+use crate::render::lpe::Event;
 use crate::sampling::sobol::Sampler;
 use glam::{Vec2, Vec3};
 
@@ -14,6 +16,12 @@ pub(super) struct PathStart<'a> {
     pub sf: &'a Surface,
     pub wo: Vec3,
     pub wo_l: Vec3,
+}
+
+/// Where a path's rays are counted and what it tells its observer.
+pub(super) struct Sink<'a, O> {
+    pub rays: &'a mut u64,
+    pub obs: &'a mut O,
 }
 
 /// A camera ray's unit direction and its closest hit ([`World::camera_hit`]).
@@ -26,9 +34,11 @@ pub(crate) struct CameraRay {
 /// The state of a path between vertices: what the next vertex needs from the ones before. A
 /// fork keeps a copy for each of its paths to start from.
 #[derive(Clone)]
-struct PathState {
+struct PathState<L: Copy> {
     /// Throughput.
     beta: Vec3,
+    /// The labels of the events so far ([`super::observe`]).
+    labels: L,
     /// Pdf of the last BSDF sample (for MIS at the emitter it hits).
     prev_pdf: f32,
     /// The environment distribution light sampling used at the last vertex.
@@ -45,8 +55,8 @@ struct PathState {
 }
 
 /// The state of a path at the vertex where it forks ([`World::path_from`]).
-struct Fork {
-    state: PathState,
+struct Fork<L: Copy> {
+    state: PathState<L>,
     surface: Surface,
     rng: Sampler,
     /// The next of the fork's paths to start.
@@ -70,34 +80,43 @@ impl World {
         st: &Settings,
         rays: &mut u64,
     ) -> Vec3 {
-        self.li_seen(CameraRay { d, first }, paths, sampler, st, rays, |_| {})
+        self.li_seen(CameraRay { d, first }, paths, sampler, st, rays, &mut Unobserved)
     }
 
-    /// [`Self::li`], handing the first hit's surface to `seen` (for the data passes, which
-    /// then need no surface evaluation of their own).
+    /// [`Self::li`], telling `obs` what the path sees: the first hit's surface (for the data
+    /// passes, which then need no surface evaluation of their own) and each contribution with
+    /// its labels (for the light-path passes).
     #[inline]
-    pub(crate) fn li_seen(
+    pub(crate) fn li_seen<O: Observer>(
         &self,
         ray: CameraRay,
         paths: u32,
         sampler: impl Fn(u32) -> Sampler,
         st: &Settings,
         rays: &mut u64,
-        seen: impl FnOnce(&Surface),
+        obs: &mut O,
     ) -> Vec3 {
         let CameraRay { d, first } = ray;
         *rays += 1;
+        let eye = obs.eye();
         let Some(hit) = first else {
-            return match self.background {
+            let c = match self.background {
                 Background::Probe => self.env.radiance_smooth(d),
                 Background::Color(c) => c,
             };
+            if O::LABELS {
+                obs.add(&eye, Event::Lenv, c);
+            }
+            return c;
         };
         let wo = -d;
         let sf = self.surface(hit.tri, hit.uv, wo);
-        seen(&sf);
+        obs.first_hit(self, &sf, &ray);
         // Seen directly: light sampling never competes for it.
         let mut l = sf.emission;
+        if O::LABELS && l != Vec3::ZERO {
+            obs.add(&eye, Event::Larea, l);
+        }
         if st.max_depth <= 1 || sf.unlit {
             return l;
         }
@@ -106,23 +125,26 @@ impl World {
             return l;
         }
         // The camera is outside every volume.
-        l += self.punctual(&sf, wo_l, Vec3::ZERO, rays);
+        let v = Shading { sf: &sf, wo_l, sigma: Vec3::ZERO, cut: false, strategy: st.strategy };
+        l += self.punctual(&v, Vec3::ONE, rays, &eye, obs);
         let paths = paths.max(1);
-        let sum = self.split_paths(&PathStart { sf: &sf, wo, wo_l }, paths, sampler, st, true, rays);
+        obs.set_scale(1.0 / paths as f32);
+        let sum = self.split_paths(&PathStart { sf: &sf, wo, wo_l }, paths, sampler, st, true, &mut Sink { rays, obs });
+        obs.set_scale(1.0);
         l + sum / paths as f32
     }
 
     /// The sum of `paths` paths from the camera ray's hit, path `k` with the numbers of
     /// `sampler(k)`; with `staged` (at most [`MAX_STAGED`] paths) their first light samples are
     /// drawn ahead, which gives the same sum to the bit.
-    pub(super) fn split_paths(
+    pub(super) fn split_paths<O: Observer>(
         &self,
         start: &PathStart,
         paths: u32,
         sampler: impl Fn(u32) -> Sampler,
         st: &Settings,
         staged: bool,
-        rays: &mut u64,
+        out: &mut Sink<O>,
     ) -> Vec3 {
         let staged = staged && paths as usize <= MAX_STAGED;
         // The split paths already share the first vertex: together they make at least
@@ -148,11 +170,11 @@ impl World {
                 *rng = Some(r);
             }
             for (rng, first) in rngs.iter_mut().flatten().zip(&first) {
-                sum += self.path_or_forks(start, rng, st, Some(first), fork, rays);
+                sum += self.path_or_forks(start, rng, st, Some(first), fork, out);
             }
         } else {
             for k in 0..paths {
-                sum += self.path_or_forks(start, &mut sampler(k), st, None, fork, rays);
+                sum += self.path_or_forks(start, &mut sampler(k), st, None, fork, out);
             }
         }
         sum
@@ -160,18 +182,18 @@ impl World {
 
     /// [`Self::path_from`], compiled without the forks where `fork` is 1.
     #[inline(always)]
-    fn path_or_forks(
+    fn path_or_forks<O: Observer>(
         &self,
         start: &PathStart,
         rng: &mut Sampler,
         st: &Settings,
         first: Option<&FirstNee>,
         fork: u32,
-        rays: &mut u64,
+        out: &mut Sink<O>,
     ) -> Vec3 {
         match fork {
-            1 => self.path_from::<false>(start, rng, st, first, 1, rays),
-            _ => self.path_from::<true>(start, rng, st, first, fork, rays),
+            1 => self.path_from::<false, O>(start, rng, st, first, 1, out),
+            _ => self.path_from::<true, O>(start, rng, st, first, fork, out),
         }
     }
 
@@ -182,20 +204,21 @@ impl World {
     /// vertex that is not glossy-only ([`Settings::fork`]): the state there is kept, and each
     /// fork restarts from it with `β / fork` and numbers of its own ([`Sampler::fork`]) once the
     /// one before has ended.
-    fn path_from<const FORKS: bool>(
+    fn path_from<const FORKS: bool, O: Observer>(
         &self,
         start: &PathStart,
         rng: &mut Sampler,
         st: &Settings,
         first: Option<&FirstNee>,
         fork: u32,
-        rays: &mut u64,
+        out: &mut Sink<O>,
     ) -> Vec3 {
         let mut l = Vec3::ZERO;
         // `prev_*` are set at every bounce before they are read; the camera is outside every
         // volume.
         let mut ps = PathState {
             beta: Vec3::ONE,
+            labels: out.obs.eye(),
             prev_pdf: 0.0,
             prev_facing: Facing::ANY,
             prev_p: Vec3::ZERO,
@@ -215,7 +238,7 @@ impl World {
         // Whether every bounce so far took a sharp lobe (glossy-only, sharper than
         // `CAUSTIC_ALPHA`): the first vertex past such a chain splits into `fork` paths.
         let mut sharp = FORKS && fork > 1;
-        let mut forked: Option<Fork> = None;
+        let mut forked: Option<Fork<O::Labels>> = None;
         loop {
             loop {
                 if FORKS && sharp && ps.depth >= 2 && !sf.bsdf.only_glossy() {
@@ -243,7 +266,11 @@ impl World {
                 };
                 if let Some(n) = numbers {
                     let v = Shading { sf, wo_l: ps.wo_l, sigma: ps.sigma, cut, strategy };
-                    l += self.light_sample(&v, ps.beta, facing, n, rays);
+                    let lit = self.light_sample::<O>(&v, ps.beta, facing, n, out.rays);
+                    l += lit.c;
+                    if O::LABELS && lit.c != Vec3::ZERO {
+                        add_split(out.obs, &ps.labels, lit.light, lit.c, lit.lobes);
+                    }
                 }
                 // Continue the path.
                 let Some(s) = self.continue_direction(sf, ps.wo_l, strategy, rng) else { break };
@@ -252,6 +279,10 @@ impl World {
                     break;
                 }
                 escape = cut.then(|| escape_share(sf, ps.wo_l, &s));
+                if O::LABELS {
+                    let e = Lobes::of(&sf.bsdf, ps.wo_l, s.wi_l, s.f).sampled(s.wi_l, ps.depth);
+                    ps.labels = out.obs.scatter(&ps.labels, e);
+                }
                 ps.beta *= s.f * (s.wi_l.z.abs() / s.pdf);
                 if ps.beta == Vec3::ZERO || !ps.beta.is_finite() {
                     break;
@@ -271,9 +302,13 @@ impl World {
                 self.env.prefetch(d);
                 ps.depth += 1;
                 // Segment `depth`.
-                *rays += 1;
+                *out.rays += 1;
                 let Some(hit) = self.accel.closest(o, d, 0.0, f32::INFINITY, |t, u, v| self.accept(t, u, v)) else {
-                    l += self.escaped(&mut ps, d, strategy) * escape.unwrap_or(Vec3::ONE);
+                    let c = self.escaped(&mut ps, d, strategy) * escape.unwrap_or(Vec3::ONE);
+                    l += c;
+                    if O::LABELS {
+                        out.obs.add(&ps.labels, Event::Lenv, c);
+                    }
                     break;
                 };
                 if ps.sigma != Vec3::ZERO {
@@ -283,7 +318,11 @@ impl World {
                 owned = self.surface(hit.tri, hit.uv, ps.wo);
                 sf = &owned;
                 if sf.emission != Vec3::ZERO {
-                    l += self.emission_found(hit.tri, sf, &ps, strategy);
+                    let c = self.emission_found(hit.tri, sf, &ps, strategy);
+                    l += c;
+                    if O::LABELS {
+                        out.obs.add(&ps.labels, Event::Larea, c);
+                    }
                 }
                 if ps.depth >= st.max_depth || sf.unlit {
                     break;
@@ -292,7 +331,8 @@ impl World {
                 if ps.wo_l.z <= 0.0 {
                     break;
                 }
-                l += ps.beta * self.punctual(sf, ps.wo_l, ps.sigma, rays);
+                let v = Shading { sf, wo_l: ps.wo_l, sigma: ps.sigma, cut: false, strategy };
+                l += self.punctual(&v, ps.beta, out.rays, &ps.labels, out.obs);
             }
             // A path ended: the next of the fork's paths, if any, from the fork's vertex.
             let Some(f) = forked.as_mut().filter(|f| FORKS && f.next < fork) else { break };
@@ -319,7 +359,7 @@ impl World {
     /// path's throughput and its MIS weight against light sampling. Emitters that light sampling
     /// cannot pick (unlit surfaces) always count in full.
     #[inline(always)]
-    fn emission_found(&self, tri: u32, sf: &Surface, ps: &PathState, strategy: super::Strategy) -> Vec3 {
+    fn emission_found<L: Copy>(&self, tri: u32, sf: &Surface, ps: &PathState<L>, strategy: super::Strategy) -> Vec3 {
         let pl = self.area_pdf_solid(tri, ps.prev_p, sf.p, sf.ng);
         let w = if pl <= 0.0 { 1.0 } else { mis_weight(strategy, Technique::Bsdf, ps.prev_pdf, pl) };
         ps.beta * sf.emission * w
@@ -329,7 +369,7 @@ impl World {
     /// share: the environment's radiance with the path's throughput (after absorption over an
     /// infinite path, from inside an open volume), weighted by MIS against light sampling.
     #[inline(always)]
-    fn escaped(&self, ps: &mut PathState, d: Vec3, strategy: super::Strategy) -> Vec3 {
+    fn escaped<L: Copy>(&self, ps: &mut PathState<L>, d: Vec3, strategy: super::Strategy) -> Vec3 {
         if ps.sigma != Vec3::ZERO {
             ps.beta *= transmittance(ps.sigma, f32::INFINITY);
         }

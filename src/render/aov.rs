@@ -75,28 +75,125 @@ pub const NO_DEPTH: f32 = 1e10;
 /// Bit of [`Layout::mask`] for a coverage layer kept for a transparent background's alpha.
 const COVERAGE_BIT: u32 = 1 << 8;
 
-/// Parses `--aov` values: pass names, each value a comma-separated list, `all` for every
-/// pass. Unknown names are an error listing the passes there are.
-pub fn parse_passes(values: &[String]) -> Result<Vec<DataPass>> {
-    let mut out = Vec::new();
-    for name in values.iter().flat_map(|v| v.split(',')).map(str::trim) {
-        if name == "all" {
-            out.extend(DataPass::ALL);
-            continue;
+/// Where [`Layout::mask`] keeps the number of light-path passes.
+const LIGHT_SHIFT: u32 = 16;
+
+/// Most light-path passes a render takes.
+pub const MAX_LIGHT_PASSES: usize = crate::integrator::observe::MAX_LIGHT_PASSES;
+
+/// The light-path passes of a render: their names and expressions, compiled.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LightSet {
+    /// Each pass's name (its EXR layer).
+    pub names: Vec<String>,
+    /// Each pass's expression as given.
+    pub exprs: Vec<String>,
+    /// The compiled expressions.
+    pub lpes: Vec<crate::render::lpe::Lpe>,
+}
+
+impl LightSet {
+    /// The passes `(name, expression)`; an invalid expression is an error naming the pass.
+    pub fn new(passes: &[(String, String)]) -> Result<LightSet> {
+        if passes.len() > MAX_LIGHT_PASSES {
+            return Err(Error::Invalid(format!("at most {MAX_LIGHT_PASSES} light-path passes, not {}", passes.len())));
         }
-        match DataPass::ALL.into_iter().find(|p| p.name() == name) {
-            Some(p) => out.push(p),
-            None => {
-                let names: Vec<&str> = DataPass::ALL.iter().map(|p| p.name()).collect();
+        let mut set = LightSet::default();
+        for (name, expr) in passes {
+            let lpe = crate::render::lpe::Lpe::compile(expr)
+                .map_err(|e| Error::Invalid(format!("--aov {name}={expr}: {e}")))?;
+            set.names.push(name.clone());
+            set.exprs.push(expr.clone());
+            set.lpes.push(lpe);
+        }
+        Ok(set)
+    }
+
+    /// The passes a settings' key lists (`name=expression` entries of its `aovs`).
+    pub fn from_key(key: &str) -> Result<LightSet> {
+        let v: serde_json::Value = serde_json::from_str(key).unwrap_or_default();
+        let passes: Vec<(String, String)> = v["aovs"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|e| e.as_str()?.split_once('=').map(|(n, x)| (n.to_string(), x.to_string())))
+                    .collect()
+            })
+            .unwrap_or_default();
+        LightSet::new(&passes)
+    }
+}
+
+/// What `--aov` asked for.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Requested {
+    /// The data passes, in output order.
+    pub data: Vec<DataPass>,
+    /// The light-path passes `(name, expression)`, in the order given.
+    pub light: Vec<(String, String)>,
+}
+
+impl Requested {
+    /// The entries a settings' key records: the data passes' names, then `name=expression`.
+    pub fn key_entries(&self) -> Vec<String> {
+        let data = self.data.iter().map(|p| p.name().to_string());
+        data.chain(self.light.iter().map(|(n, e)| format!("{n}={e}"))).collect()
+    }
+}
+
+/// Parses `--aov` values, each a comma-separated list of data passes, built-in light-path
+/// passes ([`crate::render::lpe::BUILT_IN`]), `NAME=EXPRESSION` for a light-path expression of
+/// one's own, or `all` (every data and built-in pass). Unknown names, bad names and invalid
+/// expressions are errors naming the entry.
+pub fn parse_passes(values: &[String]) -> Result<Requested> {
+    use crate::render::lpe::BUILT_IN;
+    let mut out = Requested::default();
+    let light = |name: &str, expr: &str, out: &mut Requested| {
+        if out.light.iter().all(|(n, _)| n != name) {
+            out.light.push((name.to_string(), expr.to_string()));
+        }
+    };
+    for entry in values.iter().flat_map(|v| v.split(',')).map(str::trim) {
+        if entry == "all" {
+            out.data.extend(DataPass::ALL);
+            for (n, e) in BUILT_IN {
+                light(n, e, &mut out);
+            }
+        } else if let Some((name, expr)) = entry.split_once('=') {
+            let ok = name.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+                && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+            let taken = DataPass::ALL.iter().any(|p| p.name() == name) || BUILT_IN.iter().any(|(n, _)| *n == name);
+            if !ok || taken {
                 return Err(Error::Invalid(format!(
-                    "--aov {name:?}: unknown pass; the passes are {} (or all)",
-                    names.join(", ")
+                    "--aov {entry}: a pass name is a letter then letters, digits or _, and not a built-in pass's"
                 )));
             }
+            crate::render::lpe::Lpe::compile(expr).map_err(|e| Error::Invalid(format!("--aov {entry}: {e}")))?;
+            if out.light.iter().any(|(n, _)| n == name) {
+                return Err(Error::Invalid(format!("--aov {entry}: the pass {name} is given twice")));
+            }
+            light(name, expr, &mut out);
+        } else if let Some(p) = DataPass::ALL.into_iter().find(|p| p.name() == entry) {
+            out.data.push(p);
+        } else if let Some((n, e)) = BUILT_IN.iter().find(|(n, _)| *n == entry) {
+            light(n, e, &mut out);
+        } else {
+            let mut names: Vec<&str> = DataPass::ALL.iter().map(|p| p.name()).collect();
+            names.extend(BUILT_IN.iter().map(|(n, _)| *n));
+            return Err(Error::Invalid(format!(
+                "--aov {entry:?}: unknown pass; the passes are {} (or all, or NAME=EXPRESSION)",
+                names.join(", ")
+            )));
         }
     }
-    out.sort();
-    out.dedup();
+    out.data.sort();
+    out.data.dedup();
+    if out.light.len() > MAX_LIGHT_PASSES {
+        return Err(Error::Invalid(format!(
+            "--aov: at most {MAX_LIGHT_PASSES} light-path passes, not {}",
+            out.light.len()
+        )));
+    }
     Ok(out)
 }
 
@@ -119,10 +216,26 @@ impl Layout {
         Layout { mask: mask | if alpha { COVERAGE_BIT } else { 0 } }
     }
 
+    /// This layout with `n` light-path passes (at most [`MAX_LIGHT_PASSES`]) after the data.
+    pub fn with_light(self, n: usize) -> Layout {
+        Layout { mask: (self.mask & !(0x1f << LIGHT_SHIFT)) | ((n.min(MAX_LIGHT_PASSES) as u32) << LIGHT_SHIFT) }
+    }
+
     /// The layout a stored mask describes; `None` for bits no layout has.
     pub fn from_mask(mask: u32) -> Option<Layout> {
-        let known = DataPass::ALL.iter().fold(COVERAGE_BIT, |m, p| m | p.bit());
-        (mask & !known == 0).then_some(Layout { mask })
+        let known = DataPass::ALL.iter().fold(COVERAGE_BIT | (0x1f << LIGHT_SHIFT), |m, p| m | p.bit());
+        let light = (mask >> LIGHT_SHIFT) & 0x1f;
+        (mask & !known == 0 && light as usize <= MAX_LIGHT_PASSES).then_some(Layout { mask })
+    }
+
+    /// Number of light-path passes.
+    pub fn light(self) -> usize {
+        ((self.mask >> LIGHT_SHIFT) & 0x1f) as usize
+    }
+
+    /// Index of light-path pass `k`'s layer.
+    pub fn light_layer(self, k: usize) -> usize {
+        self.stride() - self.light() + k
     }
 
     /// The mask stored in accumulation files.
@@ -146,15 +259,14 @@ impl Layout {
         self.coverage().is_some() && (self.mask & COVERAGE_BIT != 0 || self.has(DataPass::Alpha))
     }
 
-    /// Whether any layer besides the beauty is held: only then do camera samples record
-    /// what they hit.
+    /// Whether any data layer is held: only then do camera samples record what they hit.
     pub fn has_data(self) -> bool {
-        self.mask != 0
+        self.mask & !(0x1f << LIGHT_SHIFT) != 0
     }
 
     /// Layers per pixel.
     pub fn stride(self) -> usize {
-        1 + [self.albedo(), self.normal(), self.position(), self.coverage()].iter().flatten().count()
+        1 + [self.albedo(), self.normal(), self.position(), self.coverage()].iter().flatten().count() + self.light()
     }
 
     /// Index of the albedo layer.
@@ -264,7 +376,29 @@ pub fn pass_images(sum: &[super::FixedRgb], layout: Layout, spp: u32) -> Passes 
     (out, alpha.filter(|_| layout.has_alpha()))
 }
 
-/// What a render writes: the beauty, its alpha (`None`: opaque) and the data passes.
+/// The mean of each light-path pass of a film's sums: per pass, its R, G, B planes.
+pub fn light_images(sum: &[super::FixedRgb], layout: Layout, spp: u32) -> Vec<Vec<Vec<f32>>> {
+    let inv = 1.0 / spp.max(1) as f64;
+    (0..layout.light())
+        .map(|k| {
+            let v: Vec<glam::DVec3> =
+                sum.iter().skip(layout.light_layer(k)).step_by(layout.stride()).map(|s| s.to_dvec3() * inv).collect();
+            (0..3).map(|c| v.iter().map(|p| p[c] as f32).collect()).collect()
+        })
+        .collect()
+}
+
+/// A light-path pass's pixels, ready to write.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightImage {
+    /// The pass's name.
+    pub name: String,
+    /// Its R, G, B planes, row by row.
+    pub planes: Vec<Vec<f32>>,
+}
+
+/// What a render writes: the beauty, its alpha (`None`: opaque), the data passes and the
+/// light-path passes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Output {
     /// Mean radiance per pixel (premultiplied by alpha where the background is transparent).
@@ -273,20 +407,23 @@ pub struct Output {
     pub alpha: Option<Vec<f32>>,
     /// The data passes asked for, in output order.
     pub passes: Vec<PassImage>,
+    /// The light-path passes, in the order asked for.
+    pub light: Vec<LightImage>,
 }
 
 impl Output {
     /// Bytes per pixel of an output of `layout`: the beauty, its alpha and the passes' planes
     /// (f32 each).
     pub fn bytes_per_pixel(layout: Layout) -> u64 {
-        let planes: usize = layout.passes().iter().map(|p| p.channels().len()).sum();
+        let planes: usize = layout.passes().iter().map(|p| p.channels().len()).sum::<usize>() + 3 * layout.light();
         4 * (3 + layout.has_alpha() as u64 + planes as u64)
     }
 
-    /// A `w × h` output of `layout`, all zero.
-    pub fn empty(w: usize, h: usize, layout: Layout) -> Output {
+    /// A `w × h` output of `layout`, all zero, its light-path passes named `names`.
+    pub fn empty(w: usize, h: usize, layout: Layout, names: &[String]) -> Output {
         let n = w * h;
         Output {
+            light: names.iter().map(|name| LightImage { name: name.clone(), planes: vec![vec![0.0; n]; 3] }).collect(),
             beauty: crate::image::Image::new(w, h),
             alpha: layout.has_alpha().then(|| vec![0.0; n]),
             passes: layout
@@ -300,7 +437,16 @@ impl Output {
     /// The means of `film`'s sums, of its region.
     pub fn of_film(film: &super::Film) -> Output {
         let (passes, alpha) = film.passes();
-        Output { beauty: film.image(), alpha, passes }
+        let planes = light_images(&film.sum, film.layout, film.spp);
+        let light = planes
+            .into_iter()
+            .enumerate()
+            .map(|(k, planes)| LightImage {
+                name: film.light.names.get(k).cloned().unwrap_or_else(|| format!("lpe{k}")),
+                planes,
+            })
+            .collect();
+        Output { beauty: film.image(), alpha, passes, light }
     }
 
     /// Copies `tile`, the output of region `r`, into its place in `self`.
@@ -320,6 +466,11 @@ impl Output {
             rows(dst, src);
         }
         for (dst, src) in self.passes.iter_mut().zip(&tile.passes) {
+            for (d, s) in dst.planes.iter_mut().zip(&src.planes) {
+                rows(d, s);
+            }
+        }
+        for (dst, src) in self.light.iter_mut().zip(&tile.light) {
             for (d, s) in dst.planes.iter_mut().zip(&src.planes) {
                 rows(d, s);
             }
@@ -347,14 +498,23 @@ mod tests {
             assert_eq!(l.has_alpha(), passes.contains(&DataPass::Alpha) || bits & 32 != 0);
         }
         assert_eq!(Layout::BEAUTY.stride(), 1);
-        assert_eq!(Layout::from_mask(1 << 20), None);
+        assert_eq!(Layout::from_mask(1 << 24), None);
+        assert_eq!(Layout::from_mask(17 << LIGHT_SHIFT), None);
+        let l = Layout::new(&[DataPass::Depth], false).with_light(3);
+        assert_eq!((l.stride(), l.light_layer(0), l.light_layer(2)), (5, 2, 4));
+        assert_eq!(Layout::from_mask(l.mask()), Some(l));
     }
 
     #[test]
     fn pass_names_parse_and_unknown_ones_are_named() {
-        let p = parse_passes(&["depth,albedo".into(), "albedo".into()]).unwrap();
-        assert_eq!(p, vec![DataPass::Albedo, DataPass::Depth]);
-        assert_eq!(parse_passes(&["all".into()]).unwrap(), DataPass::ALL.to_vec());
+        let p = parse_passes(&["depth,albedo".into(), "albedo,caustic=LS+DE".into(), "emission".into()]).unwrap();
+        assert_eq!(p.data, vec![DataPass::Albedo, DataPass::Depth]);
+        assert_eq!(p.light, [("caustic".to_string(), "LS+DE".to_string()), ("emission".into(), "LareaE".into())]);
+        assert_eq!(p.key_entries(), ["albedo", "depth", "caustic=LS+DE", "emission=LareaE"]);
+        let all = parse_passes(&["all".into()]).unwrap();
+        assert_eq!((all.data, all.light.len()), (DataPass::ALL.to_vec(), crate::render::lpe::BUILT_IN.len()));
+        let e = parse_passes(&["c=LS+DE,c=LDE".into()]).unwrap_err().to_string();
+        assert!(e.contains("given twice"), "{e}");
         let e = parse_passes(&["albedo,shiny".into()]).unwrap_err().to_string();
         assert!(e.contains("\"shiny\"") && e.contains("albedo, normal, position, depth, alpha"), "{e}");
     }

@@ -327,7 +327,9 @@ pub fn load_bytes(b: &[u8], path: &Path) -> Result<Accumulation> {
     if let Some(i) = sum.iter().position(|s| !s.is_plausible()) {
         return Err(bad(&format!("pixel {} has a sum no {spp} samples can make", i / hd.layout.stride())));
     }
-    let film = Film { width: w, height: h, region, sum, layout: hd.layout, spp, first_sample: first };
+    // The light-path passes' names and expressions are in the key.
+    let light = std::sync::Arc::new(crate::render::aov::LightSet::from_key(&hd.key).unwrap_or_default());
+    let film = Film { width: w, height: h, region, sum, layout: hd.layout, light, spp, first_sample: first };
     Ok(Accumulation { film, key: hd.key, shard, spp_total })
 }
 
@@ -431,8 +433,8 @@ pub struct RenderKey<'a> {
     pub photons: f32,
     /// Paths past sharp chains.
     pub fork: u32,
-    /// The data passes asked for.
-    pub aovs: &'a [super::aov::DataPass],
+    /// The passes asked for ([`super::aov::Requested::key_entries`]).
+    pub aovs: &'a [String],
 }
 
 impl RenderKey<'_> {
@@ -461,7 +463,7 @@ impl RenderKey<'_> {
         key["photons"] = self.photons.into();
         key["fork"] = self.fork.into();
         if !self.aovs.is_empty() {
-            key["aovs"] = self.aovs.iter().map(|p| p.name()).collect::<Vec<_>>().into();
+            key["aovs"] = self.aovs.to_vec().into();
         }
         key.to_string()
     }

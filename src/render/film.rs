@@ -148,6 +148,8 @@ pub struct Film {
     pub sum: Vec<FixedRgb>,
     /// The layers each pixel holds.
     pub layout: Layout,
+    /// The light-path passes among them (their layers are the last [`Layout::light`]).
+    pub light: std::sync::Arc<super::aov::LightSet>,
     /// Samples taken per pixel.
     pub spp: u32,
     /// Index of the first sample this film holds: its samples are
@@ -169,13 +171,19 @@ impl Film {
     /// An empty film of `region` of a `width × height` image, from sample `first_sample`.
     pub fn of_region(width: usize, height: usize, region: Region, first_sample: u32) -> Film {
         let sum = vec![FixedRgb::default(); region.area()];
-        Film { width, height, region, sum, layout: Layout::BEAUTY, spp: 0, first_sample }
+        Film { width, height, region, sum, layout: Layout::BEAUTY, light: Default::default(), spp: 0, first_sample }
     }
 
     /// The film with the layers of `layout`, empty.
     pub fn with_layout(self, layout: Layout) -> Film {
         let sum = vec![FixedRgb::default(); self.region.area() * layout.stride()];
         Film { sum, layout, ..self }
+    }
+
+    /// The film with the data layers of `layout` and the light-path passes of `light`, empty.
+    pub fn with_passes(self, layout: Layout, light: super::aov::LightSet) -> Film {
+        let film = self.with_layout(layout.with_light(light.lpes.len()));
+        Film { light: std::sync::Arc::new(light), ..film }
     }
 
     /// The mean image of the region: the beauty.

@@ -87,9 +87,12 @@ const ANY: Set = (1 << EVENTS) - 1;
 /// byte.
 pub const MAX_STATES: usize = 256;
 
+/// The longest expression compiled.
+pub const MAX_LENGTH: usize = 256;
+
 /// A bad expression: what is wrong and at which character (0-based).
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{msg} at character {}", .pos + 1)]
+#[error("at character {}: {msg}", .pos + 1)]
 pub struct LpeError {
     /// The character's index.
     pub pos: usize,
@@ -333,11 +336,26 @@ pub struct Lpe {
     next: Vec<[u8; EVENTS]>,
     /// Whether each state accepts.
     accept: Vec<bool>,
+    /// Per state, the events after which it accepts, one bit each: a path's last event is its
+    /// light, so adding a contribution is one lookup ([`Lpe::accepts_after`]).
+    accept_after: Vec<u16>,
+    /// Per state and event, the lights after which the state that event leads to accepts: a
+    /// light sample's contribution is a scattering event then a light
+    /// ([`Lpe::accepts_after_two`]).
+    accept_two: Vec<[u16; EVENTS]>,
 }
 
 impl Lpe {
     /// Compiles `expr`; a bad expression is an error naming the character at fault.
     pub fn compile(expr: &str) -> Result<Lpe, LpeError> {
+        if expr.len() > MAX_LENGTH {
+            // The automaton's construction takes time in proportion to the length times the
+            // states: a hostile key in an accumulation file must not make it long.
+            return Err(LpeError {
+                pos: MAX_LENGTH,
+                msg: format!("the expression is longer than {MAX_LENGTH} characters"),
+            });
+        }
         let mut p = Parser { s: expr.as_bytes(), pos: 0 };
         let tree = p.alt()?;
         if let Some(c) = p.peek() {
@@ -374,8 +392,13 @@ impl Lpe {
             }
             k += 1;
         }
-        let accept = sets.iter().map(|s| s.contains(&exit)).collect();
-        Ok(Lpe { next, accept })
+        let accept: Vec<bool> = sets.iter().map(|s| s.contains(&exit)).collect();
+        let accept_after: Vec<u16> = next
+            .iter()
+            .map(|row| (0..EVENTS).filter(|&e| accept[row[e] as usize]).fold(0u16, |m, e| m | 1 << e))
+            .collect();
+        let accept_two = next.iter().map(|row| std::array::from_fn(|e| accept_after[row[e] as usize])).collect();
+        Ok(Lpe { next, accept, accept_after, accept_two })
     }
 
     /// The state before any event.
@@ -394,6 +417,20 @@ impl Lpe {
     #[inline]
     pub fn accepts(&self, s: u8) -> bool {
         self.accept[s as usize]
+    }
+
+    /// Whether a path in state `s` matches once event `e` (its light) follows:
+    /// `accepts(step(s, e))` in one lookup.
+    #[inline]
+    pub fn accepts_after(&self, s: u8, e: Event) -> bool {
+        self.accept_after.get(s as usize).is_some_and(|m| m & (1 << e as u16) != 0)
+    }
+
+    /// Whether a path in state `s` matches once event `e` and then light `light` follow:
+    /// `accepts(step(step(s, e), light))` in one lookup.
+    #[inline]
+    pub fn accepts_after_two(&self, s: u8, e: Event, light: Event) -> bool {
+        self.accept_two.get(s as usize).is_some_and(|m| m[e as usize] & (1 << light as u16) != 0)
     }
 
     /// Whether the path of `events`, read from the light to the eye, matches.
@@ -486,6 +523,7 @@ mod tests {
             ("L||E", 3, "expected an event before '|'"),
             ("L()E", 3, "expected an event before ')'"),
         ];
+        assert!(Lpe::compile(&"(D|G)".repeat(60)).unwrap_err().msg.contains("longer than 256"));
         for (e, pos, msg) in cases {
             let err = Lpe::compile(e).expect_err(e);
             assert_eq!(err.pos + 1, pos, "{e}: {err}");
@@ -503,5 +541,16 @@ mod tests {
         let long = lpe("L(D|G)(D|G)(D|G)(D|G)(D|G)(D|G)S*E");
         assert!(long.states() < 20);
         assert!(long.matches(&[Lenv, RD, RG, RD, RG, RD, RG, RS, E]));
+        for (_, e) in BUILT_IN {
+            let l = lpe(e);
+            for s in 0..l.states() as u8 {
+                for ev in Event::ALL {
+                    assert_eq!(l.accepts_after(s, ev), l.accepts(l.step(s, ev)));
+                    for light in Event::ALL {
+                        assert_eq!(l.accepts_after_two(s, ev, light), l.accepts(l.step(l.step(s, ev), light)));
+                    }
+                }
+            }
+        }
     }
 }

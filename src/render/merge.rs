@@ -234,7 +234,11 @@ pub fn merge(headers: &[Header], plan: &Plan, budget: &crate::budget::MemoryBudg
     }
     let what = format!("the merged {w}×{h} image");
     budget.charge(&headers[0].path, &what, (w * h) as u64 * Output::bytes_per_pixel(layout))?;
-    let mut out = Output::empty(w, h, layout);
+    let light = std::sync::Arc::new(super::aov::LightSet::from_key(&headers[0].key)?);
+    if light.lpes.len() != layout.light() {
+        return Err(refuse(format!("{}: its key and its layers disagree on the light-path passes", name(&headers[0]))));
+    }
+    let mut out = Output::empty(w, h, layout, &light.names);
     for t in &plan.tiles {
         let r = t.region;
         let what = format!("the sums of region {r}");
@@ -244,7 +248,7 @@ pub fn merge(headers: &[Header], plan: &Plan, budget: &crate::budget::MemoryBudg
             checkpoint::add_sums(&headers[i], &mut sum)?;
         }
         let spp = u32::try_from(t.spp).map_err(|_| refuse(format!("region {r} holds more than 2^32 samples")))?;
-        let film = Film { width: w, height: h, region: r, sum, layout, spp, first_sample: 0 };
+        let film = Film { width: w, height: h, region: r, sum, layout, light: light.clone(), spp, first_sample: 0 };
         out.paste(&Output::of_film(&film), r);
     }
     Ok(out)

@@ -7,7 +7,9 @@
 
 use crate::accel::PACKET;
 use crate::image::Image;
+use crate::integrator::observe::{LightPasses, Observer};
 use crate::integrator::{CameraRay, Settings, World};
+use crate::render::lpe::Event;
 use crate::sampling::sobol::{PixelSampler, SamplerKind};
 use crate::scene::Camera;
 use glam::{Vec2, Vec3};
@@ -102,6 +104,7 @@ pub(crate) fn render_pass(
     let skipped = AtomicBool::new(false);
     let layout = film.layout;
     let stride = layout.stride();
+    let film_light = film.light.clone();
     film.sum.par_chunks_mut(region.width() * stride).enumerate().for_each(|(row_index, row)| {
         let y = region.y0 + row_index;
         let (mut r, mut dr) = (0u64, 0u64);
@@ -145,29 +148,37 @@ pub(crate) fn render_pass(
                 }
                 let mut next = 0;
                 for (acc, &(pixel, cams, paths)) in accs.chunks_mut(stride).zip(pixels.iter()) {
-                    let mut l = Vec3::ZERO;
-                    let mut data = aov::DataSample::default();
-                    for j in next..next + cams as usize {
-                        let (ci, rng) = &samplers[j];
-                        // One path: the sample's own stream goes on (it is `pixel.split(ci, 0, 1)`).
-                        let sampler = |k| if paths == 1 { rng.clone() } else { pixel.split(*ci, k, paths) };
-                        let ray = CameraRay { d: cam_rays[j].1, first: hits[j] };
-                        l += if layout.has_data() {
-                            // The data passes read the surface the path evaluated at the hit.
-                            let seen = |sf: &_| {
-                                let t = hits[j].map_or(0.0, |h| h.t);
-                                data.add(&world.data_at(sf, ray.d, t, cam.forward));
-                            };
-                            world.li_seen(ray, paths, sampler, st, &mut r, seen)
-                        } else {
-                            world.li(ray.d, ray.first, paths, sampler, st, &mut r)
-                        };
+                    // The camera samples of this pixel's sample, shaded with observer `$obs`.
+                    macro_rules! shade {
+                        ($obs:expr) => {{
+                            let obs = $obs;
+                            let mut l = Vec3::ZERO;
+                            for j in next..next + cams as usize {
+                                let (ci, rng) = &samplers[j];
+                                // One path: the sample's own stream goes on (it is
+                                // `pixel.split(ci, 0, 1)`).
+                                let sampler = |k| if paths == 1 { rng.clone() } else { pixel.split(*ci, k, paths) };
+                                let ray = CameraRay { d: cam_rays[j].1, first: hits[j] };
+                                l += world.li_seen(ray, paths, sampler, st, &mut r, obs);
+                            }
+                            l
+                        }};
                     }
-                    if layout.has_data() {
-                        add_data(acc, layout, &data.scaled(1.0 / cams as f32));
-                    }
+                    let k = 1.0 / cams as f32;
+                    let l = if layout.light() > 0 {
+                        let mut obs = SampleObserver::<true>::new(&film_light.lpes, layout, cam.forward);
+                        let l = shade!(&mut obs) * k;
+                        obs.record(acc, layout, k, l.is_finite());
+                        l
+                    } else if layout.has_data() {
+                        let mut obs = SampleObserver::<false>::new(&[], layout, cam.forward);
+                        let l = shade!(&mut obs) * k;
+                        obs.record(acc, layout, k, l.is_finite());
+                        l
+                    } else {
+                        shade!(&mut crate::integrator::observe::Unobserved) * k
+                    };
                     next += cams as usize;
-                    let l = l / cams as f32;
                     if l.is_finite() {
                         acc[0].add(l);
                     } else {
@@ -191,6 +202,91 @@ pub(crate) fn render_pass(
     }
     film.spp += n;
     Some((rays, dropped.into_inner()))
+}
+
+/// What a pixel's sample records besides its radiance: the data passes (when its layout has
+/// them) and, with `LABELS`, the light-path passes.
+struct SampleObserver<'a, const LABELS: bool> {
+    forward: Vec3,
+    record_data: bool,
+    data: aov::DataSample,
+    light: LightPasses<'a>,
+}
+
+impl<'a, const LABELS: bool> SampleObserver<'a, LABELS> {
+    fn new(lpes: &'a [crate::render::lpe::Lpe], layout: aov::Layout, forward: Vec3) -> Self {
+        SampleObserver {
+            forward,
+            record_data: layout.has_data(),
+            data: Default::default(),
+            light: LightPasses::new(lpes),
+        }
+    }
+
+    /// Adds what the camera samples recorded, times `k` (1 / their count), to the pixel's
+    /// layers `acc`; the light-path passes only with a finite beauty (`finite`), as the beauty
+    /// drops the others.
+    fn record(&self, acc: &mut [FixedRgb], layout: aov::Layout, k: f32, finite: bool) {
+        if self.record_data {
+            add_data(acc, layout, &self.data.scaled(k));
+        }
+        if LABELS && finite {
+            for (i, s) in self.light.sums.iter().take(layout.light()).enumerate() {
+                acc[layout.light_layer(i)].add(*s * k);
+            }
+        }
+    }
+}
+
+impl<const LABELS: bool> Observer for SampleObserver<'_, LABELS> {
+    const LABELS: bool = LABELS;
+    type Labels = [u8; crate::integrator::observe::MAX_LIGHT_PASSES];
+    #[inline]
+    fn first_hit(&mut self, world: &World, sf: &crate::integrator::observe::SurfaceRef, ray: &CameraRay) {
+        if self.record_data {
+            let t = ray.first.map_or(0.0, |h| h.t);
+            self.data.add(&world.data_at(sf, ray.d, t, self.forward));
+        }
+    }
+    #[inline]
+    fn eye(&self) -> Self::Labels {
+        if LABELS {
+            self.light.eye()
+        } else {
+            Default::default()
+        }
+    }
+    #[inline]
+    fn scatter(&self, s: &Self::Labels, e: crate::render::lpe::Event) -> Self::Labels {
+        if LABELS {
+            self.light.step(s, e)
+        } else {
+            *s
+        }
+    }
+    #[inline]
+    fn add(&mut self, s: &Self::Labels, light: crate::render::lpe::Event, c: Vec3) {
+        if LABELS {
+            self.light.add(s, light, c);
+        }
+    }
+    #[inline]
+    fn set_scale(&mut self, k: f32) {
+        self.light.set_scale(k);
+    }
+    #[inline]
+    fn add_split(
+        &mut self,
+        s: &Self::Labels,
+        light: crate::render::lpe::Event,
+        c: Vec3,
+        cd: Vec3,
+        other: crate::render::lpe::Event,
+    ) {
+        if LABELS {
+            self.light.add_split(s, light, c, cd, other);
+        }
+    }
 }
 
 /// Adds a camera sample's data-pass record to its pixel's layers `acc`, laid out as `layout`.
@@ -230,8 +326,16 @@ pub(crate) fn photons_per_sample(w: usize, h: usize, per_pixel: f32) -> u32 {
 /// only 9 chunks of 1024 for 2 threads to share.
 const PHOTON_CHUNK: u32 = 256;
 
+/// A caustic photon's splat: the film pixel (of the region), its value, and the share of it
+/// (per channel) that the receiver's diffuse lobe carries, for the light-path passes.
+struct Splat {
+    pixel: usize,
+    value: Vec3,
+    diffuse_share: Vec3,
+}
+
 /// Photon chunks traced before their splats are added to the film: bounds the splats held at
-/// once (about 4M photons, under 20 MB of splats at the yields measured) whatever the image
+/// once (about 4M photons, under 40 MB of splats at the yields measured) whatever the image
 /// size, photon density and pass length.
 const PHOTON_BATCH: u64 = 16384;
 
@@ -260,7 +364,7 @@ fn caustic_pass(
     let stream = PixelSampler::new(opts.sampler, seed, 0);
     let mut rays = 0;
     for batch in (0..chunks).step_by(PHOTON_BATCH as usize) {
-        let out: Vec<(u64, Vec<(usize, Vec3)>)> = (batch..(batch + PHOTON_BATCH).min(chunks))
+        let out: Vec<(u64, Vec<Splat>)> = (batch..(batch + PHOTON_BATCH).min(chunks))
             .into_par_iter()
             .map(|c| {
                 let mut rays = 0;
@@ -269,22 +373,41 @@ fn caustic_pass(
                     let (s, j) = (first + (i / m as u64) as u32, i % m as u64);
                     let index = (s as u64).wrapping_mul(m as u64).wrapping_add(j) as u32;
                     let mut rng = stream.sample(index);
-                    rays += world.caustic_photon(camera, pixels, &mut rng, |p, v| {
+                    rays += world.caustic_photon(camera, pixels, &mut rng, |p, v, share| {
                         let x = ((p.x * w as f32) as usize).min(w - 1);
                         let y = ((p.y * h as f32) as usize).min(h - 1);
                         // A region's film keeps the splats that land in it.
                         if let Some(i) = region.index(x, y) {
-                            splats.push((i, v));
+                            splats.push(Splat { pixel: i, value: v, diffuse_share: share });
                         }
                     });
                 }
                 (rays, splats)
             })
             .collect();
+        let layout = film.layout;
+        // A photon's path is `L S D E` for the share its receiver's diffuse lobe carries and
+        // `L S G E` for the rest: which passes take each.
+        let takes = |e: Event| -> Vec<bool> {
+            let path = [Event::Lenv, Event::RS, e, Event::E];
+            film.light.lpes.iter().map(|l| l.matches(&path)).collect()
+        };
+        let (diffuse, glossy) = (takes(Event::RD), takes(Event::RG));
         for (r, splats) in out {
             rays += r;
-            for (i, v) in splats {
-                film.sum[i * film.layout.stride()].add_f64(v.as_dvec3() * inv);
+            for Splat { pixel: i, value: v, diffuse_share: share } in splats {
+                let px = &mut film.sum[i * layout.stride()..(i + 1) * layout.stride()];
+                let v = v.as_dvec3() * inv;
+                px[0].add_f64(v);
+                for k in 0..layout.light() {
+                    let part = match (diffuse[k], glossy[k]) {
+                        (true, true) => v,
+                        (true, false) => v * share.as_dvec3(),
+                        (false, true) => v - v * share.as_dvec3(),
+                        (false, false) => continue,
+                    };
+                    px[layout.light_layer(k)].add_f64(part);
+                }
             }
         }
     }

@@ -23,7 +23,7 @@ pub struct OutputOptions {
 /// need OpenEXR; an alpha needs OpenEXR or PNG.
 pub fn check_format(path: &Path, layout: Layout) -> Result<()> {
     let format = FileFormat::from_extension(path);
-    if !layout.passes().is_empty() && format != Some(FileFormat::Exr) {
+    if (!layout.passes().is_empty() || layout.light() > 0) && format != Some(FileFormat::Exr) {
         return Err(Error::format(
             path,
             "data passes (--aov) are written as layers of an OpenEXR file: give an .exr output",
@@ -52,6 +52,11 @@ pub fn channels(out: &Output) -> Vec<(String, Vec<f32>)> {
     for p in &out.passes {
         for (c, d) in p.pass.channels().iter().zip(&p.planes) {
             list.push((format!("{}.{c}", p.pass.name()), d.clone()));
+        }
+    }
+    for p in &out.light {
+        for (c, d) in ["R", "G", "B"].iter().zip(&p.planes) {
+            list.push((format!("{}.{c}", p.name), d.clone()));
         }
     }
     list
