@@ -232,7 +232,10 @@ impl<'a, const LABELS: bool> SampleObserver<'a, LABELS> {
         }
         if LABELS && finite {
             for (i, s) in self.light.sums.iter().take(layout.light()).enumerate() {
-                acc[layout.light_layer(i)].add(*s * k);
+                // Most passes take nothing from most samples: adding zero changes no sum.
+                if *s != Vec3::ZERO {
+                    acc[layout.light_layer(i)].add(*s * k);
+                }
             }
         }
     }
