@@ -174,13 +174,9 @@ mod tests {
     use crate::scene::demo::DEMO_GLB;
     use crate::scene::gltf_import::{import_gltf_bytes, ImportOptions};
 
-    #[test]
-    fn light_samples_drawn_ahead_give_the_same_paths_to_the_bit() {
-        // The demo scene (area lights, metals, dielectrics, a textured floor) under a sky with a
-        // sun, as `relight render` lights it (compensated distribution with normal bins): every
-        // camera hit's split paths must sum to the same bits whether their first light samples
-        // are drawn ahead or by each path, for every strategy that samples lights and for 1 to 8
-        // paths.
+    /// A sky with a sun (32² texels a face) and the demo scene (area lights, metals,
+    /// dielectrics, a textured floor).
+    fn sky_and_demo() -> (CubeMap, crate::scene::Scene) {
         let n = 32;
         let sun = Vec3::new(0.5, 0.6, 0.3).normalize();
         let texels = (0..6 * n * n)
@@ -192,9 +188,85 @@ mod tests {
                     + Vec3::splat(2000.0 * d.dot(sun).max(0.0).powi(400))
             })
             .collect();
-        let cube = CubeMap::new(n, texels);
         let scene = import_gltf_bytes(DEMO_GLB, std::path::Path::new("demo"), &ImportOptions::default()).unwrap();
         assert!(!scene.mesh.is_empty());
+        (CubeMap::new(n, texels), scene)
+    }
+
+    /// At light-sampled points the two techniques' MIS weights sum to one, for each MIS
+    /// strategy, the environment and an area light both possible (`0 < p_env < 1`), at
+    /// camera hits and at later vertices: the pdf a light sample is weighted with is the one a
+    /// BSDF sample reaching the same point recomputes (the environment's from the same
+    /// distribution `facing_at` chose, with its radiance; an area light's from its
+    /// selection, its triangle's area and the geometry). A mismatch there biases every MIS
+    /// render, and the cross-strategy tests cannot see it where all strategies share it.
+    #[test]
+    fn mis_weights_of_the_two_techniques_sum_to_one() {
+        use direct::{mis_weight, Technique};
+        let (cube, scene) = sky_and_demo();
+        let mut rng = crate::sampling::rng::Rng::new(5);
+        for strategy in [Strategy::Mis, Strategy::MisComp, Strategy::MisNormal] {
+            let env = EnvLight::new(&cube, strategy.env_light_options());
+            let world = World::build(scene.clone(), env, LightSelect::Power, Background::Probe);
+            assert!(world.p_env > 0.0 && world.p_env < 1.0, "{}", world.p_env);
+            let (mut env_checked, mut area_checked) = (0, 0);
+            for i in 0..300u32 {
+                let a = i as f32 * 0.618_034;
+                let d = Vec3::new((a.fract() - 0.5) * 1.2, (i as f32 / 300.0 - 0.7) * 0.8, -1.0).normalize();
+                let Some(hit) = world.camera_hit(Vec3::new(0.0, 1.0, 5.0), d) else { continue };
+                let sf = world.surface(hit.tri, hit.uv, -d);
+                let wo_l = sf.to_local(-d);
+                if sf.unlit || wo_l.z <= 0.0 {
+                    continue;
+                }
+                for secondary in [None, Some(wo_l.z)] {
+                    let facing = world.facing_at(&sf, -d, strategy, secondary);
+                    for _ in 0..8 {
+                        let (u_sel, u) = (rng.next_f32(), rng.next_vec2());
+                        let sum = if u_sel < world.p_env {
+                            let Some(s) = world.env.sample_facing(facing, u_sel / world.p_env, u) else { continue };
+                            let wi_l = sf.to_local(s.dir);
+                            let pb = sf.bsdf.pdf(wo_l, wi_l);
+                            // What `escaped` reads for a BSDF sample leaving along `s.dir`.
+                            let (le, pdf) = world.env.radiance_pdf_facing(s.dir, facing);
+                            assert_eq!(le, s.radiance);
+                            env_checked += 1;
+                            mis_weight(strategy, Technique::Light, world.p_env * s.pdf, pb)
+                                + mis_weight(strategy, Technique::Bsdf, pb, world.p_env * pdf)
+                        } else {
+                            let v = (u_sel - world.p_env) / (1.0 - world.p_env);
+                            let Some(s) = world.area.sample(&world.scene, v, u) else { continue };
+                            let dvec = s.p - sf.p;
+                            let (dist2, dir) = (dvec.length_squared(), dvec.normalize());
+                            let cos_l = dir.dot(s.n).abs();
+                            if cos_l < 1e-3 {
+                                continue;
+                            }
+                            let pl = (1.0 - world.p_env) * s.pdf_area * dist2 / cos_l;
+                            let pb = sf.bsdf.pdf(wo_l, sf.to_local(dir));
+                            // What `emission_found` computes when a BSDF sample hits that point.
+                            let p_found = world.area_pdf_solid(s.tri, sf.p, s.p, s.n);
+                            assert!((p_found / pl - 1.0).abs() < 1e-3, "{strategy:?}: area pdf {p_found} vs {pl}");
+                            area_checked += 1;
+                            mis_weight(strategy, Technique::Light, pl, pb)
+                                + mis_weight(strategy, Technique::Bsdf, pb, p_found)
+                        };
+                        assert!((sum - 1.0).abs() < 1e-3, "{strategy:?} ray {i}: weights sum to {sum}");
+                    }
+                }
+            }
+            assert!(env_checked > 1000 && area_checked > 100, "{strategy:?}: {env_checked} env, {area_checked} area");
+        }
+    }
+
+    #[test]
+    fn light_samples_drawn_ahead_give_the_same_paths_to_the_bit() {
+        // The demo scene (area lights, metals, dielectrics, a textured floor) under a sky with a
+        // sun, as `relight render` lights it (compensated distribution with normal bins): every
+        // camera hit's split paths must sum to the same bits whether their first light samples
+        // are drawn ahead or by each path, for every strategy that samples lights and for 1 to 8
+        // paths.
+        let (cube, scene) = sky_and_demo();
         let mut rays = 0;
         for strategy in [Strategy::MisNormal, Strategy::Mis, Strategy::Env] {
             let env = EnvLight::new(&cube, strategy.env_light_options());
