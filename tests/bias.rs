@@ -69,6 +69,24 @@ fn albedo(n: usize, mut f: impl FnMut([f64; 3]) -> [f64; 3]) -> [f64; 3] {
     sum
 }
 
+/// `bsdf`'s directional albedo seen from `v` (the grid of [`albedo`]) and its largest relative
+/// difference from `reference` wherever the reference is over 1e-3.
+fn albedo_against(bsdf: &Bsdf, v: [f64; 3], reference: impl Fn([f64; 3]) -> [f64; 3]) -> ([f64; 3], f64) {
+    let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
+    let mut worst = 0.0f64;
+    let ours = albedo(512, |l| {
+        let f = bsdf.eval(vv, Vec3::new(l[0] as f32, l[1] as f32, l[2] as f32));
+        let want = reference(l);
+        for k in 0..3 {
+            if want[k] > 1e-3 {
+                worst = worst.max((f[k] as f64 / want[k] - 1.0).abs());
+            }
+        }
+        [f.x as f64, f.y as f64, f.z as f64]
+    });
+    (ours, worst)
+}
+
 /// relight's core BRDF has the magnitude of the specification's: its directional albedo,
 /// integrated on the same grid, agrees with that of the formulas above to 0.5% for metals and
 /// dielectrics of roughness 0.2 to 1 seen from 0 to 78 degrees, and pointwise to 1e-3 relative
@@ -81,18 +99,7 @@ fn the_core_brdf_matches_the_published_formulas() {
         let bsdf = Bsdf::new(Vec3::new(0.9, 0.6, 0.3), metallic as f32, roughness as f32, 1.0, Vec3::ONE, 1.5);
         for cos_v in [1.0f64, 0.7, 0.4, 0.2] {
             let v = [(1.0 - cos_v * cos_v).sqrt(), 0.0, cos_v];
-            let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
-            let mut worst = 0.0f64;
-            let ours = albedo(512, |l| {
-                let f = bsdf.eval(vv, Vec3::new(l[0] as f32, l[1] as f32, l[2] as f32));
-                let want = gltf_brdf(c, metallic, roughness, v, l);
-                for k in 0..3 {
-                    if want[k] > 1e-3 {
-                        worst = worst.max((f[k] as f64 / want[k] - 1.0).abs());
-                    }
-                }
-                [f.x as f64, f.y as f64, f.z as f64]
-            });
+            let (ours, worst) = albedo_against(&bsdf, v, |l| gltf_brdf(c, metallic, roughness, v, l));
             let theirs = albedo(512, |l| gltf_brdf(c, metallic, roughness, v, l));
             for k in 0..3 {
                 let r = ours[k] / theirs[k];
@@ -150,18 +157,7 @@ fn the_clearcoat_layer_matches_its_formula() {
         };
         for cos_v in [1.0f64, 0.7, 0.4, 0.2] {
             let v = [(1.0 - cos_v * cos_v).sqrt(), 0.0, cos_v];
-            let vv = Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32);
-            let mut worst = 0.0f64;
-            let ours = albedo(512, |w| {
-                let f = bsdf.eval(vv, Vec3::new(w[0] as f32, w[1] as f32, w[2] as f32));
-                let want = reference(v, w, 1.0);
-                for k in 0..3 {
-                    if want[k] > 1e-3 {
-                        worst = worst.max((f[k] as f64 / want[k] - 1.0).abs());
-                    }
-                }
-                [f.x as f64, f.y as f64, f.z as f64]
-            });
+            let (ours, worst) = albedo_against(&bsdf, v, |w| reference(v, w, 1.0));
             let theirs = albedo(512, |w| reference(v, w, 1.0));
             let what =
                 format!("metallic {metallic}, roughness {roughness}, coat {coat} r={coat_roughness}, cos {cos_v}");

@@ -53,9 +53,14 @@ pub(crate) fn write_png(path: &Path, img: &Image, exposure: f32, tonemap: Tonema
 
 /// Writes 8-bit RGB bytes as a PNG atomically.
 pub(crate) fn write_png_rgb8(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result<()> {
-    atomic::write_atomic(path, |w| {
-        image::codecs::png::PngEncoder::new(w)
-            .write_image(rgb, width as u32, height as u32, image::ExtendedColorType::Rgb8)
+    write_png_bytes(path, (width, height), rgb, image::ExtendedColorType::Rgb8)
+}
+
+/// Writes 8-bit bytes of colour type `color` as a PNG atomically.
+fn write_png_bytes(path: &Path, (w, h): (usize, usize), bytes: &[u8], color: image::ExtendedColorType) -> Result<()> {
+    atomic::write_atomic(path, |out| {
+        image::codecs::png::PngEncoder::new(out)
+            .write_image(bytes, w as u32, h as u32, color)
             .map_err(|e| Error::format(path, format!("PNG encoder: {e}")))
     })
 }
@@ -76,9 +81,5 @@ pub(crate) fn write_png_rgba(path: &Path, img: &Image, alpha: &[f32], exposure: 
             [r, g, b, (a * 255.0 + 0.5) as u8]
         })
         .collect();
-    atomic::write_atomic(path, |w| {
-        image::codecs::png::PngEncoder::new(w)
-            .write_image(&bytes, img.width as u32, img.height as u32, image::ExtendedColorType::Rgba8)
-            .map_err(|e| Error::format(path, format!("PNG encoder: {e}")))
-    })
+    write_png_bytes(path, (img.width, img.height), &bytes, image::ExtendedColorType::Rgba8)
 }

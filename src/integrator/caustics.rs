@@ -395,9 +395,7 @@ impl World {
         let at_x1 = wi1.z / to_x2.dot(x1.ng);
         let value = beta * f1 * (at_x1 * cos_eye * importance * pixels / dist2);
         if value.is_finite() {
-            let fd = x1.bsdf.diffuse_part(wo1, wi1);
-            let share = |d: f32, f: f32| if f > 0.0 { (d / f).clamp(0.0, 1.0) } else { 0.0 };
-            splat(film, value, Vec3::new(share(fd.x, f1.x), share(fd.y, f1.y), share(fd.z, f1.z)));
+            splat(film, value, super::observe::diffuse_share(x1.bsdf.diffuse_part(wo1, wi1), f1));
         }
         rays
     }

@@ -2,7 +2,6 @@
 
 use super::shading::Surface;
 use super::World;
-use crate::accel::Hit;
 use crate::render::aov::DataSample;
 use glam::Vec3;
 
@@ -11,13 +10,6 @@ use glam::Vec3;
 const MAX_SHARP: u32 = 8;
 
 impl World {
-    /// The data-pass record of a camera ray along unit `d` whose closest hit is `first`;
-    /// `forward` is the camera's view axis, along which the depth is measured.
-    pub fn data_sample(&self, d: Vec3, first: Option<Hit>, forward: Vec3) -> DataSample {
-        let Some(hit) = first else { return DataSample::default() };
-        self.data_at(&self.surface(hit.tri, hit.uv, -d), d, hit.t, forward)
-    }
-
     /// The data-pass record of a camera ray along unit `d` that hit `sf` at distance `t`.
     /// Albedo and normal are those of the first surface past the sharp chain from the hit
     /// ([`crate::bsdf::Bsdf::sharp_turn`]), the albedo tinted by the chain; a chain that ends

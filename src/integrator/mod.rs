@@ -27,6 +27,7 @@ mod world;
 
 pub use direct::{metal_lobe_share, METAL_LOBE_SHARE};
 pub(crate) use path::CameraRay;
+pub(crate) use shading::Surface;
 pub use world::{Appearance, World};
 
 use glam::Vec3;

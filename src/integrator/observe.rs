@@ -13,9 +13,6 @@
 
 use super::path::CameraRay;
 use super::shading::Surface;
-
-/// The surface a camera ray hit, as an observer sees it.
-pub(crate) type SurfaceRef = Surface;
 use super::World;
 use crate::bsdf::Bsdf;
 use crate::render::lpe::{Event, Lpe};
@@ -79,14 +76,21 @@ pub(crate) struct LightPasses<'a> {
 }
 
 impl<'a> LightPasses<'a> {
-    /// Sums for `lpes` (at most [`MAX_LIGHT_PASSES`]), all zero.
-    pub fn new(lpes: &'a [Lpe]) -> LightPasses<'a> {
+    /// Sums for `lpes` (at most [`MAX_LIGHT_PASSES`]), all zero; `eye` their labels of a
+    /// path leaving the camera ([`Self::eye_of`]).
+    pub fn new(lpes: &'a [Lpe], eye: [u8; MAX_LIGHT_PASSES]) -> LightPasses<'a> {
         let lpes = &lpes[..lpes.len().min(MAX_LIGHT_PASSES)];
+        LightPasses { lpes, sums: [Vec3::ZERO; MAX_LIGHT_PASSES], scale: 1.0, eye }
+    }
+
+    /// The labels of a path leaving the camera, for `lpes`: computed once per pass, not per
+    /// sample.
+    pub fn eye_of(lpes: &[Lpe]) -> [u8; MAX_LIGHT_PASSES] {
         let mut eye = [0u8; MAX_LIGHT_PASSES];
         for (q, l) in eye.iter_mut().zip(lpes) {
             *q = l.step(l.start(), Event::E);
         }
-        LightPasses { lpes, sums: [Vec3::ZERO; MAX_LIGHT_PASSES], scale: 1.0, eye }
+        eye
     }
 
     /// The labels after `e`.
@@ -152,10 +156,16 @@ pub(crate) fn other_lobes(bsdf: &Bsdf, below: bool) -> Event {
 /// their values `f_d` and `f - f_d`, channel by channel.
 #[inline]
 pub(crate) fn add_split<O: Observer>(obs: &mut O, s: &O::Labels, light: Event, c: Vec3, lobes: Lobes) {
-    let share = |d: f32, f: f32| if f > 0.0 { (d / f).clamp(0.0, 1.0) } else { 0.0 };
-    let (f, fd) = (lobes.f, lobes.diffuse);
-    let cd = c * Vec3::new(share(fd.x, f.x), share(fd.y, f.y), share(fd.z, f.z));
+    let cd = c * diffuse_share(lobes.diffuse, lobes.f);
     obs.add_split(s, light, c, cd, lobes.other);
+}
+
+/// The share, channel by channel, that a BSDF's diffuse part `fd` has of its value `f` (0
+/// where `f` is).
+#[inline]
+pub(crate) fn diffuse_share(fd: Vec3, f: Vec3) -> Vec3 {
+    let share = |d: f32, f: f32| if f > 0.0 { (d / f).clamp(0.0, 1.0) } else { 0.0 };
+    Vec3::new(share(fd.x, f.x), share(fd.y, f.y), share(fd.z, f.z))
 }
 
 /// A BSDF value split by lobe for the labels.

@@ -7,7 +7,7 @@
 
 use crate::accel::PACKET;
 use crate::image::Image;
-use crate::integrator::observe::{LightPasses, Observer};
+use crate::integrator::observe::{LightPasses, Observer, MAX_LIGHT_PASSES};
 use crate::integrator::{CameraRay, Settings, World};
 use crate::render::lpe::Event;
 use crate::sampling::sobol::{PixelSampler, SamplerKind};
@@ -105,6 +105,8 @@ pub(crate) fn render_pass(
     let layout = film.layout;
     let stride = layout.stride();
     let film_light = film.light.clone();
+    // The labels of a path leaving the camera: the same for every sample of the pass.
+    let eye = LightPasses::eye_of(&film_light.lpes);
     film.sum.par_chunks_mut(region.width() * stride).enumerate().for_each(|(row_index, row)| {
         let y = region.y0 + row_index;
         let (mut r, mut dr) = (0u64, 0u64);
@@ -166,12 +168,12 @@ pub(crate) fn render_pass(
                     }
                     let k = 1.0 / cams as f32;
                     let l = if layout.light() > 0 {
-                        let mut obs = SampleObserver::<true>::new(&film_light.lpes, layout, cam.forward);
+                        let mut obs = SampleObserver::<true>::new(&film_light.lpes, eye, layout, cam.forward);
                         let l = shade!(&mut obs) * k;
                         obs.record(acc, layout, k, l.is_finite());
                         l
                     } else if layout.has_data() {
-                        let mut obs = SampleObserver::<false>::new(&[], layout, cam.forward);
+                        let mut obs = SampleObserver::<false>::new(&[], eye, layout, cam.forward);
                         let l = shade!(&mut obs) * k;
                         obs.record(acc, layout, k, l.is_finite());
                         l
@@ -214,13 +216,14 @@ struct SampleObserver<'a, const LABELS: bool> {
 }
 
 impl<'a, const LABELS: bool> SampleObserver<'a, LABELS> {
-    fn new(lpes: &'a [crate::render::lpe::Lpe], layout: aov::Layout, forward: Vec3) -> Self {
-        SampleObserver {
-            forward,
-            record_data: layout.has_data(),
-            data: Default::default(),
-            light: LightPasses::new(lpes),
-        }
+    fn new(
+        lpes: &'a [crate::render::lpe::Lpe],
+        eye: [u8; MAX_LIGHT_PASSES],
+        layout: aov::Layout,
+        forward: Vec3,
+    ) -> Self {
+        let light = LightPasses::new(lpes, eye);
+        SampleObserver { forward, record_data: layout.has_data(), data: Default::default(), light }
     }
 
     /// Adds what the camera samples recorded, times `k` (1 / their count), to the pixel's
@@ -243,9 +246,9 @@ impl<'a, const LABELS: bool> SampleObserver<'a, LABELS> {
 
 impl<const LABELS: bool> Observer for SampleObserver<'_, LABELS> {
     const LABELS: bool = LABELS;
-    type Labels = [u8; crate::integrator::observe::MAX_LIGHT_PASSES];
+    type Labels = [u8; MAX_LIGHT_PASSES];
     #[inline]
-    fn first_hit(&mut self, world: &World, sf: &crate::integrator::observe::SurfaceRef, ray: &CameraRay) {
+    fn first_hit(&mut self, world: &World, sf: &crate::integrator::Surface, ray: &CameraRay) {
         if self.record_data {
             let t = ray.first.map_or(0.0, |h| h.t);
             self.data.add(&world.data_at(sf, ray.d, t, self.forward));
