@@ -317,6 +317,12 @@ fn bad_pass_requests_are_clear_errors() {
     assert_clean_error(&r, "give an .exr output");
     let r = relight(&["render", "--background", "transparent", "-o", "x.hdr"]);
     assert_clean_error(&r, "needs an output with alpha");
+    for bad in ["-1", "0", "nan", "inf"] {
+        let r = relight(&["render", "--preview-every", bad, "-o", "x.exr"]);
+        assert_clean_error(&r, "--preview-every");
+    }
+    let r = relight(&["render", "--tev", "no.such.host.invalid:14158", "-o", "x.exr"]);
+    assert_clean_error(&r, "cannot resolve");
 }
 
 /// A tev packet as tev's `Ipc.cpp` reads it, decoded here from the documented format: the
